@@ -1,0 +1,53 @@
+"""Float64 NumPy camera geometry: the reference every kernel is tested against.
+
+Imports neither Warp nor bpy.
+"""
+
+from .anatomy import (
+    axis_planes_from_P,
+    depth_from_P,
+    origin_image_from_P,
+    principal_axis_from_P,
+    principal_plane_from_P,
+    principal_point_from_P,
+    project_points,
+    vanishing_points_from_P,
+)
+from .camera import (
+    Camera,
+    FieldOfView,
+    K_convert_pixel_convention,
+    K_from_focal_length,
+    K_from_fov,
+    K_from_params,
+    K_from_pixel_pitch,
+    as_K,
+)
+from .decompose import KRC_from_P, P_from_KRC, center_from_P, rq3
+from .rotations import R_axis, R_from_euler, euler_from_R
+
+__all__ = [
+    "Camera",
+    "FieldOfView",
+    "KRC_from_P",
+    "K_convert_pixel_convention",
+    "K_from_focal_length",
+    "K_from_fov",
+    "K_from_params",
+    "K_from_pixel_pitch",
+    "P_from_KRC",
+    "R_axis",
+    "R_from_euler",
+    "as_K",
+    "axis_planes_from_P",
+    "center_from_P",
+    "depth_from_P",
+    "euler_from_R",
+    "origin_image_from_P",
+    "principal_axis_from_P",
+    "principal_plane_from_P",
+    "principal_point_from_P",
+    "project_points",
+    "rq3",
+    "vanishing_points_from_P",
+]
