@@ -10,3 +10,22 @@ settings.register_profile("default", max_examples=150, deadline=None,
 settings.register_profile("ci", max_examples=300, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("ci" if os.environ.get("CI") else "default")
+
+
+def _cuda_available() -> bool:
+    import warp as wp
+
+    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
+    return wp.get_cuda_device_count() > 0
+
+
+def pytest_generate_tests(metafunc):
+    """``device`` always includes "cpu" and adds "cuda" (marked gpu) when a CUDA device is present."""
+    if "device" in metafunc.fixturenames:
+        import pytest
+
+        params = ["cpu"]
+        if _cuda_available():
+            params.append(pytest.param("cuda", marks=pytest.mark.gpu))
+        metafunc.parametrize("device", params)

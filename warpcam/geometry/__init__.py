@@ -13,6 +13,7 @@ from .anatomy import (
     project_points,
     vanishing_points_from_P,
 )
+from .bodies import MOON, WGS84, Ellipsoid, geodetic_to_ecef, line_of_sight_blocked
 from .camera import (
     Camera,
     FieldOfView,
@@ -21,13 +22,17 @@ from .camera import (
     K_from_fov,
     K_from_params,
     K_from_pixel_pitch,
+    OrthographicCamera,
     as_K,
 )
 from .decompose import KRC_from_P, P_from_KRC, center_from_P, rq3
 from .rotations import R_axis, R_from_euler, euler_from_R
 
 __all__ = [
+    "MOON",
+    "WGS84",
     "Camera",
+    "Ellipsoid",
     "FieldOfView",
     "KRC_from_P",
     "K_convert_pixel_convention",
@@ -35,6 +40,7 @@ __all__ = [
     "K_from_fov",
     "K_from_params",
     "K_from_pixel_pitch",
+    "OrthographicCamera",
     "P_from_KRC",
     "R_axis",
     "R_from_euler",
@@ -43,6 +49,8 @@ __all__ = [
     "center_from_P",
     "depth_from_P",
     "euler_from_R",
+    "geodetic_to_ecef",
+    "line_of_sight_blocked",
     "origin_image_from_P",
     "principal_axis_from_P",
     "principal_plane_from_P",

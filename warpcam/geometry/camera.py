@@ -308,3 +308,52 @@ class Camera:
         fx, fy = self.K[0, 0], self.K[1, 1]
         return (f"Camera(name={self.name!r}, {self.width}x{self.height}, fx={fx:.6g}, fy={fy:.6g}, "
                 f"C={np.array2string(self.C, precision=6)})")
+
+
+@dataclass(frozen=True, eq=False)
+class OrthographicCamera:
+    """An affine (orthographic) camera: a camera at infinity, e.g. Blender's ORTHO camera.
+
+    ``x_cam = R (X − C)``; the image is ``u = fx x + s y + cx``, ``v = fy y + cy`` (K's entries, pixels
+    per world unit), whatever the depth ``z``. C is a point on the camera's plane (Blender: the camera
+    location), so the depth ``z = r³ · (X − C)`` along the viewing direction is what near/far clip.
+
+    Parameters
+    ----------
+    K : (3, 3) array_like
+        ``[[fx, s, cx], [0, fy, cy], [0, 0, 1]]`` with fx, fy in pixels per world unit.
+    R : (3, 3) array_like
+        Rotation world → camera.
+    C : (3,) array_like
+        A point on the camera plane.
+    width, height : int
+    """
+
+    K: np.ndarray
+    R: np.ndarray
+    C: np.ndarray
+    width: int
+    height: int
+    name: str | None = field(default=None)
+    P: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        set_(self, "K", _readonly(as_K(self.K)))
+        set_(self, "R", _readonly(as_rotation("R", self.R)))
+        set_(self, "C", _readonly(as_float_array("C", self.C, (3,))))
+        set_(self, "width", as_size("width", self.width))
+        set_(self, "height", as_size("height", self.height))
+        Rt = np.hstack([self.R, (-self.R @ self.C)[:, None]])
+        P = np.vstack([self.K[:2, :2] @ Rt[:2] + np.outer(self.K[:2, 2], [0, 0, 0, 1]), [0.0, 0.0, 0.0, 1.0]])
+        set_(self, "P", _readonly(P))
+
+    @property
+    def direction(self) -> np.ndarray:
+        """Unit viewing direction in world coordinates (``R[2]``); ``center_from_P`` gives ±it."""
+        return self.R[2].copy()
+
+    def depth(self, X) -> np.ndarray:
+        """(N,) depth ``r³ · (X − C)`` of (N, 3) world points along the viewing direction."""
+        X = as_float_array("X", X, (None, 3))
+        return (X - self.C) @ self.R[2]

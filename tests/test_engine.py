@@ -1,0 +1,253 @@
+"""wc.project against the float64 geometry core: projection, culling masks, array kinds, chunks, threads."""
+
+import numpy as np
+import pytest
+import warp as wp
+from engine_reference import BITS, reference
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from strategies import intrinsics, rotations
+
+import warpcam as wc
+
+
+def _random_camera(K, R, rng, inside_cloud: bool):
+    C = rng.uniform(-0.3, 0.3, 3) if inside_cloud else -8.0 * R[2] + rng.uniform(-1, 1, 3)
+    W, H = int(rng.integers(64, 4097)), int(rng.integers(64, 4097))
+    K = K.copy()
+    K[0, 2], K[1, 2] = rng.uniform(-0.2, 1.2) * W, rng.uniform(-0.2, 1.2) * H
+    return wc.Camera(K, R, C, W, H)
+
+
+def _mixed_points(rng, n=4000):
+    """Points in a cloud (w = 1), homogeneous points at other scales, and unit directions (w = 0)."""
+    X = rng.normal(size=(n, 3)) * 3
+    Xh = np.hstack([X, np.ones((n, 1))])
+    Xh[: n // 4] *= rng.uniform(-3, 3, (n // 4, 1))  # same points, other (also negative) homogeneous scales
+    d = rng.normal(size=(n // 4, 3))
+    Xh[-(n // 4):] = np.hstack([d / np.linalg.norm(d, axis=1, keepdims=True), np.zeros((n // 4, 1))])
+    return Xh
+
+
+def _check_against_reference(res_uv, res_depth, res_culled, X, cam, near=-np.inf, far=np.inf, margin=0.0,
+                             uv_tol=1e-3):
+    uv, depth, bits, edge = reference(X, cam, near, far, margin)
+    vis = bits == 0
+    away = edge > 1e-4
+    T = X[:, 3] if X.shape[1] == 4 else np.ones(len(X))
+    if near > -np.inf or far < np.inf:
+        dz = np.minimum(np.abs(depth - near), np.abs(depth - far))
+        away &= (T == 0) | (dz > 1e-6 * np.maximum(1, np.abs(depth)))
+    np.testing.assert_array_equal(res_culled[away], bits[away])
+    both = vis & (res_culled == 0)
+    assert np.abs(res_uv[both] - uv[both]).max(initial=0) < uv_tol
+    np.testing.assert_allclose(res_depth[both], depth[both], rtol=2e-7, atol=1e-30)
+    assert np.all(np.isfinite(res_uv)) and np.all(np.isfinite(res_depth))
+
+
+@settings(max_examples=40)
+@given(intrinsics(), rotations(), st.integers(0, 2**32 - 1), st.booleans(), st.sampled_from([np.float32, np.float64]))
+def test_random_cameras_match_reference(K, R, seed, inside, dtype):
+    rng = np.random.default_rng(seed)
+    cam = _random_camera(K, R, rng, inside)
+    X = _mixed_points(rng).astype(dtype)
+    r = wc.project(X, cam, device="cpu")
+    _check_against_reference(r.uv[0], r.depth[0], r.culled[0], X.astype(np.float64), cam)
+
+
+def test_many_cameras_negative_scale_P_stack(device):
+    rng = np.random.default_rng(1)
+    cams = [_random_camera(wc.K_from_params(900, 950, 0, 0, 5), wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"),
+                           rng, inside_cloud=bool(i % 2)) for i in range(7)]
+    Ps = np.stack([c.P * s for c, s in zip(cams, [1, -1, 3e-4, -2e5, 1, -7, 0.5], strict=True)])
+    sizes = np.array([[c.width, c.height] for c in cams])
+    X = _mixed_points(rng, 6000).astype(np.float32)
+    r = wc.project(X, Ps, image_size=sizes, device=device, near=0.5, far=12.0, margin_px=3.0)
+    for m, cam in enumerate(cams):
+        _check_against_reference(r.uv[m], r.depth[m], r.culled[m], X.astype(np.float64), cam, 0.5, 12.0, 3.0)
+
+
+def test_mirrored_P_culls_like_the_geometry_core():
+    """A P whose M has det < 0 (a mirrored camera, or P at negative scale): the front is sign(det M)·m³."""
+    cam = wc.Camera(wc.K_from_params(500, 500, 320, 240), np.eye(3), [0, 0, 0], 640, 480)
+    P_mirror = np.diag([-1.0, 1.0, 1.0]) @ cam.P + np.outer([640, 0, 0], cam.P[2])  # u → 640 − u
+    X = np.random.default_rng(2).normal(size=(2000, 3)) * [1, 1, 5]
+    r = wc.project(X, P_mirror, image_size=(640, 480), device="cpu")
+    front = wc.depth_from_P(P_mirror, X) > 0
+    np.testing.assert_array_equal((r.culled[0] & BITS["behind"]) == 0, front)
+
+
+def test_principal_plane_points_never_visible_and_finite(device):
+    cam = wc.Camera(wc.K_from_params(500, 500, 320, 240), np.eye(3), [0, 0, 0], 640, 480)
+    X = np.array([[1.0, 2.0, 0.0], [0.0, 0.0, 0.0], [1e-30, 0.0, 1e-40], [0.0, 0.0, 1.0]], np.float32)
+    r = wc.project(X, cam, device=device)
+    culled = np.asarray(r.culled)[0]
+    assert culled[0] & BITS["behind"] and culled[1] & BITS["behind"]
+    assert not r.visible[0][:3].any() and bool(r.visible[0][3])
+    assert np.all(np.isfinite(np.asarray(r.uv))) and np.all(np.isfinite(np.asarray(r.depth)))
+
+
+def test_orthographic_camera(device):
+    rng = np.random.default_rng(3)
+    R = wc.R_from_euler([20, -30, 110], "xyz", degrees=True)
+    cam = wc.OrthographicCamera(wc.K_from_params(80, 60, 400, 300, 2), R, [1, 2, 3], 800, 600)
+    X = np.vstack([rng.normal(size=(3000, 3)) * 6, [[0.0, 0.0, 1.0]]])
+    Xh = np.hstack([X, np.ones((len(X), 1))])
+    Xh[-1, 3] = 0.0  # a direction: no finite image in an affine camera
+    r = wc.project(Xh, cam, device=device, near=0.1)
+    _check_against_reference(np.asarray(r.uv)[0], np.asarray(r.depth)[0], np.asarray(r.culled)[0], Xh, cam, 0.1)
+    # the affine P itself is consistent with the reference
+    np.testing.assert_allclose(wc.project_points(cam.P, X), reference(X, cam)[0], atol=1e-9)
+    assert abs(abs(wc.center_from_P(cam.P)[:3] @ R[2]) - 1.0) < 1e-12  # the centre at infinity: ±direction
+
+
+def test_affine_P_stack_is_refused_with_pointer():
+    cam = wc.OrthographicCamera(np.eye(3), np.eye(3), [0, 0, 0], 10, 10)
+    with pytest.raises(ValueError, match="OrthographicCamera"):
+        wc.project(np.zeros((1, 3)), cam.P, image_size=(10, 10), device="cpu")
+
+
+def test_threads_and_chunks_give_identical_results():
+    rng = np.random.default_rng(4)
+    cams = [wc.Camera.look_at(rng.normal(size=3) * 10, [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 320, 240), 320, 240)
+            for _ in range(3)]
+    X = rng.normal(size=(50_001, 3)).astype(np.float32)
+    a = wc.project(X, cams, device="cpu", threads=1, zbuffer=True)
+    b = wc.project(X, cams, device="cpu", threads=2, chunk_size=7_777, zbuffer=True)
+    for f in ("uv", "depth", "culled"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    ca = wc.project(X, cams, device="cpu", compact=True)
+    cb = wc.project(X, cams, device="cpu", compact=True, chunk_size=4_096, progress=False)
+    for f in ("camera_index", "point_index", "uv", "depth", "counts", "offsets"):
+        np.testing.assert_array_equal(getattr(ca, f), getattr(cb, f))
+
+
+def test_compaction_matches_nonzero_order(device):
+    rng = np.random.default_rng(5)
+    cams = [wc.Camera.look_at(rng.normal(size=3) * 5, [0, 0, 0], [0, 0, 1], wc.K_from_fov(70, 200, 100), 200, 100)
+            for _ in range(4)]
+    X = rng.normal(size=(20_000, 3))
+    dense = wc.project(X, cams, device=device)
+    c = wc.project(X, cams, device=device, compact=True)
+    vis = np.asarray(dense.culled) == 0
+    cam_i, pt_i = np.nonzero(vis)
+    np.testing.assert_array_equal(np.asarray(c.camera_index), cam_i)
+    np.testing.assert_array_equal(np.asarray(c.point_index), pt_i)
+    np.testing.assert_array_equal(np.asarray(c.uv), np.asarray(dense.uv)[cam_i, pt_i])
+    np.testing.assert_array_equal(np.asarray(c.depth), np.asarray(dense.depth)[cam_i, pt_i])
+    np.testing.assert_array_equal(c.counts, vis.sum(axis=1))
+    np.testing.assert_array_equal(c.offsets, np.concatenate([[0], np.cumsum(vis.sum(axis=1))]))
+
+
+def test_zbuffer_matches_sort_reference(device):
+    rng = np.random.default_rng(6)
+    cams = [wc.Camera.look_at([0, -6, 1], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 64, 48), 64, 48),
+            wc.Camera.look_at([5, 1, 2], [0, 0, 0], [0, 0, 1], wc.K_from_fov(40, 40, 30), 40, 30)]
+    X = rng.normal(size=(30_000, 3))
+    X[::7] = X[::7 - 1][: len(X[::7])]  # exact duplicates: ties broken by index
+    Xh = np.hstack([X, np.ones((len(X), 1))])
+    d = rng.normal(size=(500, 3))
+    Xh = np.vstack([Xh, np.hstack([d, np.zeros((500, 1))])])  # stars: behind any point in their pixel
+    plain = wc.project(Xh, cams, device=device)
+    z = wc.project(Xh, cams, device=device, zbuffer=True, return_depth_image=True)
+    for m, cam in enumerate(cams):
+        culled = np.asarray(plain.culled)[m]
+        uv = np.asarray(plain.uv)[m]
+        depth = np.where(Xh[:, 3] == 0, np.inf, np.asarray(plain.depth)[m])
+        idx = np.nonzero(culled == 0)[0]
+        pix = np.floor(uv[idx]).astype(np.int64)
+        on = (pix[:, 0] >= 0) & (pix[:, 0] < cam.width) & (pix[:, 1] >= 0) & (pix[:, 1] < cam.height)
+        idx, pix = idx[on], pix[on]
+        flat = pix[:, 1] * cam.width + pix[:, 0]
+        order = np.lexsort((idx, depth[idx], flat))  # by pixel, then depth, then index
+        first = np.ones(len(order), bool)
+        first[1:] = flat[order][1:] != flat[order][:-1]
+        keep = np.zeros(len(Xh), bool)
+        keep[idx[order][first]] = True
+        np.testing.assert_array_equal(np.asarray(z.visible)[m], keep)
+        image = np.full(cam.width * cam.height, np.inf, np.float32)
+        winners = idx[order][first]
+        image[flat[order][first]] = np.where(np.isinf(depth[winners]), np.inf, depth[winners])
+        np.testing.assert_array_equal(z.depth_images[m].ravel(), image)
+        hidden = (culled == 0) & ~keep
+        hidden[idx[~on]] = False
+        assert np.all(np.asarray(z.culled)[m][hidden] & BITS["zbuffer"])
+
+
+def test_warp_arrays_in_warp_arrays_out(device):
+    X = np.random.default_rng(7).normal(size=(1000, 3)).astype(np.float32)
+    X[:, 2] += 5
+    cam = wc.Camera(wc.K_from_params(100, 100, 50, 50), np.eye(3), [0, 0, 0], 100, 100)
+    dev = "cuda:0" if device == "cuda" else "cpu"
+    Xw = wp.array(X, dtype=wp.vec3, device=dev)
+    r = wc.project(Xw, cam)
+    assert isinstance(r.uv, wp.array) and str(r.uv.device) == dev and r.uv.shape == (1, 1000, 2)
+    ref = wc.project(X, cam, device="cpu")
+    np.testing.assert_allclose(r.uv.numpy(), ref.uv, atol=1e-4)
+    np.testing.assert_array_equal(r.culled.numpy(), ref.culled)
+    r2 = wc.project(wp.array(X, dtype=wp.float32, device=dev), cam)  # (N, 3) float32 Warp array
+    np.testing.assert_array_equal(r2.culled.numpy(), ref.culled)
+    np.testing.assert_array_equal(r2.visible.numpy(), ref.visible)
+
+
+def test_empty_inputs_and_single_point(device):
+    cam = wc.Camera(wc.K_from_params(100, 100, 50, 50), np.eye(3), [0, 0, 0], 100, 100)
+    r = wc.project(np.zeros((0, 3)), cam, device=device)
+    assert np.asarray(r.uv).shape == (1, 0, 2) and np.asarray(r.culled).shape == (1, 0)
+    r = wc.project(np.zeros((5, 4)) + np.array([0, 0, 1, 1]), [], device=device)
+    assert np.asarray(r.uv).shape == (0, 5, 2)
+    r = wc.project([[0.0, 0.0, 2.0]], cam, device=device)
+    np.testing.assert_allclose(np.asarray(r.uv)[0, 0], [50, 50])
+    assert bool(np.asarray(r.visible)[0, 0])
+    c = wc.project(np.zeros((0, 3)), cam, device=device, compact=True)
+    assert np.asarray(c.point_index).shape == (0,) and c.counts.tolist() == [0]
+
+
+def test_nan_inf_points_are_flagged_never_propagated(device):
+    cam = wc.Camera(wc.K_from_params(100, 100, 50, 50), np.eye(3), [0, 0, 0], 100, 100)
+    X = np.array([[np.nan, 0, 1, 1], [0, np.inf, 1, 1], [0, 0, 1, -np.inf], [0, 0, 0, 0], [0, 0, 1, 1]], np.float64)
+    r = wc.project(X, cam, device=device, zbuffer=True, compact=False)
+    culled = np.asarray(r.culled)[0]
+    assert culled[:4].tolist() == [BITS["invalid"]] * 4 and culled[4] == 0
+    assert np.all(np.isfinite(np.asarray(r.uv))) and np.all(np.isfinite(np.asarray(r.depth)))
+
+
+@pytest.mark.parametrize(("points", "exc", "match"), [
+    (np.zeros((5, 2)), ValueError, r"\(N, 3\) or \(N, 4\)"),
+    (np.zeros((5, 3, 1)), ValueError, r"\(N, 3\) or \(N, 4\)"),
+    (np.zeros((5, 3), np.float16), TypeError, "float32 or float64"),
+    (np.zeros((5, 3), complex), TypeError, "float32 or float64"),
+    ("points", TypeError, "numeric"),
+])
+def test_bad_points(points, exc, match):
+    cam = wc.Camera(np.eye(3), np.eye(3), [0, 0, 0], 10, 10)
+    with pytest.raises(exc, match=match):
+        wc.project(points, cam, device="cpu")
+
+
+@pytest.mark.parametrize(("kwargs", "exc", "match"), [
+    ({"device": "tpu"}, ValueError, "device"),
+    ({"device": 3}, TypeError, "device"),
+    ({"near": [1, 2]}, ValueError, "near"),
+    ({"near": 5, "far": 1}, ValueError, "near must not exceed far"),
+    ({"margin_px": -1}, ValueError, "margin_px"),
+    ({"body": "earth"}, TypeError, "Ellipsoid"),
+    ({"chunk_size": 0}, ValueError, "chunk_size"),
+    ({"return_depth_image": True}, ValueError, "zbuffer"),
+    ({"threads": 0}, ValueError, "threads"),
+])
+def test_bad_options(kwargs, exc, match):
+    cam = wc.Camera(np.eye(3), np.eye(3), [0, 0, 0], 10, 10)
+    with pytest.raises(exc, match=match):
+        wc.project(np.zeros((3, 3)), cam, **kwargs)
+
+
+def test_bad_cameras():
+    with pytest.raises(ValueError, match=r"\(M, 3, 4\)"):
+        wc.project(np.zeros((3, 3)), np.zeros((2, 4, 4)), image_size=(4, 4), device="cpu")
+    with pytest.raises(ValueError, match="image_size"):
+        wc.project(np.zeros((3, 3)), np.eye(3, 4), device="cpu")
+    with pytest.raises(ValueError, match="rank 3"):
+        wc.project(np.zeros((3, 3)), np.zeros((3, 4)), image_size=(4, 4), device="cpu")
+    with pytest.raises(ValueError, match="image_size must be"):
+        wc.project(np.zeros((3, 3)), np.stack([np.eye(3, 4)] * 2), image_size=np.ones((3, 2)), device="cpu")

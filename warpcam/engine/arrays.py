@@ -1,0 +1,135 @@
+"""Array kinds in and out: NumPy, Warp, PyTorch and CuPy, zero-copy where the memory allows.
+
+Inputs become Warp arrays on the chosen device; outputs are allocated as Warp arrays and handed back
+as the caller's kind (``torch`` via ``wp.to_torch``, CuPy via ``__cuda_array_interface__``, NumPy via
+the CPU array's buffer), so device arrays never leave the device.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+KINDS = ("numpy", "warp", "torch", "cupy")
+
+
+def kind_of(a) -> str:
+    """'numpy', 'warp', 'torch' or 'cupy' — by type, without importing torch or cupy."""
+    if isinstance(a, wp.array):
+        return "warp"
+    mod = type(a).__module__.split(".")[0]
+    if mod == "torch":
+        return "torch"
+    if mod == "cupy":
+        return "cupy"
+    return "numpy"
+
+
+def device_of(a, kind: str) -> str | None:
+    """Warp device name the array lives on, or None for host memory that NumPy can view."""
+    if kind == "warp":
+        return str(a.device)
+    if kind == "torch":
+        return None if a.device.type == "cpu" else f"cuda:{a.device.index or 0}"
+    if kind == "cupy":
+        return f"cuda:{a.device.id}"
+    return None
+
+
+_VEC = {(3, np.float32): wp.vec3, (3, np.float64): wp.vec3d, (4, np.float32): wp.vec4, (4, np.float64): wp.vec4d}
+
+
+@dataclass
+class PointsIn:
+    """Validated points: a host NumPy array or a device Warp array, with its vector dtype."""
+
+    host: np.ndarray | None
+    device_array: wp.array | None
+    n: int
+    width: int  # 3 or 4
+    dtype: type  # np.float32 or np.float64
+    kind: str
+    device: str | None  # where the caller's array lives
+
+    @property
+    def vec(self):
+        return _VEC[(self.width, self.dtype)]
+
+
+def _check_shape_dtype(shape, dtype) -> tuple[int, int, type]:
+    if len(shape) != 2 or shape[1] not in (3, 4):
+        raise ValueError(f"points must have shape (N, 3) or (N, 4), got {tuple(shape)}")
+    dt = np.dtype(dtype)
+    if dt not in (np.float32, np.float64):
+        raise TypeError(f"points must be float32 or float64, got {dt}")
+    return int(shape[0]), int(shape[1]), dt.type
+
+
+def points_in(points) -> PointsIn:
+    """Validate points of any supported kind (shape, dtype); NaN/inf are left to the kernel to flag."""
+    kind = kind_of(points)
+    dev = device_of(points, kind)
+    if kind == "warp":
+        vec_dtypes = {wp.vec3: (3, np.float32), wp.vec3d: (3, np.float64), wp.vec4: (4, np.float32),
+                      wp.vec4d: (4, np.float64)}
+        if points.ndim == 1 and points.dtype in vec_dtypes:
+            width, dt = vec_dtypes[points.dtype]
+            shape = (points.shape[0], width)
+        elif points.dtype in (wp.float32, wp.float64):
+            shape, dt = points.shape, np.float32 if points.dtype == wp.float32 else np.float64
+        else:
+            raise TypeError(f"points must be float32 or float64, got warp dtype {points.dtype.__name__}")
+        n, width, dt = _check_shape_dtype(shape, dt)
+        if not points.is_contiguous:
+            points = points.contiguous()
+        arr = points if points.ndim == 1 else wp.array(ptr=points.ptr, dtype=_VEC[(width, dt)], shape=(n,),
+                                                       device=points.device)
+        if points.ndim != 1:
+            arr._ref = points  # keep the owner alive
+        if dev == "cpu":
+            return PointsIn(arr.numpy().reshape(n, width), None, n, width, dt, kind, None)
+        return PointsIn(None, arr, n, width, dt, kind, dev)
+    if kind == "torch":
+        n, width, dt = _check_shape_dtype(points.shape, str(points.dtype).replace("torch.", ""))
+        if dev is None:
+            return PointsIn(np.ascontiguousarray(points.detach().numpy()), None, n, width, dt, kind, None)
+        t = points.detach().contiguous()
+        return PointsIn(None, wp.from_torch(t, dtype=_VEC[(width, dt)]), n, width, dt, kind, dev)
+    if kind == "cupy":
+        n, width, dt = _check_shape_dtype(points.shape, points.dtype)
+        c = points if points.flags.c_contiguous else points.copy()
+        arr = wp.array(ptr=c.data.ptr, dtype=_VEC[(width, dt)], shape=(n,), device=dev)
+        arr._ref = c  # keep the CuPy buffer alive
+        return PointsIn(None, arr, n, width, dt, kind, dev)
+    if isinstance(points, (str, bytes)):
+        raise TypeError(f"points must be a numeric array, got {type(points).__name__}")
+    a = np.asarray(points)
+    if a.dtype.kind in "iu":
+        a = a.astype(np.float64)
+    if a.dtype.kind != "f":
+        raise TypeError(f"points must be float32 or float64, got {a.dtype}")
+    n, width, dt = _check_shape_dtype(a.shape, a.dtype)
+    return PointsIn(np.ascontiguousarray(a), None, n, width, dt, kind, None)
+
+
+def to_kind(a: wp.array | np.ndarray, kind: str):
+    """Hand a result back as the caller's array kind (zero-copy)."""
+    if isinstance(a, np.ndarray):
+        if kind == "torch":
+            import torch
+
+            return torch.from_numpy(a)
+        if kind == "warp":
+            return wp.array(a, device="cpu", copy=False)
+        return a
+    if kind == "warp":
+        return a
+    if kind == "torch":
+        return wp.to_torch(a)
+    if kind == "cupy":
+        import cupy
+
+        return cupy.asarray(a)
+    return a.numpy()

@@ -1,0 +1,94 @@
+"""Z-buffer kernels: per camera and pixel keep only the nearest visible point, ties to the lower index.
+
+Three deterministic passes over the projected points (no ordering-dependent atomics):
+
+1. ``zmin``: ``zdepth[pixel] = min(depth)`` over visible points (directions, w = 0, count as infinitely far);
+2. ``zindex``: ``zidx[pixel] = min(index)`` over points whose depth equals ``zdepth[pixel]``;
+3. ``zcull``: every visible point that is not ``zidx[pixel]`` gets the ZBUFFER bit.
+
+Pixel buffers of all cameras live in one flat array, camera m starting at ``offset[m]``.
+Points inside the margin but outside the sensor have no pixel and are left as they are.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import warp as wp
+
+from .kernels import FLT_MAX, ZBUFFER, point_w
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def pixel_of(uv: wp.vec2, m: int, width: wp.array(dtype=wp.int32), height: wp.array(dtype=wp.int32),
+             offset: wp.array(dtype=wp.int64)) -> wp.int64:
+    """Flat pixel index of uv in camera m's buffer, or −1 when uv is off the sensor."""
+    px = int(wp.floor(uv[0]))
+    py = int(wp.floor(uv[1]))
+    if px < 0 or py < 0 or px >= width[m] or py >= height[m]:
+        return wp.int64(-1)
+    return offset[m] + wp.int64(py) * wp.int64(width[m]) + wp.int64(px)
+
+
+@wp.kernel
+def zmin_kernel(
+    points: wp.array(dtype=Any),
+    uv: wp.array2d(dtype=wp.vec2),
+    depth: wp.array2d(dtype=wp.float32),
+    culled: wp.array2d(dtype=wp.uint8),
+    width: wp.array(dtype=wp.int32),
+    height: wp.array(dtype=wp.int32),
+    offset: wp.array(dtype=wp.int64),
+    zdepth: wp.array(dtype=wp.float32),
+):
+    m, i = wp.tid()
+    if culled[m, i] == wp.uint8(0):
+        pix = pixel_of(uv[m, i], m, width, height, offset)
+        if pix >= wp.int64(0):
+            z = depth[m, i]
+            if point_w(points[i]) == 0.0:
+                z = FLT_MAX
+            wp.atomic_min(zdepth, pix, z)
+
+
+@wp.kernel
+def zindex_kernel(
+    points: wp.array(dtype=Any),
+    uv: wp.array2d(dtype=wp.vec2),
+    depth: wp.array2d(dtype=wp.float32),
+    culled: wp.array2d(dtype=wp.uint8),
+    width: wp.array(dtype=wp.int32),
+    height: wp.array(dtype=wp.int32),
+    offset: wp.array(dtype=wp.int64),
+    zdepth: wp.array(dtype=wp.float32),
+    base: wp.int64,
+    zidx: wp.array(dtype=wp.int64),
+):
+    m, i = wp.tid()
+    if culled[m, i] == wp.uint8(0):
+        pix = pixel_of(uv[m, i], m, width, height, offset)
+        if pix >= wp.int64(0):
+            z = depth[m, i]
+            if point_w(points[i]) == 0.0:
+                z = FLT_MAX
+            if z == zdepth[pix]:
+                wp.atomic_min(zidx, pix, base + wp.int64(i))
+
+
+@wp.kernel
+def zcull_kernel(
+    uv: wp.array2d(dtype=wp.vec2),
+    width: wp.array(dtype=wp.int32),
+    height: wp.array(dtype=wp.int32),
+    offset: wp.array(dtype=wp.int64),
+    zidx: wp.array(dtype=wp.int64),
+    base: wp.int64,
+    culled: wp.array2d(dtype=wp.uint8),
+):
+    m, i = wp.tid()
+    if culled[m, i] == wp.uint8(0):
+        pix = pixel_of(uv[m, i], m, width, height, offset)
+        if pix >= wp.int64(0) and zidx[pix] != base + wp.int64(i):
+            culled[m, i] = culled[m, i] | ZBUFFER
