@@ -29,3 +29,8 @@ def pytest_generate_tests(metafunc):
         if _cuda_available():
             params.append(pytest.param("cuda", marks=pytest.mark.gpu))
         metafunc.parametrize("device", params)
+    if "cuda_device" in metafunc.fixturenames:  # CUDA-only tests exist only where CUDA does
+        import pytest
+
+        metafunc.parametrize("cuda_device", [pytest.param("cuda:0", marks=pytest.mark.gpu)]
+                             if _cuda_available() else [])

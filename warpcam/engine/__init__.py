@@ -6,7 +6,7 @@ import warp as _wp
 _wp.config.quiet = True
 _wp.config.log_level = _wp.LOG_WARNING
 
-from .project import (  # noqa: E402
+from .pipeline import (  # noqa: E402
     CULL_BITS,
     CameraSpec,
     CompactProjection,

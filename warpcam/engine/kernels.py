@@ -1,7 +1,7 @@
 """Warp kernels: project and cull points (w = 1) and directions (w = 0) through many cameras.
 
 Kernels never raise: they write uv, depth and a ``culled`` bitmask (bits in
-:data:`warpcam.engine.project.CULL_BITS`). Validation and dispatch live in the Python wrappers.
+:data:`warpcam.engine.pipeline.CULL_BITS`). Validation and dispatch live in the Python wrappers.
 
 Precision (documented in README, "Engine precision"): inputs and outputs are float32 (or float64
 inputs), but each thread re-centres the point on the camera, ``d = X − C T``, **in float64**, rotates
@@ -118,14 +118,13 @@ def project_one(X: wp.vec4d, cam: CameraData):
         z = x[2]
         if Tf != 1.0 and Tf != 0.0:
             z = z / Tf
-        if z <= 0.0:
-            bits = BEHIND
-        if x[2] != 0.0:
-            inv = 1.0 / x[2]
-            xn = x[0] * inv
-            yn = x[1] * inv
-            u = cam.fx * xn + cam.skew * yn + cam.cx
-            v = cam.fy * yn + cam.cy
+        bits = wp.where(z <= 0.0, BEHIND, wp.uint8(0))
+        # x3 = 0 (the principal plane) gives inf/NaN here, which the finiteness tests below catch
+        inv = 1.0 / x[2]
+        xn = x[0] * inv
+        yn = x[1] * inv
+        u = cam.fx * xn + cam.skew * yn + cam.cx
+        v = cam.fy * yn + cam.cy
     elif Tf != 0.0:
         x = x / Tf
         u = cam.fx * x[0] + cam.skew * x[1] + cam.cx
@@ -135,16 +134,19 @@ def project_one(X: wp.vec4d, cam: CameraData):
             bits = BEHIND
     else:
         bits = OUTSIDE  # a direction has no finite image in an affine camera
-    if not (u >= cam.u_lo and u < cam.u_hi and v >= cam.v_lo and v < cam.v_hi):
-        bits = bits | OUTSIDE  # includes images at infinity (x3 = 0, or a direction in an affine camera)
-        if not (wp.abs(u) <= FLT_MAX and wp.abs(v) <= FLT_MAX):
-            u = 0.0
-            v = 0.0
-    if not (wp.abs(z) <= FLT_MAX):
-        z = 0.0
-        bits = bits | OUTSIDE
-    if Tf != 0.0 and (z < cam.near or z > cam.far):
-        bits = bits | CLIPPED
+    # branch-free from here: whether a point is inside is data-dependent and would mispredict. (Warp turns
+    # `and`/`or` into short-circuit branches, so the tests are combined as 0/1 integers with `&`.)
+    inside = (wp.where(u >= cam.u_lo, 1, 0) & wp.where(u < cam.u_hi, 1, 0)
+              & wp.where(v >= cam.v_lo, 1, 0) & wp.where(v < cam.v_hi, 1, 0))
+    bits = bits | wp.where(inside == 1, wp.uint8(0), OUTSIDE)  # includes images at infinity (x3 = 0)
+    finite_uv = wp.where(wp.abs(u) <= FLT_MAX, 1, 0) & wp.where(wp.abs(v) <= FLT_MAX, 1, 0)
+    u = wp.where(finite_uv == 1, u, 0.0)
+    v = wp.where(finite_uv == 1, v, 0.0)
+    finite_z = wp.abs(z) <= FLT_MAX
+    z = wp.where(finite_z, z, 0.0)
+    bits = bits | wp.where(finite_z, wp.uint8(0), OUTSIDE)
+    clipped = wp.where(z < cam.near, 1, 0) | wp.where(z > cam.far, 1, 0)
+    bits = bits | wp.where(clipped == 1 and Tf != 0.0, CLIPPED, wp.uint8(0))
     if cam.has_body != 0 and bits == wp.uint8(0):
         if body_hides(cam, d, T):
             bits = bits | BODY

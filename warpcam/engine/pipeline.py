@@ -36,6 +36,7 @@ CPU_BLOCK = 4096  # points per CPU task: one camera's data stays in registers ov
 COMPACT_BLOCK = 256  # points per compaction thread
 
 _initialised = False
+_WARMED: set = set()  # (point width, dtype) overloads of the CPU kernel already loaded
 
 
 def _init() -> None:
@@ -430,12 +431,15 @@ def _project_chunk(buf: _Buffers, cams, s: int, e: int, dev: str, pool, threads:
         if pool is None:
             run(s, e)
             return
-        k = min(4 * threads, max(1, (e - s) // CPU_BLOCK))
+        key = (buf.pts.width, buf.pts.dtype)
+        if key not in _WARMED:
+            # Warp resolves and loads a kernel overload on its first launch, and concurrent first loads race
+            # inside Warp 1.19: launch one point here first (its result is rewritten below)
+            run(s, s + 1)
+            _WARMED.add(key)
+        k = min(2 * threads, max(1, (e - s) // CPU_BLOCK))
         bounds = np.linspace(s, e, k + 1).astype(np.int64)
-        # the first slice runs here: Warp resolves and loads the kernel's overload once, before the pool's
-        # threads launch it concurrently (concurrent first loads race inside Warp 1.19)
-        run(bounds[0], bounds[1])
-        list(pool.map(run, bounds[1:-1], bounds[2:]))
+        list(pool.map(run, bounds[:-1], bounds[1:]))
         return
     outs = buf.outputs(s, e)
     wp.launch(_k.project_kernel, dim=e - s, inputs=[buf.points(s, e), cams], outputs=list(outs), device=dev)
