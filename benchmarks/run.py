@@ -56,6 +56,21 @@ def numpy_project_cull(X, cam):
     return uv, z, visible
 
 
+def numpy_project_cull_into(X, cam, x, uv, visible, tmp):
+    """The same with preallocated outputs (``out=`` everywhere)."""
+    P = cam.P.astype(np.float32)
+    np.matmul(X, P[:, :3].T, out=x)
+    x += P[:, 3]
+    np.divide(x[:, :2], x[:, 2:], out=uv)
+    np.greater(x[:, 2], 0, out=visible)
+    for col, hi in ((0, cam.width), (1, cam.height)):
+        np.greater_equal(uv[:, col], 0, out=tmp)
+        visible &= tmp
+        np.less(uv[:, col], hi, out=tmp)
+        visible &= tmp
+    return uv, x[:, 2], visible
+
+
 def cpu_copy_bandwidth() -> float:
     a = np.ones(64_000_000, np.float32)
     b = np.empty_like(a)
@@ -89,6 +104,14 @@ def bench_cpu(n: int, out: Path) -> dict:
         res["warpcam_vs_opencv"] = t_cv / t_wc
     except ImportError:
         res["opencv_projectPoints_Mpts_per_s"] = None
+    # steady state, as in a loop over frames: both sides write into preallocated outputs
+    buffers = wc.project(X, cam, device="cpu")
+    t_wc_out = median_time(lambda: wc.project(X, cam, device="cpu", out=buffers))
+    res["warpcam_reused_out_Mpts_per_s"] = n / t_wc_out / 1e6
+    pre = (np.empty((n, 3), np.float32), np.empty((n, 2), np.float32), np.empty(n, bool), np.empty(n, bool))
+    t_np_out = median_time(lambda: numpy_project_cull_into(X, cam, *pre))
+    res["numpy_reused_out_Mpts_per_s"] = n / t_np_out / 1e6
+    res["warpcam_vs_numpy_reused_out"] = t_np_out / t_wc_out
     compact = median_time(lambda: wc.project(X, cam, device="cpu", compact=True), repeat=3)
     res["warpcam_compact_Mpts_per_s"] = n / compact / 1e6
     z = median_time(lambda: wc.project(X, cam, device="cpu", zbuffer=True), repeat=3)

@@ -105,3 +105,11 @@ def test_center_of_affine_camera_is_at_infinity():
     c = wc.center_from_P(P)
     assert c[3] == 0.0 and np.abs(P @ c).max() < 1e-12
     np.testing.assert_allclose(np.linalg.norm(c[:3]), 1.0)
+
+
+def test_rq3_with_subnormal_entries_found_by_hypothesis():
+    M = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 5e-324, 5e-324]])
+    for method in ("givens", "qr"):
+        K, R = wc.rq3(M, method=method)
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-15)
+        np.testing.assert_allclose(K @ R, M, atol=1e-15)

@@ -251,3 +251,20 @@ def test_bad_cameras():
         wc.project(np.zeros((3, 3)), np.zeros((3, 4)), image_size=(4, 4), device="cpu")
     with pytest.raises(ValueError, match="image_size must be"):
         wc.project(np.zeros((3, 3)), np.stack([np.eye(3, 4)] * 2), image_size=np.ones((3, 2)), device="cpu")
+
+
+def test_out_reuses_buffers_and_checks_them():
+    rng = np.random.default_rng(8)
+    cam = wc.Camera.look_at([0, -5, 0], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 320, 240), 320, 240)
+    X1, X2 = rng.normal(size=(2, 10_000, 3))
+    first = wc.project(X1, cam, device="cpu")
+    uv_buffer = first.uv
+    again = wc.project(X2, cam, device="cpu", out=first)
+    assert again.uv is uv_buffer
+    fresh = wc.project(X2, cam, device="cpu")
+    np.testing.assert_array_equal(again.uv, fresh.uv)
+    np.testing.assert_array_equal(again.culled, fresh.culled)
+    with pytest.raises(ValueError, match="shapes"):
+        wc.project(X2[:10], cam, device="cpu", out=first)
+    with pytest.raises(TypeError, match="Projection"):
+        wc.project(X2, cam, device="cpu", out=np.zeros(3))

@@ -97,56 +97,61 @@ def body_hides(cam: CameraData, d: wp.vec3d, T: wp.float64) -> wp.bool:
 
 @wp.func
 def project_one(X: wp.vec4d, cam: CameraData):
-    """(u, v, depth, culled bits) of one homogeneous world point ``X = (x, y, z, T)``."""
-    zero = wp.float64(0.0)
+    """(u, v, depth, culled bits) of one homogeneous world point ``X = (x, y, z, T)``.
+
+    The common path has no data-dependent branch (Warp turns ``and``/``or`` into short-circuit branches, so
+    tests are combined as 0/1 integers with ``&``); non-finite values of any origin — NaN/inf input, the
+    principal plane (x3 = 0), overflow — are caught by one test at the end and handled off the hot path.
+    """
     T = X[3]
-    bits = wp.uint8(0)
-    u = 0.0
-    v = 0.0
-    z = 0.0
-    # x − x is 0 for finite x and NaN for NaN/inf: one branch-free test for the four components
-    finite = ((X[0] - X[0]) + (X[1] - X[1])) + ((X[2] - X[2]) + (T - T)) == zero
-    if not finite or (T == zero and X[0] == zero and X[1] == zero and X[2] == zero):
-        return 0.0, 0.0, 0.0, INVALID
     d = wp.vec3d(X[0], X[1], X[2]) - cam.C * T
     xd = cam.R * d
     # from here on float32: the camera-frame vector is exact to float64 rounding, so float32's relative
     # error (6e-8) now scales with the distance from the principal point in pixels, not with f
     x = wp.vec3(float(xd[0]), float(xd[1]), float(xd[2]))
     Tf = float(T)
+    bits = wp.uint8(0)
+    u = 0.0
+    v = 0.0
+    z = 0.0
     if cam.affine == 0:
         z = x[2]
         if Tf != 1.0 and Tf != 0.0:
             z = z / Tf
-        bits = wp.where(z <= 0.0, BEHIND, wp.uint8(0))
-        # x3 = 0 (the principal plane) gives inf/NaN here, which the finiteness tests below catch
         inv = 1.0 / x[2]
         xn = x[0] * inv
         yn = x[1] * inv
         u = cam.fx * xn + cam.skew * yn + cam.cx
         v = cam.fy * yn + cam.cy
+        bits = wp.where(z <= 0.0, BEHIND, wp.uint8(0))
     elif Tf != 0.0:
         x = x / Tf
         u = cam.fx * x[0] + cam.skew * x[1] + cam.cx
         v = cam.fy * x[1] + cam.cy
         z = x[2]
-        if z <= 0.0:
-            bits = BEHIND
+        bits = wp.where(z <= 0.0, BEHIND, wp.uint8(0))
     else:
         bits = OUTSIDE  # a direction has no finite image in an affine camera
-    # branch-free from here: whether a point is inside is data-dependent and would mispredict. (Warp turns
-    # `and`/`or` into short-circuit branches, so the tests are combined as 0/1 integers with `&`.)
+        if X[0] == wp.float64(0.0) and X[1] == wp.float64(0.0) and X[2] == wp.float64(0.0):
+            return 0.0, 0.0, 0.0, INVALID
     inside = (wp.where(u >= cam.u_lo, 1, 0) & wp.where(u < cam.u_hi, 1, 0)
               & wp.where(v >= cam.v_lo, 1, 0) & wp.where(v < cam.v_hi, 1, 0))
-    bits = bits | wp.where(inside == 1, wp.uint8(0), OUTSIDE)  # includes images at infinity (x3 = 0)
-    finite_uv = wp.where(wp.abs(u) <= FLT_MAX, 1, 0) & wp.where(wp.abs(v) <= FLT_MAX, 1, 0)
-    u = wp.where(finite_uv == 1, u, 0.0)
-    v = wp.where(finite_uv == 1, v, 0.0)
-    finite_z = wp.abs(z) <= FLT_MAX
-    z = wp.where(finite_z, z, 0.0)
-    bits = bits | wp.where(finite_z, wp.uint8(0), OUTSIDE)
+    bits = bits | wp.where(inside == 1, wp.uint8(0), OUTSIDE)
     clipped = wp.where(z < cam.near, 1, 0) | wp.where(z > cam.far, 1, 0)
     bits = bits | wp.where(clipped == 1 and Tf != 0.0, CLIPPED, wp.uint8(0))
+    # x − x is exactly 0 for finite x and NaN otherwise: one test for every non-finite value
+    if (u - u) + (v - v) + (z - z) != 0.0:
+        zero = wp.float64(0.0)
+        finite_in = ((X[0] - X[0]) + (X[1] - X[1])) + ((X[2] - X[2]) + (T - T)) == zero
+        if not finite_in or (T == zero and X[0] == zero and X[1] == zero and X[2] == zero):
+            return 0.0, 0.0, 0.0, INVALID
+        # the image is at infinity (principal plane) or overflows: off the sensor, outputs made finite
+        bits = bits | OUTSIDE
+        if not (wp.abs(u) <= FLT_MAX and wp.abs(v) <= FLT_MAX):
+            u = 0.0
+            v = 0.0
+        if not (wp.abs(z) <= FLT_MAX):
+            z = 0.0
     if cam.has_body != 0 and bits == wp.uint8(0):
         if body_hides(cam, d, T):
             bits = bits | BODY

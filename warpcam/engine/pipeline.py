@@ -37,6 +37,14 @@ COMPACT_BLOCK = 256  # points per compaction thread
 
 _initialised = False
 _WARMED: set = set()  # (point width, dtype) overloads of the CPU kernel already loaded
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """One long-lived pool per thread count: Warp CPU launches release the GIL, so slices run in parallel."""
+    if threads not in _POOLS:
+        _POOLS[threads] = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="warpcam")
+    return _POOLS[threads]
 
 
 def _init() -> None:
@@ -271,6 +279,20 @@ class _Buffers:
             self.depth = np.empty((m, n), np.float32)
             self.culled = np.empty((m, n), np.uint8)
 
+    def reuse(self, out: Projection) -> None:
+        """Write into a previous result's host arrays (saves allocating and first-touching fresh memory)."""
+        if not isinstance(out, Projection):
+            raise TypeError(f"out must be a Projection from an earlier call, got {type(out).__name__}")
+        arrays = (out.uv, out.depth, out.culled)
+        want = ((self.m, self.pts.n, 2), (self.m, self.pts.n), (self.m, self.pts.n))
+        dtypes = (np.float32, np.float32, np.uint8)
+        ok = all(isinstance(a, np.ndarray) and a.shape == w and a.dtype == t and a.flags.c_contiguous
+                 and a.flags.writeable for a, w, t in zip(arrays, want, dtypes, strict=True))
+        if self.on_device or not ok:
+            raise ValueError("out must be a Projection of host NumPy arrays with this call's shapes "
+                             f"(M, N) = ({self.m}, {self.pts.n})")
+        self.uv, self.depth, self.culled = arrays
+
     def points(self, s: int, e: int) -> wp.array:
         if self.on_device:
             return self.pts.device_array[s:e]
@@ -329,6 +351,7 @@ def project(
     chunk_size: int | None = None,
     threads: int | None = None,
     progress: bool = False,
+    out: Projection | None = None,
 ) -> Projection | CompactProjection:
     """Project and cull points (w = 1) and directions (w = 0) through one or many cameras.
 
@@ -366,6 +389,9 @@ def project(
         CPU threads (default: all cores).
     progress : bool
         Show a progress bar over chunks.
+    out : Projection, optional
+        An earlier dense CPU result with the same (M, N): its arrays are overwritten instead of
+        allocating new ones (for loops over frames; fresh memory costs a page fault per 4 KiB).
 
     Returns
     -------
@@ -392,17 +418,17 @@ def project(
             raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
         chunk = int(chunk_size)
     buf = _Buffers(pts, m, dev)
+    if out is not None:
+        if compact:
+            raise ValueError("out is for dense results; compact=True allocates its own")
+        buf.reuse(out)
     chunks = _chunks(n, chunk)
     cams = wp.array(cams_host, dtype=_k.CameraData, device=dev) if m else None
 
     if m and n:
-        pool = ThreadPoolExecutor(max_workers=threads) if dev == "cpu" and threads > 1 else None
-        try:
-            for s, e in _progress(chunks, progress, "project"):
-                _project_chunk(buf, cams, s, e, dev, pool, threads)
-        finally:
-            if pool is not None:
-                pool.shutdown()
+        pool = _pool(threads) if dev == "cpu" and threads > 1 else None
+        for s, e in _progress(chunks, progress, "project"):
+            _project_chunk(buf, cams, s, e, dev, pool, threads)
 
     depth_images = None
     if zbuffer and m and n:

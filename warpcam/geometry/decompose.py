@@ -40,9 +40,11 @@ def P_from_KRC(K, R, C) -> np.ndarray:
 
 def _givens_zero(a_keep: float, a_zero: float) -> tuple[float, float]:
     """(c, s) with ``c·a_zero + s·a_keep = 0`` as in the seed's Appendix C / HZ A4.1.1."""
-    r = np.hypot(a_keep, a_zero)
-    if r == 0.0:
+    scale = max(abs(a_keep), abs(a_zero))
+    if scale == 0.0:
         return 1.0, 0.0
+    a_keep, a_zero = a_keep / scale, a_zero / scale  # exact unit rotations for subnormal entries too
+    r = np.hypot(a_keep, a_zero)
     return -a_keep / r, a_zero / r
 
 
