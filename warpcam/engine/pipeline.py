@@ -400,6 +400,32 @@ def project(
     pts = points_in(points)
     specs = camera_specs(cameras, image_size)
     dev = resolve_device(device, pts.device)
+    stream = _caller_stream(points, pts.kind, dev)
+    if stream is not None:  # work on the caller's framework stream: ordered with its producers and consumers
+        with wp.ScopedStream(stream):
+            return _project(pts, specs, dev, near, far, margin_px, body, body_tol, zbuffer, return_depth_image,
+                            compact, chunk_size, threads, progress, out)
+    return _project(pts, specs, dev, near, far, margin_px, body, body_tol, zbuffer, return_depth_image,
+                    compact, chunk_size, threads, progress, out)
+
+
+def _caller_stream(points, kind: str, dev: str):
+    """The current PyTorch or CuPy stream of a device input, as a Warp stream (None otherwise)."""
+    if dev == "cpu" or kind not in ("torch", "cupy"):
+        return None
+    if kind == "torch":
+        import torch
+
+        if points.device.type != "cuda":
+            return None
+        return wp.stream_from_torch(torch.cuda.current_stream(points.device))
+    import cupy
+
+    return wp.Stream(dev, cuda_stream=cupy.cuda.get_current_stream().ptr)
+
+
+def _project(pts, specs, dev, near, far, margin_px, body, body_tol, zbuffer, return_depth_image, compact,
+             chunk_size, threads, progress, out):
     if not isinstance(zbuffer, bool) or not isinstance(compact, bool):
         raise TypeError("zbuffer and compact must be bool")
     if return_depth_image and not zbuffer:
