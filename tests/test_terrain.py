@@ -1,0 +1,105 @@
+"""Terrain: height maps, placement on a plane and a sphere, z-buffered rendering and the limb."""
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+
+import warpcam as wc
+from warpcam.terrain import heightmap_from_image, lunar_heightmap, render_terrain, terrain_on_plane, terrain_on_sphere
+
+
+def test_plane_points_and_normals_of_a_tilted_plane():
+    rows, cols = 20, 30
+    r, c = np.mgrid[0:rows, 0:cols]
+    h = 0.5 * c + 0.25 * r  # z = 0.5 x/s... with spacing s = 2: dz/dx = 0.25, dz/dy = −0.125
+    t = terrain_on_plane(h, spacing_m=2.0)
+    np.testing.assert_allclose(t.points[cols + 1], [2.0, -2.0, 0.75])
+    n_expected = np.array([-0.25, 0.125, 1.0]) / np.linalg.norm([-0.25, 0.125, 1.0])
+    np.testing.assert_allclose(t.normals, np.broadcast_to(n_expected, t.normals.shape), atol=1e-12)
+
+
+def test_sphere_with_flat_height_is_the_sphere():
+    t = terrain_on_sphere(np.zeros((11, 13)), 1737.4e3, center=[1.0, 2.0, 3.0], lat_deg=(-5, 5), lon_deg=(10, 20))
+    rel = t.points - [1.0, 2.0, 3.0]
+    np.testing.assert_allclose(np.linalg.norm(rel, axis=1), 1737.4e3, rtol=1e-12)
+    np.testing.assert_allclose(t.normals, rel / 1737.4e3, atol=1e-9)
+    lat = np.degrees(np.arcsin(rel[:, 2] / 1737.4e3))
+    assert lat[0] == pytest.approx(5.0) and lat[-1] == pytest.approx(-5.0)  # row 0 is the northern edge
+
+
+def test_render_depth_is_the_zbuffer_of_the_reference_projection():
+    h = lunar_heightmap(96, seed=3, craters=20)
+    t = terrain_on_plane(h, spacing_m=10.0, height_scale_m=300.0)
+    cam = wc.Camera.look_at([480, -1400, 700], [480, -480, 0], [0, 0, 1], wc.K_from_fov(55, 160, 120), 160, 120)
+    img = render_terrain(t, cam, [0.3, 0.2, 1.0])
+    uv = wc.project_points(cam.P, t.points)
+    depth = wc.depth_from_P(cam.P, t.points)
+    inside = (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < 160) & (uv[:, 1] >= 0) & (uv[:, 1] < 120)
+    edge = np.min(np.abs(np.stack([uv[:, 0], uv[:, 0] - 160, uv[:, 1], uv[:, 1] - 120])), axis=0)
+    assert np.all(edge[inside] > 1e-4)
+    idx = np.nonzero(inside)[0]
+    pix = np.floor(uv[idx]).astype(int)
+    flat = pix[:, 1] * 160 + pix[:, 0]
+    expect = np.full(160 * 120, np.inf)
+    np.minimum.at(expect, flat, depth[idx])
+    # a point within 1e-4 px of a pixel border may land either side in float32: leave its 3 × 3 block out
+    near_border = np.any(np.abs(uv[idx] - np.round(uv[idx])) < 1e-4, axis=1)
+    sure = np.ones((120, 160), bool)
+    for x, y in pix[near_border]:
+        sure[max(y - 1, 0):y + 2, max(x - 1, 0):x + 2] = False
+    assert sure.mean() > 0.9
+    np.testing.assert_allclose(img.depth[sure], expect.reshape(120, 160)[sure], rtol=1e-6)
+    # shading: Lambert of the winning point
+    hit = img.point_index >= 0
+    s = np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])
+    np.testing.assert_allclose(img.shaded[hit], 0.12 * np.clip(t.normals[img.point_index[hit]] @ s, 0, None),
+                               rtol=1e-6)
+    assert np.isinf(img.depth[~hit]).all() and (img.shaded[~hit] == 0).all()
+
+
+def test_limb_hides_the_far_side():
+    R = 1737.4e3
+    t = terrain_on_sphere(np.zeros((90, 180)), R, lat_deg=(-89, 89), lon_deg=(-179, 179))
+    C = np.array([R + 100e3, 0.0, 0.0])
+    cam = wc.Camera.look_at(C, [0.0, 0.0, 0.0], [0, 0, 1], wc.K_from_fov(170, 512, 512), 512, 512)
+    body = wc.Ellipsoid.sphere([0, 0, 0], R)
+    r = wc.project(t.points, cam, device="cpu", body=body)
+    visible = r.visible[0]
+    facing = np.einsum("ij,ij->i", t.normals, C - t.points) > 0
+    assert visible.any() and not np.any(visible & ~facing)  # nothing on the far side is seen
+    in_view = (r.culled[0] & (wc.CULL_BITS["outside"] | wc.CULL_BITS["behind"])) == 0
+    assert np.all(visible[in_view & facing] | (np.abs(np.einsum("ij,ij->i", t.normals, C - t.points)) < 1e3)[
+        in_view & facing])
+
+
+def test_heightmap_16bit_png_round_trip(tmp_path):
+    data = (np.arange(40 * 30, dtype=np.uint32).reshape(30, 40) * 53 % 65536).astype(np.uint16)
+    path = tmp_path / "h.png"
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), oiio.ImageSpec(40, 30, 1, "uint16"))
+    out.write_image(data[..., None])
+    out.close()
+    h = heightmap_from_image(path)
+    np.testing.assert_array_equal(h, data / 65535.0)
+
+
+def test_heightmap_errors(tmp_path):
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"not a png")
+    with pytest.raises(ValueError, match="cannot read height map"):
+        heightmap_from_image(bad)
+    with pytest.raises(ValueError, match="cannot read height map"):
+        heightmap_from_image(tmp_path / "missing.exr")
+    with pytest.raises(ValueError, match="2-D grid"):
+        terrain_on_plane(np.zeros(5), 1.0)
+    with pytest.raises(ValueError, match="spacing_m"):
+        terrain_on_plane(np.zeros((3, 3)), 0.0)
+
+
+def test_lunar_heightmap_is_deterministic_and_cratered():
+    a = lunar_heightmap(128, seed=7, craters=50)
+    b = lunar_heightmap(128, seed=7, craters=50)
+    np.testing.assert_array_equal(a, b)
+    flat = lunar_heightmap(128, seed=7, craters=0)
+    assert a.min() < flat.min() - 0.05  # bowls go deeper than the noise
+    assert a.shape == (128, 128) and np.all(np.isfinite(a))

@@ -1,0 +1,92 @@
+"""Height maps: read from any image OpenImageIO opens, or made procedurally (fractal noise with craters)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def heightmap_from_image(path, channel: int = 0) -> np.ndarray:
+    """(H, W) float64 height map from an image file (16-bit PNG/TIFF, EXR, ...), via OpenImageIO.
+
+    Integer images are scaled to [0, 1] by their type's range; float images are returned as stored.
+    Rows start at the top of the image (OIIO's order).
+
+    Raises
+    ------
+    ValueError
+        If the file cannot be read, or ``channel`` is not in the image.
+    """
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise ValueError(f"cannot read height map {path}: {oiio.geterror() or 'unreadable image'}")
+    try:
+        spec = inp.spec()
+        if not 0 <= channel < spec.nchannels:
+            raise ValueError(f"height map {path} has {spec.nchannels} channel(s); channel {channel} does not exist")
+        fmt = spec.format.basetype
+        native = {oiio.UINT8: np.uint8, oiio.UINT16: np.uint16, oiio.UINT32: np.uint32}.get(fmt)
+        pixels = inp.read_image(0, 0, channel, channel + 1, "uint16" if native is np.uint16 else
+                                ("uint8" if native is np.uint8 else "float"))
+        if pixels is None:
+            raise ValueError(f"cannot read height map {path}: {inp.geterror()}")
+    finally:
+        inp.close()
+    a = np.asarray(pixels)[..., 0]
+    if a.dtype.kind == "u":
+        return a.astype(np.float64) / np.iinfo(a.dtype).max
+    a = a.astype(np.float64)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"height map {path} contains NaN or inf")
+    return a
+
+
+def _fractal_noise(size: int, beta: float, rng: np.random.Generator) -> np.ndarray:
+    """Periodic fractal (1/f^β power spectrum) noise of shape (size, size), zero mean, unit std."""
+    f = np.fft.fftfreq(size)
+    fr = np.hypot(*np.meshgrid(f, f, indexing="ij"))
+    fr[0, 0] = np.inf
+    spectrum = (rng.normal(size=(size, size)) + 1j * rng.normal(size=(size, size))) * fr ** (-beta / 2)
+    noise = np.fft.ifft2(spectrum).real
+    return (noise - noise.mean()) / noise.std()
+
+
+def lunar_heightmap(size: int = 1024, *, seed: int = 0, craters: int = 400, roughness: float = 0.08,
+                    beta: float = 3.2, min_radius_px: float = 2.0, max_radius_px: float | None = None) -> np.ndarray:
+    """(size, size) procedural lunar height map in units of the largest crater's radius.
+
+    Fractal noise (power spectrum 1/f^β) plus craters with a power-law size–frequency distribution
+    (N(>r) ∝ r⁻²): each a parabolic bowl of depth 0.2 r with a raised rim falling off outside (a simple
+    fresh-crater profile), later craters overprinting earlier ones.
+    """
+    if not isinstance(size, (int, np.integer)) or size < 8:
+        raise ValueError(f"size must be an integer ≥ 8, got {size!r}")
+    if craters < 0:
+        raise ValueError(f"craters must be non-negative, got {craters}")
+    rng = np.random.default_rng(seed)
+    r_max = max_radius_px or size / 8
+    h = roughness * r_max * _fractal_noise(size, beta, rng) * 0.1
+    # radii from N(>r) ∝ r^-2 between min and max: inverse CDF
+    u = rng.uniform(size=craters)
+    radii = min_radius_px / np.sqrt(1 - u * (1 - (min_radius_px / r_max) ** 2))
+    centres = rng.uniform(0, size, (craters, 2))
+    yy, xx = np.mgrid[0:size, 0:size]
+    for (cy, cx), r in zip(centres, radii[np.argsort(-radii)], strict=True):
+        lo_y, hi_y = int(max(cy - 2 * r, 0)), int(min(cy + 2 * r + 1, size))
+        lo_x, hi_x = int(max(cx - 2 * r, 0)), int(min(cx + 2 * r + 1, size))
+        if lo_y >= hi_y or lo_x >= hi_x:
+            continue
+        d = np.hypot(yy[lo_y:hi_y, lo_x:hi_x] - cy, xx[lo_y:hi_y, lo_x:hi_x] - cx) / r
+        bowl = 0.2 * r * (d ** 2 - 1)  # floor at −0.2 r, rim at d = 1
+        rim = 0.04 * r * np.exp(-((d - 1) / 0.35) ** 2)
+        profile = np.where(d < 1, bowl + 0.04 * r * np.exp(-((d - 1) / 0.15) ** 2), rim)
+        inside = d < 2
+        patch = h[lo_y:hi_y, lo_x:hi_x]
+        # inside the rim the crater replaces the old surface (blended toward the rim); outside it adds ejecta
+        w = np.clip(1.5 - d, 0, 1)
+        patch[inside] = (1 - w[inside]) * patch[inside] + w[inside] * patch[inside].mean() + profile[inside]
+    return h / r_max
