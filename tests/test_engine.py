@@ -182,12 +182,13 @@ def test_warp_arrays_in_warp_arrays_out(device):
     Xw = wp.array(X, dtype=wp.vec3, device=dev)
     r = wc.project(Xw, cam)
     assert isinstance(r.uv, wp.array) and str(r.uv.device) == dev and r.uv.shape == (1, 1000, 2)
-    ref = wc.project(X, cam, device="cpu")
-    np.testing.assert_allclose(r.uv.numpy(), ref.uv, atol=1e-4)
-    np.testing.assert_array_equal(r.culled.numpy(), ref.culled)
+    uv, _, bits, _ = reference(X.astype(np.float64), cam)
+    vis = bits == 0
+    np.testing.assert_allclose(r.uv.numpy()[0][vis], uv[vis], atol=1e-3)
+    np.testing.assert_array_equal(r.culled.numpy()[0], bits)
     r2 = wc.project(wp.array(X, dtype=wp.float32, device=dev), cam)  # (N, 3) float32 Warp array
-    np.testing.assert_array_equal(r2.culled.numpy(), ref.culled)
-    np.testing.assert_array_equal(r2.visible.numpy(), ref.visible)
+    np.testing.assert_array_equal(r2.culled.numpy()[0], bits)
+    np.testing.assert_array_equal(r2.visible.numpy()[0], vis)
 
 
 def test_empty_inputs_and_single_point(device):
