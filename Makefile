@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint install clean bench
+.PHONY: demo test lint install clean bench addon
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (bpy wheels exist for Python 3.11 only)"; exit 1; }
@@ -28,5 +28,9 @@ test: $(STAMP) lint
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 
+addon: $(STAMP)
+	$(PY) blender_addon/build_zip.py
+	$(PY) blender_addon/build_zip.py --legacy
+
 clean:
-	rm -rf $(VENV) out .pytest_cache .hypothesis
+	rm -rf $(VENV) out dist .pytest_cache .hypothesis

@@ -13,6 +13,13 @@ from .anatomy import (
     project_points,
     vanishing_points_from_P,
 )
+from .blender import (
+    BlenderCameraParams,
+    blender_from_camera,
+    blender_params_from_dict,
+    blender_params_to_dict,
+    camera_from_blender,
+)
 from .bodies import MOON, WGS84, Ellipsoid, geodetic_to_ecef, line_of_sight_blocked
 from .camera import (
     Camera,
@@ -31,6 +38,7 @@ from .rotations import R_axis, R_from_euler, euler_from_R
 __all__ = [
     "MOON",
     "WGS84",
+    "BlenderCameraParams",
     "Camera",
     "Ellipsoid",
     "FieldOfView",
@@ -46,6 +54,10 @@ __all__ = [
     "R_from_euler",
     "as_K",
     "axis_planes_from_P",
+    "blender_from_camera",
+    "blender_params_from_dict",
+    "blender_params_to_dict",
+    "camera_from_blender",
     "center_from_P",
     "depth_from_P",
     "euler_from_R",

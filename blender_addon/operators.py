@@ -1,0 +1,157 @@
+"""Operators: File › Export / Import › Camera matrices (.json). They read properties, call, and report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
+from bpy_extras.io_utils import ExportHelper, ImportHelper
+
+from . import scene_io
+from ._deps import camera, cameras_json
+
+CAMERA_SETS = (
+    ("ACTIVE", "Active", "The active object if it is a camera, else the scene camera"),
+    ("SELECTED", "Selected", "Every selected camera"),
+    ("ALL", "All", "Every camera in the scene"),
+)
+FRAME_SETS = (
+    ("CURRENT", "Current frame", "Only the current frame"),
+    ("RANGE", "Frame range", "Every frame of a range, each through the evaluated depsgraph"),
+)
+
+
+def cameras_to_export(context, which: str) -> list:
+    """Camera objects of the scene for ``which`` in ``'ACTIVE' | 'SELECTED' | 'ALL'``, sorted by name."""
+    view_layer = context.view_layer
+    if which == "ACTIVE":
+        active = view_layer.objects.active
+        obj = active if active is not None and active.type == "CAMERA" else context.scene.camera
+        objects = [] if obj is None else [obj]
+    elif which == "SELECTED":
+        objects = [o for o in view_layer.objects if o.type == "CAMERA" and o.select_get(view_layer=view_layer)]
+    elif which == "ALL":
+        objects = [o for o in context.scene.objects if o.type == "CAMERA"]
+    else:
+        raise ValueError(f"cameras must be one of {[c[0] for c in CAMERA_SETS]}, got {which!r}")
+    if not objects:
+        raise ValueError(f"no camera to export ({which.lower()})")
+    return sorted(objects, key=lambda o: o.name)
+
+
+def export_cameras(context, filepath, which="ACTIVE", frames=None, write_npz=False) -> tuple[list, list[Path]]:
+    """Write the chosen cameras (over ``frames`` or at the current frame); returns the records and paths."""
+    records = scene_io.records_from_scene(context, cameras_to_export(context, which), frames)
+    paths = [cameras_json.write_cameras_json(filepath, records)]
+    if write_npz:
+        paths.append(cameras_json.write_cameras_npz(Path(filepath).with_suffix(".npz"), records))
+    return records, paths
+
+
+def records_from_file(filepath, width=1920, height=1080, name="Camera") -> list:
+    """Records of a ``warpcam.cameras/1`` JSON, or of a bare finite 3×4 P (``.txt``/``.npy``) of the given size."""
+    path = Path(filepath)
+    if path.suffix.lower() == ".json":
+        return cameras_json.read_cameras_json(path)
+    P = cameras_json.P_from_file(path)
+    return [cameras_json.CameraRecord(camera.Camera.from_P(P, width, height, name))]
+
+
+def import_cameras(context, filepath, width=1920, height=1080, name="Camera") -> tuple[list, float, list[str]]:
+    """Read, convert (everything checked first: a bad file leaves the scene untouched), then create/update.
+
+    Returns the camera objects, the largest residual in pixels and notes for the user.
+    """
+    plan, residual = scene_io.plan_import(records_from_file(filepath, width, height, name))
+    objects, notes = scene_io.apply_import(context.scene, plan)
+    return objects, residual, notes
+
+
+class WARPCAM_OT_export_cameras(bpy.types.Operator, ExportHelper):  # noqa: N801  (Blender requires PREFIX_OT_name)
+    """Export camera matrices K, R, C, P (warpcam.cameras/1 JSON)"""
+
+    bl_idname = "warpcam.export_cameras"
+    bl_label = "Export Camera Matrices"
+    bl_options = {"REGISTER"}  # noqa: RUF012  (Blender reads a plain set)
+
+    filename_ext = ".json"
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+    cameras: EnumProperty(name="Cameras", items=CAMERA_SETS, default="ACTIVE")
+    frames: EnumProperty(name="Frames", items=FRAME_SETS, default="CURRENT")
+    use_scene_range: BoolProperty(name="Scene Range", description="Use the scene's frame range", default=True)
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=250)
+    write_npz: BoolProperty(name="Also .npz", description="Write stacked NumPy arrays next to the JSON",
+                            default=False)
+
+    def execute(self, context):
+        scene = context.scene
+        frames = None
+        if self.frames == "RANGE":
+            start, end = ((scene.frame_start, scene.frame_end) if self.use_scene_range
+                          else (self.frame_start, self.frame_end))
+            if end < start:
+                self.report({"ERROR"}, f"frame range {start}-{end} is empty")
+                return {"CANCELLED"}
+            frames = range(start, end + 1)
+        try:
+            records, paths = export_cameras(context, self.filepath, self.cameras, frames, self.write_npz)
+        except (ValueError, OSError) as exc:
+            self.report({"ERROR"}, f"warpcam export failed: {exc}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Exported {len(records)} camera matrices to {', '.join(map(str, paths))}")
+        return {"FINISHED"}
+
+
+class WARPCAM_OT_import_cameras(bpy.types.Operator, ImportHelper):  # noqa: N801  (Blender requires PREFIX_OT_name)
+    """Import cameras from a warpcam.cameras/1 JSON or a bare 3×4 P (.txt, .npy)"""
+
+    bl_idname = "warpcam.import_cameras"
+    bl_label = "Import Camera Matrices"
+    bl_options = {"REGISTER", "UNDO"}  # noqa: RUF012  (Blender reads a plain set)
+
+    filename_ext = ".json"
+    filter_glob: StringProperty(default="*.json;*.txt;*.npy", options={"HIDDEN"})
+    width: IntProperty(name="Width", description="Image width of a bare P (px)", default=1920, min=4, max=65536)
+    height: IntProperty(name="Height", description="Image height of a bare P (px)", default=1080, min=4, max=65536)
+    camera_name: StringProperty(name="Name", description="Camera name for a bare P", default="Camera")
+
+    def execute(self, context):
+        try:
+            objects, residual, notes = import_cameras(context, self.filepath, self.width, self.height,
+                                                      self.camera_name)
+        except (ValueError, TypeError, OSError) as exc:
+            self.report({"ERROR"}, f"warpcam import failed, scene unchanged: {exc}")
+            return {"CANCELLED"}
+        for note in notes:
+            self.report({"WARNING"}, note)
+        level = {"WARNING"} if residual > 0 else {"INFO"}
+        self.report(level, f"Imported {len(objects)} camera(s); largest residual {residual:.3g} px "
+                           "(Blender has no skew)")
+        return {"FINISHED"}
+
+
+def _menu_export(self, context):
+    self.layout.operator(WARPCAM_OT_export_cameras.bl_idname, text="Camera matrices (.json)")
+
+
+def _menu_import(self, context):
+    self.layout.operator(WARPCAM_OT_import_cameras.bl_idname, text="Camera matrices (.json)")
+
+
+CLASSES = (WARPCAM_OT_export_cameras, WARPCAM_OT_import_cameras)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.TOPBAR_MT_file_export.append(_menu_export)
+    bpy.types.TOPBAR_MT_file_import.append(_menu_import)
+
+
+def unregister():
+    bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
+    bpy.types.TOPBAR_MT_file_export.remove(_menu_export)
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

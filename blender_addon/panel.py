@@ -1,0 +1,62 @@
+"""Properties › Camera data › warpcam: the live K, R, C, P, FOV and principal point of the camera."""
+
+from __future__ import annotations
+
+import bpy
+
+from . import scene_io
+from ._deps import camera
+
+
+def format_rows(M, precision: int = 6) -> list[str]:
+    """One string per row of a 1-D or 2-D array, fixed width, for panel labels."""
+    rows = [M] if getattr(M, "ndim", 2) == 1 else M
+    return ["  ".join(f"{x: .{precision}g}".rjust(precision + 7) for x in row) for row in rows]
+
+
+class WARPCAM_PT_camera_matrices(bpy.types.Panel):  # noqa: N801  (Blender requires PREFIX_OT_name)
+    """warpcam camera matrices of the active camera (pixel origin top-left, centres at +0.5)"""
+
+    bl_label = "warpcam Camera Matrix"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "data"
+    bl_options = {"DEFAULT_CLOSED"}  # noqa: RUF012  (Blender reads a plain set)
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.object
+        return obj is not None and obj.type == "CAMERA"
+
+    def draw(self, context):
+        layout = self.layout
+        try:
+            cam = scene_io.camera_from_bpy(context.scene, context.object)
+        except ValueError as exc:
+            layout.label(text=str(exc), icon="ERROR")
+            return
+        col = layout.column(align=True)
+        col.label(text=f"{cam.width} × {cam.height} px, pixel centres at +0.5")
+        for title, M in (("K", cam.K), ("R (world → camera)", cam.R), ("C (centre)", cam.C), ("P", cam.P)):
+            box = layout.box()
+            box.label(text=title)
+            for row in format_rows(M):
+                box.label(text=row)
+        cx, cy = cam.K[0, 2], cam.K[1, 2]
+        layout.label(text=f"principal point ({cx:.4f}, {cy:.4f}) px")
+        if isinstance(cam, camera.Camera):
+            fov = cam.fov_deg
+            layout.label(text=f"FOV h {fov.horizontal:.4f}°  v {fov.vertical:.4f}°  d {fov.diagonal:.4f}°")
+        else:
+            layout.label(text=f"orthographic: {cam.K[0, 0]:.6g} px per unit (x), {cam.K[1, 1]:.6g} (y)")
+        row = layout.row()
+        row.operator("warpcam.export_cameras", text="Export…", icon="EXPORT")
+        row.operator("warpcam.import_cameras", text="Import…", icon="IMPORT")
+
+
+def register():
+    bpy.utils.register_class(WARPCAM_PT_camera_matrices)
+
+
+def unregister():
+    bpy.utils.unregister_class(WARPCAM_PT_camera_matrices)

@@ -1,0 +1,384 @@
+"""The add-on against Blender itself: every camera is checked with Blender's own ``world_to_camera_view``.
+
+``world_to_camera_view`` (bpy_extras) gives normalised (x, y) with the origin bottom-left; in warpcam's
+pixels ``u = x·W``, ``v = (1 − y)·H``. mathutils works in float32, hence the 0.02 px tolerance (the
+measured errors are below 1e-3 px).
+"""
+
+import importlib.util
+import itertools
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Vector
+
+import warpcam as wc
+from warpcam.geometry.blender import BlenderCameraParams, blender_from_camera, camera_from_blender
+from warpcam.io.cameras_json import CameraRecord, read_cameras_json
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import blender_addon  # noqa: E402
+from blender_addon import operators, scene_io  # noqa: E402
+
+pytestmark = pytest.mark.blender
+TOL_PX = 0.02
+
+
+@pytest.fixture
+def scene():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    return bpy.context.scene
+
+
+def add_camera(scene, name="Cam", location=(1.0, -8.0, 2.0), rotation=(1.3, 0.1, 0.3), scale=(2.0, 2.0, 2.0)):
+    obj = bpy.data.objects.new(name, bpy.data.cameras.new(name))
+    scene.collection.objects.link(obj)
+    obj.location, obj.rotation_euler, obj.scale = location, rotation, scale
+    bpy.context.view_layer.update()
+    return obj
+
+
+def points_in_front(cam, n=40, seed=0):
+    """World points spread over (and beyond) the view, 2–30 units in front (depth along +z_cam)."""
+    rng = np.random.default_rng(seed)
+    uv = rng.uniform(-0.2, 1.2, (n, 2)) * [cam.width, cam.height]
+    depth = rng.uniform(2.0, 30.0, n)
+    if isinstance(cam, wc.OrthographicCamera):
+        K = cam.K
+        y = (uv[:, 1] - K[1, 2]) / K[1, 1]
+        xc = np.column_stack([(uv[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0], y, depth])
+    else:
+        rays = np.linalg.solve(cam.K, np.column_stack([uv, np.ones(n)]).T).T
+        xc = rays * depth[:, None]
+    return xc @ cam.R + cam.C
+
+
+def project(cam, X):
+    """warpcam pixels: P X for a finite camera, the affine P for an orthographic one."""
+    return wc.project_points(cam.P, X)
+
+
+def oracle(scene, obj, X, width, height):
+    """Blender's pixels of world points X (N, 3) through camera object ``obj``."""
+    out = []
+    for x in X:
+        ndc = world_to_camera_view(scene, obj, Vector(x.tolist()))
+        assert ndc.z > 0
+        out.append((ndc.x * width, (1.0 - ndc.y) * height))
+    return np.array(out)
+
+
+def max_error(scene, obj, cam, seed=0):
+    X = points_in_front(cam, seed=seed)
+    return np.abs(project(cam, X) - oracle(scene, obj, X, cam.width, cam.height)).max()
+
+
+MATRIX = list(itertools.product(
+    ["AUTO", "HORIZONTAL", "VERTICAL"],
+    [(1920, 1080), (1080, 1920)],
+    [(0.0, 0.0), (0.1, -0.07)],
+    [(1.0, 1.0), (2.0, 1.5)],
+    [100, 50],
+    ["PERSP", "ORTHO"],
+))
+
+
+def configure(scene, obj, fit, res, shift, aspect, pct, kind):
+    cam, render = obj.data, scene.render
+    cam.sensor_fit, cam.type, cam.lens, cam.ortho_scale = fit, kind, 35.0, 7.0
+    cam.sensor_width, cam.sensor_height = 36.0, 20.0
+    cam.shift_x, cam.shift_y = shift
+    render.resolution_x, render.resolution_y = res
+    render.pixel_aspect_x, render.pixel_aspect_y = aspect
+    render.resolution_percentage = pct
+
+
+@pytest.mark.parametrize(("fit", "res", "shift", "aspect", "pct", "kind"), MATRIX,
+                         ids=["-".join(map(str, m)).replace(" ", "") for m in MATRIX])
+def test_matrix_against_world_to_camera_view(scene, fit, res, shift, aspect, pct, kind):
+    obj = add_camera(scene)
+    configure(scene, obj, fit, res, shift, aspect, pct, kind)
+    cam = scene_io.camera_from_bpy(scene, obj)
+    assert isinstance(cam, wc.OrthographicCamera if kind == "ORTHO" else wc.Camera)
+    assert (cam.width, cam.height) == (res[0] * pct // 100, res[1] * pct // 100)
+    assert max_error(scene, obj, cam) < TOL_PX
+
+
+def test_params_read_from_bpy(scene):
+    obj = add_camera(scene)
+    configure(scene, obj, "VERTICAL", (1080, 1920), (0.1, -0.07), (2.0, 1.5), 50, "PERSP")
+    p = scene_io.params_from_bpy(scene, obj)
+    assert (p.sensor_fit, p.type, p.resolution_x, p.resolution_y, p.resolution_percentage) == (
+        "VERTICAL", "PERSP", 1080, 1920, 50)
+    assert (p.lens_mm, p.sensor_height_mm, p.pixel_aspect_x, p.pixel_aspect_y) == (35.0, 20.0, 2.0, 1.5)
+    np.testing.assert_allclose(p.matrix_world, np.array(obj.matrix_world), rtol=0, atol=0)
+    cam = camera_from_blender(p)
+    R, C = cam.R, cam.C
+    np.testing.assert_allclose(C, obj.location, atol=1e-6)
+    # the principal axis is the object's local −Z in the world
+    minus_z = np.array(obj.matrix_world.to_3x3().normalized() @ Vector((0, 0, -1)))
+    np.testing.assert_allclose(R[2], minus_z, atol=1e-6)
+
+
+def test_not_a_camera(scene):
+    empty = bpy.data.objects.new("Empty", None)
+    scene.collection.objects.link(empty)
+    with pytest.raises(ValueError, match="'Empty' is not a camera object"):
+        scene_io.params_from_bpy(scene, empty)
+    pano = add_camera(scene, "Pano")
+    pano.data.type = "PANO"
+    with pytest.raises(ValueError, match="panoramic camera has no K"):
+        scene_io.params_from_bpy(scene, pano)
+
+
+def animate(scene, obj):
+    """Keyframed orbit: location, rotation, lens and shift change over frames 1–50."""
+    for frame, (loc, rot, lens, shift) in {
+        1: ((0.0, -10.0, 2.0), (1.4, 0.0, 0.0), 30.0, 0.0),
+        25: ((7.0, -7.0, 4.0), (1.2, 0.1, 0.8), 55.0, 0.12),
+        50: ((10.0, 0.0, 3.0), (1.3, -0.1, 1.57), 80.0, -0.05),
+    }.items():
+        obj.location, obj.rotation_euler, obj.data.lens, obj.data.shift_x = loc, rot, lens, shift
+        obj.keyframe_insert("location", frame=frame)
+        obj.keyframe_insert("rotation_euler", frame=frame)
+        obj.data.keyframe_insert("lens", frame=frame)
+        obj.data.keyframe_insert("shift_x", frame=frame)
+    scene.frame_start, scene.frame_end = 1, 50
+    scene.frame_set(10)
+
+
+def test_animated_camera_50_frames(scene):
+    obj = add_camera(scene, scale=(1.0, 1.0, 1.0))
+    configure(scene, obj, "AUTO", (1280, 720), (0.0, 0.03), (1.0, 1.0), 100, "PERSP")
+    animate(scene, obj)
+    records = scene_io.records_from_scene(bpy.context, [obj], range(1, 51))
+    assert scene.frame_current == 10                                        # restored
+    assert [r.frame for r in records] == list(range(1, 51))
+    assert len({round(r.camera.K[0, 0], 6) for r in records}) == 50         # lens animated every frame
+    assert len({tuple(np.round(r.camera.C, 6)) for r in records}) == 50
+    for rec in records:
+        scene.frame_set(rec.frame)
+        assert max_error(scene, obj, rec.camera, seed=rec.frame) < TOL_PX
+    scene.frame_set(10)
+
+
+def test_import_round_trip_matrix(scene):
+    """Params read from Blender → a new Blender camera (apply_import) → the same pixels."""
+    src = add_camera(scene, "Src")
+    for case in MATRIX[::5]:
+        configure(scene, src, *case)
+        params = scene_io.params_from_bpy(scene, src)
+        cam = camera_from_blender(params, "Copy")
+        plan, residual = scene_io.plan_import([CameraRecord(cam, None, params)])
+        (obj,), notes = scene_io.apply_import(scene, plan)
+        assert obj.name == "Copy" and residual == 0.0 and notes == []
+        assert max_error(scene, obj, cam) < TOL_PX
+        assert max_error(scene, obj, scene_io.camera_from_bpy(scene, obj)) < TOL_PX
+
+
+@pytest.mark.parametrize("orthographic", [False, True])
+def test_warpcam_camera_into_blender(scene, orthographic):
+    """A K Blender's UI never makes directly (fx ≠ fy, off-centre, portrait) goes in through blender_from_camera."""
+    K = wc.K_from_params(2100.0, 1700.0, 333.0, 1111.0) if not orthographic else wc.K_from_params(90, 120, 250, 700)
+    cls = wc.OrthographicCamera if orthographic else wc.Camera
+    cam = cls(K, wc.R_from_euler([0.4, -0.3, 1.2], "ZYX"), [3.0, -2.0, 5.0], 720, 1280, "W")
+    plan, residual = scene_io.plan_import([CameraRecord(cam)])
+    (obj,), _ = scene_io.apply_import(scene, plan)
+    assert residual == 0.0
+    assert max_error(scene, obj, cam) < TOL_PX
+
+
+def test_skewed_camera_residual_bounds_blender_error(scene):
+    K = wc.K_from_params(1500.0, 1500.0, 640.0, 360.0, skew_px=2.0)
+    cam = wc.Camera(K, np.eye(3), [0.0, 0.0, -10.0], 1280, 720, "S")
+    plan, residual = scene_io.plan_import([CameraRecord(cam)])
+    (obj,), _ = scene_io.apply_import(scene, plan)
+    assert residual == pytest.approx(2.0 * 360 / 1500)
+    X = points_in_front(cam)
+    inside = np.all((project(cam, X) >= 0) & (project(cam, X) <= [1280, 720]), axis=1)
+    err = np.abs(project(cam, X[inside]) - oracle(scene, obj, X[inside], 1280, 720)).max()
+    assert 0.1 * residual < err <= residual + TOL_PX
+
+
+def test_operators_export_import(scene, tmp_path):
+    blender_addon.register()
+    try:
+        a = add_camera(scene, "A")
+        b = add_camera(scene, "B", location=(0.0, 5.0, 1.0), rotation=(1.5, 0.0, 3.1))
+        configure(scene, a, "HORIZONTAL", (800, 600), (0.1, -0.07), (2.0, 1.5), 50, "PERSP")
+        b.data.type, b.data.ortho_scale = "ORTHO", 4.0
+        animate(scene, a)
+        out = tmp_path / "cams.json"
+        assert bpy.ops.warpcam.export_cameras(filepath=str(out), cameras="ALL", frames="RANGE",
+                                              use_scene_range=False, frame_start=3, frame_end=7,
+                                              write_npz=True) == {"FINISHED"}
+        records = read_cameras_json(out)
+        assert [(r.camera.name, r.frame) for r in records] == [(n, f) for f in range(3, 8) for n in "AB"]
+        with np.load(tmp_path / "cams.npz") as z:
+            np.testing.assert_array_equal(z["P"], [r.camera.P for r in records])
+        for rec in records:
+            scene.frame_set(rec.frame)
+            assert max_error(scene, bpy.data.objects[rec.camera.name], rec.camera) < TOL_PX
+
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        scene = bpy.context.scene
+        assert bpy.ops.warpcam.import_cameras(filepath=str(out)) == {"FINISHED"}
+        new_a, new_b = bpy.data.objects["A"], bpy.data.objects["B"]
+        assert new_a.animation_data.action is not None
+        for rec in records:                                               # keyframes reproduce every frame
+            scene.frame_set(rec.frame)
+            assert max_error(scene, bpy.data.objects[rec.camera.name], rec.camera) < TOL_PX
+        assert new_b.data.type == "ORTHO"
+
+        bad = tmp_path / "bad.json"
+        doc = json.loads(out.read_text())
+        doc["cameras"][-1]["R"][0][0] = 2.0                              # the last entry spoils the file
+        bad.write_text(json.dumps(doc))
+        before = (len(bpy.data.objects), new_a.data.lens, tuple(new_a.location))
+        with pytest.raises(RuntimeError, match=r"scene unchanged.*cameras\[9\].R must be a rotation"):
+            bpy.ops.warpcam.import_cameras(filepath=str(bad))
+        assert (len(bpy.data.objects), new_a.data.lens, tuple(new_a.location)) == before
+
+        with pytest.raises(RuntimeError, match="no camera to export"):
+            bpy.ops.wm.read_factory_settings(use_empty=True)
+            bpy.ops.warpcam.export_cameras(filepath=str(tmp_path / "none.json"))
+    finally:
+        blender_addon.unregister()
+
+
+def test_import_bare_P(scene, tmp_path):
+    cam = wc.Camera(wc.K_from_params(1000.0, 900.0, 300.0, 200.0), wc.R_from_euler([0.2, 0.1, -0.3], "ZYX"),
+                    [1.0, 2.0, -6.0], 640, 480, "Bare")
+    np.savetxt(tmp_path / "p.txt", cam.P * 7.0)
+    objects, residual, _ = operators.import_cameras(bpy.context, tmp_path / "p.txt", 640, 480, "Bare")
+    assert residual < 1e-9
+    assert max_error(scene, objects[0], cam) < TOL_PX
+
+
+def test_headless_python_export_and_import(scene, tmp_path):
+    obj = add_camera(scene, "H")
+    configure(scene, obj, "VERTICAL", (1080, 1920), (0.1, -0.07), (2.0, 1.5), 50, "PERSP")
+    animate(scene, obj)
+    blend = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    script = REPO / "blender_addon" / "headless.py"
+    env = {**os.environ, "PYTHONWARNINGS": "error"}
+    out = tmp_path / "cams.json"
+    run = subprocess.run([sys.executable, str(script), "export", str(blend), "--out", str(out), "--frames", "1-50",
+                          "--cameras", "H"], capture_output=True, text=True, env=env, check=False)
+    assert run.returncode == 0, run.stderr
+    records = read_cameras_json(out)
+    assert [r.frame for r in records] == list(range(1, 51))
+    for rec in records[::7]:
+        scene.frame_set(rec.frame)
+        assert max_error(scene, obj, rec.camera) < TOL_PX
+
+    saved = tmp_path / "imported.blend"
+    run = subprocess.run([sys.executable, str(script), "import", str(out), "--save", str(saved)],
+                         capture_output=True, text=True, env=env, check=False)
+    assert run.returncode == 0, run.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(saved))
+    scene = bpy.context.scene
+    for rec in records[::7]:
+        scene.frame_set(rec.frame)
+        assert max_error(scene, bpy.data.objects["H"], rec.camera) < TOL_PX
+
+    run = subprocess.run([sys.executable, str(script), "import", str(tmp_path / "missing.json"), "--save",
+                          str(saved)], capture_output=True, text=True, env=env, check=False)
+    assert run.returncode == 1 and "warpcam import failed" in run.stderr
+
+
+def test_blender_from_camera_params_written_exactly(scene):
+    """Params from blender_from_camera survive bpy's float32 storage to well under the tolerance."""
+    cam = wc.Camera(wc.K_from_params(3000.0, 2500.0, 1000.0, 700.0), np.eye(3), [0, 0, -3], 1920, 1080)
+    params, _ = blender_from_camera(cam)
+    obj = add_camera(scene, "F")
+    scene_io.params_to_bpy(params, scene, obj)
+    back = scene_io.params_from_bpy(scene, obj)
+    assert isinstance(back, BlenderCameraParams)
+    np.testing.assert_allclose(camera_from_blender(back).K, cam.K, rtol=1e-6)
+
+
+def _load_scene_builder(name):
+    spec = importlib.util.spec_from_file_location(f"warpcam_scene_{name}", REPO / "scenes" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_orbit_scene_uses_evaluated_depsgraph():
+    """The orbit camera moves only through its parent and a Track To constraint, and zooms by keyframes."""
+    scene, obj = _load_scene_builder("orbit").build(frames=40)
+    records = scene_io.records_from_scene(bpy.context, [obj], range(1, 41, 3))
+    centres = np.array([r.camera.C for r in records])
+    np.testing.assert_allclose(np.linalg.norm(centres[:, :2], axis=1), 10.0, rtol=1e-6)
+    assert np.ptp(centres[:, 0]) > 10.0                                   # it really orbits
+    for rec in records:
+        scene.frame_set(rec.frame)
+        np.testing.assert_allclose(rec.camera.R[2], -rec.camera.C / np.linalg.norm(rec.camera.C), atol=1e-6)
+        assert max_error(scene, obj, rec.camera, seed=rec.frame) < TOL_PX
+
+
+def test_checkerboard_scene_camera():
+    scene, obj = _load_scene_builder("checkerboard").build()
+    cam = scene_io.camera_from_bpy(scene, obj)
+    uv = project(cam, [[0.0, 0.0, 0.0]])[0]
+    assert 0 < uv[0] < cam.width and 0 < uv[1] < cam.height              # the board is in view
+    assert max_error(scene, obj, cam) < TOL_PX
+
+
+INSTALL_SCRIPT = r"""
+import json, sys
+import bpy
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Vector
+
+zip_path, out_json, out_oracle = sys.argv[1:4]
+bpy.ops.wm.read_factory_settings(use_empty=True)
+assert bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
+                                                enable_on_install=True) == {"FINISHED"}
+scene = bpy.context.scene
+obj = bpy.data.objects.new("Z", bpy.data.cameras.new("Z"))
+scene.collection.objects.link(obj)
+obj.location, obj.rotation_euler = (2.0, -7.0, 3.0), (1.2, 0.05, 0.25)
+obj.data.sensor_fit, obj.data.shift_x, obj.data.shift_y = "VERTICAL", 0.1, -0.07
+scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 1080, 1920, 50
+scene.render.pixel_aspect_x, scene.render.pixel_aspect_y = 2.0, 1.5
+bpy.context.view_layer.update()
+assert bpy.ops.warpcam.export_cameras(filepath=out_json, cameras="ALL") == {"FINISHED"}
+X = [[2.0 + 0.3 * i, 0.0 + 0.2 * i, 1.0 - 0.1 * i] for i in range(10)]
+ndc = [list(world_to_camera_view(scene, obj, Vector(x))) for x in X]
+mods = sorted(m for m in sys.modules if "warpcam" in m and "finder" not in m)
+json.dump({"X": X, "ndc": ndc, "modules": mods}, open(out_oracle, "w"))
+"""
+
+
+def test_extension_zip_installs_and_exports(tmp_path):
+    """build_zip's zip installs as an extension into a throw-away user dir; its operator matches Blender."""
+    build = subprocess.run([sys.executable, str(REPO / "blender_addon" / "build_zip.py"), "--out",
+                            str(tmp_path / "warpcam.zip")], capture_output=True, text=True, check=False)
+    assert build.returncode == 0, build.stderr
+    script = tmp_path / "install.py"
+    script.write_text(INSTALL_SCRIPT)
+    env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "user")}
+    run = subprocess.run([sys.executable, str(script), str(tmp_path / "warpcam.zip"), str(tmp_path / "z.json"),
+                          str(tmp_path / "oracle.json")], capture_output=True, text=True, env=env, check=False)
+    assert run.returncode == 0, run.stderr
+    oracle_doc = json.loads((tmp_path / "oracle.json").read_text())
+    assert "bl_ext.user_default.warpcam.vendor.warpcam.geometry.blender" in oracle_doc["modules"]
+    assert "warpcam" not in oracle_doc["modules"]                         # the vendored copy, not the venv's
+    assert (tmp_path / "user" / "extensions" / "user_default" / "warpcam" / "blender_manifest.toml").is_file()
+    (rec,) = read_cameras_json(tmp_path / "z.json")
+    ndc = np.array(oracle_doc["ndc"])
+    ref = np.column_stack([ndc[:, 0] * rec.camera.width, (1 - ndc[:, 1]) * rec.camera.height])
+    assert (rec.camera.width, rec.camera.height) == (540, 960)
+    assert np.abs(project(rec.camera, np.array(oracle_doc["X"])) - ref).max() < TOL_PX
