@@ -3,18 +3,29 @@
 The geometry core (float64 NumPy) is importable without Warp; the engine imports Warp lazily.
 """
 
+from .data import StarCatalog, catalog_from_csv, catalog_from_tetra3, load_hipparcos, synthetic_catalog  # noqa: F401
 from .geometry import *  # noqa: F403
 from .geometry import __all__ as _geometry_all
 
 __version__ = "0.1.0"
 _ENGINE = ("CULL_BITS", "CompactProjection", "Projection", "project")
-__all__ = [*_geometry_all, *_ENGINE]
+_RENDER = ("Sensor", "StarField", "apply_sensor", "render_starfield", "splat_gaussians")
+_DATA = ("StarCatalog", "catalog_from_csv", "catalog_from_tetra3", "load_hipparcos", "synthetic_catalog")
+__all__ = [*_geometry_all, *_DATA, *_ENGINE, *_RENDER, "write_image"]  # noqa: F405 (lazy names: __getattr__)
 
 
 def __getattr__(name: str):
-    """The engine (and Warp) load on first use, so the geometry core stays import-light."""
+    """The engine and renderers (and Warp, OpenImageIO) load on first use: the geometry core stays light."""
     if name in _ENGINE:
         from . import engine
 
         return getattr(engine, name)
+    if name in _RENDER:
+        from . import render
+
+        return getattr(render, name)
+    if name == "write_image":
+        from .io.images import write_image
+
+        return write_image
     raise AttributeError(f"module 'warpcam' has no attribute {name!r}")

@@ -13,6 +13,7 @@ from .anatomy import (
     project_points,
     vanishing_points_from_P,
 )
+from .attitude import R_from_radec_roll, radec_roll_from_R, star_tracker_camera
 from .blender import (
     BlenderCameraParams,
     blender_from_camera,
@@ -52,6 +53,7 @@ __all__ = [
     "P_from_KRC",
     "R_axis",
     "R_from_euler",
+    "R_from_radec_roll",
     "as_K",
     "axis_planes_from_P",
     "blender_from_camera",
@@ -68,6 +70,8 @@ __all__ = [
     "principal_plane_from_P",
     "principal_point_from_P",
     "project_points",
+    "radec_roll_from_R",
     "rq3",
+    "star_tracker_camera",
     "vanishing_points_from_P",
 ]

@@ -1,0 +1,120 @@
+"""Write images through OpenImageIO (``warpcam[io]``): PNG, TIFF and OpenEXR, atomically.
+
+The pixel values are written as they are, in the array's own type: no scaling, no gamma, no silent
+conversion. Which types each format takes:
+
+========  ==========================================  ===================================
+format    extensions                                  dtypes
+========  ==========================================  ===================================
+PNG       ``.png``                                    uint8, uint16
+TIFF      ``.tif``, ``.tiff``                         uint8, uint16, float32
+OpenEXR   ``.exr``                                    float16 (half), float32
+========  ==========================================  ===================================
+
+Arrays are (H, W) (one channel) or (H, W, C) with C in 1..4, row 0 at the top.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+_FORMATS = {".png": "PNG", ".tif": "TIFF", ".tiff": "TIFF", ".exr": "OpenEXR"}
+_DTYPES = {
+    "PNG": (np.uint8, np.uint16),
+    "TIFF": (np.uint8, np.uint16, np.float32),  # OpenImageIO widens half TIFF to float
+    "OpenEXR": (np.float16, np.float32),
+}
+_OIIO_TYPE = {np.dtype(np.uint8): "uint8", np.dtype(np.uint16): "uint16", np.dtype(np.float16): "half",
+              np.dtype(np.float32): "float"}
+
+
+def _oiio():
+    try:
+        import OpenImageIO
+    except ImportError as exc:
+        raise ModuleNotFoundError("writing images needs OpenImageIO: pip install 'warpcam[io]'") from exc
+    return OpenImageIO
+
+
+def write_image(path, array, *, attributes: dict | None = None) -> Path:
+    """Write ``array`` to ``path`` (PNG, TIFF or EXR by extension), atomically.
+
+    The image goes to a temporary file in the same directory, which is then ``os.replace``-d onto ``path``:
+    readers never see a partial file, and on any error nothing is left behind (an existing ``path`` is
+    unchanged).
+
+    Parameters
+    ----------
+    path : str or Path
+        Destination; its extension picks the format (see the module table).
+    array : (H, W) or (H, W, C) array
+        C in 1..4; dtype one the format stores (module table). Float images keep their values
+        (electrons, radiance): use TIFF or EXR; quantise first for PNG.
+    attributes : dict, optional
+        Extra metadata (``{"ImageDescription": "...", "Software": "warpcam"}``), str, int or float values.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValueError
+        Unsupported extension, dtype or shape (before anything is written).
+    FileNotFoundError
+        The directory does not exist.
+    OSError
+        OpenImageIO failed to write; its message is included.
+    """
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in _FORMATS:
+        raise ValueError(f"{path}: unsupported image extension {path.suffix!r}; use one of "
+                         f"{', '.join(sorted(_FORMATS))}")
+    fmt = _FORMATS[ext]
+    a = np.asarray(array)
+    if a.dtype not in _DTYPES[fmt]:
+        allowed = ", ".join(np.dtype(t).name for t in _DTYPES[fmt])
+        hint = " (quantise first, or write .tif / .exr for float data)" if fmt == "PNG" and a.dtype.kind == "f" \
+            else " (convert with .astype(np.float32))" if a.dtype == np.float64 else ""
+        raise ValueError(f"{path}: {fmt} stores {allowed}, got {a.dtype}{hint}")
+    if a.ndim == 2:
+        a = a[:, :, None]
+    if a.ndim != 3 or not 1 <= a.shape[2] <= 4 or a.shape[0] == 0 or a.shape[1] == 0:
+        raise ValueError(f"{path}: image must have shape (H, W) or (H, W, C) with C in 1..4, got {np.shape(array)}")
+    for key, value in (attributes or {}).items():
+        if not isinstance(key, str) or isinstance(value, bool) or not isinstance(value, (str, int, float)):
+            raise ValueError(f"attributes must map str to str, int or float, got {key!r}: {value!r}")
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"{path}: directory {path.parent} does not exist")
+    oiio = _oiio()
+    a = np.ascontiguousarray(a)
+    H, W, C = a.shape
+    spec = oiio.ImageSpec(W, H, C, _OIIO_TYPE[a.dtype])
+    for key, value in (attributes or {}).items():
+        spec.attribute(key, value)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=ext)
+    os.close(fd)
+    try:
+        out = oiio.ImageOutput.create(tmp)
+        if out is None:
+            raise OSError(f"{path}: OpenImageIO has no writer for {ext}: {oiio.geterror()}")
+        try:
+            if not out.open(tmp, spec):
+                raise OSError(f"{path}: OpenImageIO could not open for writing: {out.geterror()}")
+            if not out.write_image(a):
+                raise OSError(f"{path}: OpenImageIO write failed: {out.geterror()}")
+        finally:
+            out.close()
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
