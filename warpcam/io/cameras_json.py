@@ -18,8 +18,6 @@ checked against K, R, C on reading, as is the ``blender`` block. Readers validat
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +31,7 @@ from ..geometry.blender import (
     camera_from_blender,
 )
 from ..geometry.camera import Camera, OrthographicCamera
+from .atomic import atomic_write
 
 CAMERAS_FORMAT = "warpcam.cameras/1"
 PIXEL_CONVENTION = "top-left corner origin, pixel centres at +0.5"
@@ -67,26 +66,6 @@ class CameraRecord:
             object.__setattr__(self, "frame", int(self.frame))
         if self.blender is not None and not isinstance(self.blender, BlenderCameraParams):
             raise TypeError(f"blender must be BlenderCameraParams or None, got {type(self.blender).__name__}")
-
-
-def _atomic_write(path, write) -> Path:
-    """Call ``write(file)`` on a temporary file beside ``path``, then ``os.replace`` it onto ``path``.
-
-    A reader never sees a half-written file, and on any error the old ``path`` is left as it was and
-    the temporary file is removed.
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def cameras_to_dict(records) -> dict:
@@ -194,7 +173,7 @@ def write_cameras_json(path, records) -> Path:
         ``path``.
     """
     text = json.dumps(cameras_to_dict(records), indent=1, allow_nan=False) + "\n"
-    return _atomic_write(path, lambda f: f.write(text.encode("utf-8")))
+    return atomic_write(path, lambda f: f.write(text.encode("utf-8")))
 
 
 def read_cameras_json(path) -> list[CameraRecord]:
@@ -239,7 +218,7 @@ def write_cameras_npz(path, records) -> Path:
         "orthographic": np.array([isinstance(c, OrthographicCamera) for c in cams], dtype=bool),
         "name": np.array(["" if c.name is None else c.name for c in cams], dtype=str),
     }
-    return _atomic_write(path, lambda f: np.savez(f, **arrays))
+    return atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
 def P_from_file(path) -> np.ndarray:

@@ -16,11 +16,11 @@ Arrays are (H, W) (one channel) or (H, W, C) with C in 1..4, row 0 at the top.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from .atomic import atomic_path
 
 _FORMATS = {".png": "PNG", ".tif": "TIFF", ".tiff": "TIFF", ".exr": "OpenEXR"}
 _DTYPES = {
@@ -97,24 +97,15 @@ def write_image(path, array, *, attributes: dict | None = None) -> Path:
     spec = oiio.ImageSpec(W, H, C, _OIIO_TYPE[a.dtype])
     for key, value in (attributes or {}).items():
         spec.attribute(key, value)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=ext)
-    os.close(fd)
-    try:
-        out = oiio.ImageOutput.create(tmp)
+    with atomic_path(path, suffix=ext) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
         if out is None:
             raise OSError(f"{path}: OpenImageIO has no writer for {ext}: {oiio.geterror()}")
         try:
-            if not out.open(tmp, spec):
+            if not out.open(str(tmp), spec):
                 raise OSError(f"{path}: OpenImageIO could not open for writing: {out.geterror()}")
             if not out.write_image(a):
                 raise OSError(f"{path}: OpenImageIO write failed: {out.geterror()}")
         finally:
             out.close()
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path

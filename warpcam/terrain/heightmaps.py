@@ -57,7 +57,8 @@ def _fractal_noise(size: int, beta: float, rng: np.random.Generator) -> np.ndarr
 
 def lunar_heightmap(size: int = 1024, *, seed: int = 0, craters: int = 400, roughness: float = 0.08,
                     beta: float = 3.2, min_radius_px: float = 2.0, max_radius_px: float | None = None) -> np.ndarray:
-    """(size, size) procedural lunar height map in units of the largest crater's radius.
+    """(size, size) procedural lunar height map, heights in pixel units: multiply by the grid spacing
+    (metres per pixel) for metres, so that crater shapes keep their proportions.
 
     Fractal noise (power spectrum 1/f^β) plus craters with a power-law size–frequency distribution
     (N(>r) ∝ r⁻²): each a parabolic bowl of depth 0.2 r with a raised rim falling off outside (a simple
@@ -89,4 +90,4 @@ def lunar_heightmap(size: int = 1024, *, seed: int = 0, craters: int = 400, roug
         # inside the rim the crater replaces the old surface (blended toward the rim); outside it adds ejecta
         w = np.clip(1.5 - d, 0, 1)
         patch[inside] = (1 - w[inside]) * patch[inside] + w[inside] * patch[inside].mean() + profile[inside]
-    return h / r_max
+    return h
