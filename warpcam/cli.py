@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 
@@ -43,6 +45,26 @@ def _print_description(title: str, d: dict, out=sys.stdout) -> None:
 
 
 def cmd_demo(args) -> int:
+    print_seed_examples()
+    if args.quick:
+        return 0
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"\nDemo images -> {out}/  (device: {_device_name(args.device)})")
+    stars = build_parser().parse_args(["stars", "--out", str(out / "stars.png"), "--device", args.device or "cpu"])
+    info = render_stars(stars, out / "stars.png", out / "stars_truth.csv")
+    info["attitude"] = f"RA {stars.ra}°, Dec {stars.dec}°, roll {stars.roll}° (boresight on Orion's belt)"
+    info["camera"] = f"{stars.width}x{stars.height}, {stars.fov}° FOV, {stars.pixel_pitch_um} µm pixels"
+    _print_table("Hipparcos-2 through a star tracker", info)
+    moon = build_parser().parse_args(["terrain", "--out", str(out), "--device", args.device or "cpu"])
+    info = render_moon(moon, out)
+    info["camera"] = f"{moon.width}x{moon.height}, {moon.fov}° FOV, {moon.altitude_km} km above the Moon, looking north"
+    _print_table("Procedural lunar terrain from orbit", info)
+    return 0
+
+
+def print_seed_examples() -> None:
+    """The seed paper's Wilibus camera and focal-length example, as the geometry core reads them."""
     d = describe_P(WILIBUS_P)
     _print_description("Wilibus camera (seed eq. 24), P =\n" + _fmt(WILIBUS_P), d)
     print("  note: the seed prints C = (-1/3, -10/3, 5/3) and a z vanishing point (6, -2/3);\n"
@@ -57,7 +79,6 @@ def cmd_demo(args) -> int:
             inside = 0 <= u < 800 and 0 <= v < 800
             print(f"  f = {f:g}  X = {_fmt(Xi):<14} centred ({u - 400:+8.1f}, {v - 400:+8.1f})"
                   f"  top-left ({u:7.1f}, {v:7.1f})  {'inside' if inside else 'OUTSIDE the sensor'}")
-    return 0
 
 
 def _read_P(text: str) -> np.ndarray:
@@ -90,15 +111,230 @@ def cmd_decompose(args) -> int:
     return 0
 
 
+def _timed(fn, *args, **kwargs):
+    t = time.perf_counter()
+    out = fn(*args, **kwargs)
+    return out, time.perf_counter() - t
+
+
+def _device_name(device: str | None) -> str:
+    from .engine import resolve_device
+
+    return resolve_device(device)
+
+
+def _catalog(args):
+    from . import data
+
+    if args.catalog == "hipparcos":
+        return data.load_hipparcos()
+    if args.catalog == "synthetic":
+        return data.synthetic_catalog(args.synthetic_n, seed=args.seed)
+    if args.catalog.endswith(".csv"):
+        return data.catalog_from_csv(args.catalog)
+    if args.catalog.endswith(".npz"):
+        return data.catalog_from_tetra3(args.catalog)
+    raise ValueError(f"--catalog must be hipparcos, synthetic, a .csv or a tetra3 .npz, got {args.catalog!r}")
+
+
+def render_stars(args, out_path: Path, truth_path: Path | None = None) -> dict:
+    """Render a star field as the ``stars`` command describes; returns counts and timings."""
+    from .io.images import write_image
+    from .render import Sensor, render_starfield
+
+    catalog, t_cat = _timed(_catalog, args)
+    cam = g.star_tracker_camera(args.fov, args.width, args.height, args.pixel_pitch_um, args.ra, args.dec, args.roll)
+    sensor = Sensor(shot_noise=not args.no_shot_noise, read_noise_e=args.read_noise_e,
+                    dark_current_e_s=args.dark_current_e_s, full_well_e=args.full_well_e, bit_depth=args.bit_depth)
+    sf, t_render = _timed(render_starfield, catalog, cam, epoch_jyear=args.epoch, exposure_s=args.exposure_s,
+                          psf_sigma_px=args.psf_sigma_px, mag_limit=args.mag_limit, sensor=sensor, seed=args.seed,
+                          device=args.device)
+    image = sf.adu if out_path.suffix.lower() == ".png" else sf.electrons
+    write_image(out_path, image, attributes={"Software": "warpcam", "ImageDescription":
+                                             f"stars RA {args.ra} Dec {args.dec} roll {args.roll} FOV {args.fov}"})
+    if truth_path is not None:
+        from .io.atomic import atomic_write
+
+        rows = np.column_stack([sf.x_px, sf.y_px, sf.mag, sf.ids, sf.flux_e])
+        atomic_write(truth_path, lambda f: np.savetxt(f, rows, delimiter=",", header="x_px,y_px,mag,id,flux_e",
+                                                      comments="", fmt=["%.6f", "%.6f", "%.4f", "%d", "%.3f"]))
+    return {"catalog stars": len(catalog), "stars on the image": len(sf.x_px), "catalog load s": t_cat,
+            "render s": t_render, "image": str(out_path)}
+
+
+def cmd_stars(args) -> int:
+    out = Path(args.out)
+    info = render_stars(args, out, Path(args.truth) if args.truth else None)
+    info["device"] = _device_name(args.device)
+    _print_table("stars", info)
+    return 0
+
+
+def _moon_scene(size: int, seed: int, altitude_m: float, width: int, height: int, fov_deg: float):
+    """A procedural lunar patch north of (0°, 0°) and a camera at ``altitude_m`` looking north at the limb."""
+    from .terrain import lunar_heightmap, terrain_on_sphere
+
+    R = float(g.MOON.radii[0])
+    lat_span = 22.0
+    h = lunar_heightmap(size, seed=seed, craters=int(3000 * (size / 2048) ** 2) + 50, min_radius_px=1.5,
+                        max_radius_px=size / 17)
+    spacing_m = np.radians(lat_span) * R / size
+    terrain = terrain_on_sphere(h, R, lat_deg=(0.5, 0.5 + lat_span), lon_deg=(-11.0, 11.0), height_scale_m=spacing_m)
+    C = np.array([R + altitude_m, 0.0, 0.0])
+    up = C / np.linalg.norm(C)
+    pitch = np.radians(22.0)  # below the local horizontal; the horizon dips 19° from 100 km
+    look = np.cos(pitch) * np.array([0.0, 0.0, 1.0]) - np.sin(pitch) * up
+    cam = g.Camera.look_at(C, C + look, up, g.K_from_fov(fov_deg, width, height), width, height, name="orbiter")
+    return terrain, cam, g.Ellipsoid.sphere([0.0, 0.0, 0.0], R - 15e3, name="Moon occluder")
+
+
+def render_moon(args, out_dir: Path) -> dict:
+    """Render the lunar terrain scene; writes ``moon.png`` (shaded, 8-bit) and ``moon_depth.exr``."""
+    from .io.images import write_image
+    from .terrain import render_terrain
+
+    (terrain, cam, body), t_make = _timed(_moon_scene, args.size, args.seed, args.altitude_km * 1e3,
+                                          args.width, args.height, args.fov)
+    sun = np.array([0.25, -1.0, 0.1])  # low sun from the west: long shading across the craters
+    img, t_render = _timed(render_terrain, terrain, cam, sun, body=body, device=args.device, fill_holes=3)
+    lit = img.shaded[img.point_index >= 0]
+    scale = 2.5 * float(np.median(lit)) if lit.size else 1.0
+    png = (255 * np.clip(img.shaded / scale, 0, 1) ** (1 / 2.2) + 0.5).astype(np.uint8)
+    write_image(out_dir / "moon.png", png, attributes={"Software": "warpcam"})
+    write_image(out_dir / "moon_depth.exr", img.depth.astype(np.float32), attributes={"Software": "warpcam"})
+    return {"terrain points": len(terrain.points), "visible points (z-buffer winners)": img.visible_points,
+            "coverage": float(np.isfinite(img.depth).mean()), "terrain build s": t_make, "render s": t_render,
+            "images": f"{out_dir / 'moon.png'}, {out_dir / 'moon_depth.exr'}"}
+
+
+def cmd_terrain(args) -> int:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    info = render_moon(args, out)
+    info["device"] = _device_name(args.device)
+    _print_table("terrain", info)
+    return 0
+
+
+def _read_points(path: Path) -> np.ndarray:
+    if path.suffix.lower() == ".npy":
+        pts = np.load(path, allow_pickle=False)
+    elif path.suffix.lower() == ".csv":
+        with open(path, encoding="utf-8") as fh:
+            first = fh.readline()
+        skip = 1 if any(c.isalpha() for c in first) else 0
+        pts = np.loadtxt(path, delimiter=",", skiprows=skip, ndmin=2)
+    else:
+        raise ValueError(f"points must be a .npy or .csv file, got {path.name!r}")
+    return pts
+
+
+def cmd_project(args) -> int:
+    from .engine import project
+    from .io.atomic import atomic_write
+    from .io.cameras_json import read_cameras_json
+
+    pts = _read_points(Path(args.points))
+    records = read_cameras_json(args.cameras)
+    if args.camera:
+        records = [r for r in records if r.camera.name in args.camera]
+        if not records:
+            raise ValueError(f"no camera named {args.camera} in {args.cameras}")
+    cams = [r.camera for r in records]
+    res, t = _timed(project, pts, cams, device=args.device, near=args.near, far=args.far, margin_px=args.margin_px,
+                    zbuffer=args.zbuffer, compact=True, progress=args.progress)
+    out = Path(args.out)
+    names = np.array([c.name or "" for c in cams])
+    if out.suffix.lower() == ".npz":
+        atomic_write(out, lambda f: np.savez(f, camera_index=res.camera_index, point_index=res.point_index,
+                                             uv=res.uv, depth=res.depth, counts=res.counts, offsets=res.offsets,
+                                             camera_names=names))
+    elif out.suffix.lower() == ".csv":
+        rows = np.column_stack([res.camera_index, res.point_index, res.uv, res.depth])
+        atomic_write(out, lambda f: np.savetxt(f, rows, delimiter=",", header="camera,point,u_px,v_px,depth",
+                                               comments="", fmt=["%d", "%d", "%.6f", "%.6f", "%.9g"]))
+    else:
+        raise ValueError(f"--out must end in .npz or .csv, got {out.name!r}")
+    _print_table("project", {"points": len(pts), "cameras": len(cams), "visible (all cameras)": int(res.counts.sum()),
+                             "per camera": res.counts.tolist(), "project s": t, "device": _device_name(args.device),
+                             "out": str(out)})
+    return 0
+
+
+def _print_table(title: str, info: dict, out=sys.stdout) -> None:
+    print(f"{title}", file=out)
+    for k, v in info.items():
+        v = f"{v:.3f}" if isinstance(v, float) else v
+        print(f"  {k:<36}{v}", file=out)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="warpcam", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
-    s = sub.add_parser("demo", help="decompose the seed's cameras and print what P says")
+
+    def device(s):
+        s.add_argument("--device", default=None, help="cpu, cuda, cuda:N (default: CUDA when present, else CPU)")
+
+    s = sub.add_parser("demo", help="the seed's cameras, Hipparcos through a star tracker, lunar terrain from orbit")
+    s.add_argument("--out", default="out", help="folder for the images (default ./out)")
+    s.add_argument("--quick", action="store_true", help="only the seed's worked examples (no images)")
+    device(s)
     s.set_defaults(func=cmd_demo)
+
     s = sub.add_parser("decompose", help="P (12 numbers, JSON, or a .json/.txt file; '-' for stdin) -> K, R, C, ...")
     s.add_argument("P")
     s.add_argument("--json", action="store_true", help="print JSON instead of a table")
     s.set_defaults(func=cmd_decompose)
+
+    s = sub.add_parser("stars", help="render a star field through a star-tracker camera")
+    s.add_argument("--catalog", default="hipparcos", help="hipparcos, synthetic, a .csv (ra_deg,dec_deg,mag[,id]) "
+                   "or a tetra3 .npz")
+    s.add_argument("--synthetic-n", type=int, default=1_000_000, help="stars in the synthetic sky")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--epoch", type=float, default=2026.0, help="Julian year for proper motion")
+    s.add_argument("--mag-limit", type=float, default=None)
+    s.add_argument("--ra", type=float, default=83.8, help="boresight right ascension, degrees")
+    s.add_argument("--dec", type=float, default=-1.2, help="boresight declination, degrees")
+    s.add_argument("--roll", type=float, default=0.0, help="degrees; 0 = celestial north up")
+    s.add_argument("--fov", type=float, default=20.0, help="horizontal field of view, degrees")
+    s.add_argument("--width", type=int, default=1024)
+    s.add_argument("--height", type=int, default=1024)
+    s.add_argument("--pixel-pitch-um", type=float, default=5.5)
+    s.add_argument("--exposure-s", type=float, default=1.0)
+    s.add_argument("--psf-sigma-px", type=float, default=1.1)
+    s.add_argument("--read-noise-e", type=float, default=6.0)
+    s.add_argument("--dark-current-e-s", type=float, default=20.0)
+    s.add_argument("--full-well-e", type=float, default=20_000.0)
+    s.add_argument("--bit-depth", type=int, default=8)
+    s.add_argument("--no-shot-noise", action="store_true")
+    s.add_argument("--out", required=True, help="image: .png (ADU), .tif/.exr (electrons)")
+    s.add_argument("--truth", default=None, help="CSV of true centroids (x_px, y_px, mag, id, flux_e)")
+    device(s)
+    s.set_defaults(func=cmd_stars)
+
+    s = sub.add_parser("terrain", help="procedural lunar terrain from orbit: shaded PNG and depth EXR")
+    s.add_argument("--size", type=int, default=2048, help="height-map samples per side")
+    s.add_argument("--seed", type=int, default=1)
+    s.add_argument("--altitude-km", type=float, default=100.0)
+    s.add_argument("--fov", type=float, default=60.0, help="horizontal field of view, degrees")
+    s.add_argument("--width", type=int, default=1280)
+    s.add_argument("--height", type=int, default=720)
+    s.add_argument("--out", default="out", help="folder for moon.png and moon_depth.exr")
+    device(s)
+    s.set_defaults(func=cmd_terrain)
+
+    s = sub.add_parser("project", help="points (.npy/.csv) through cameras (warpcam.cameras/1 JSON) -> visible set")
+    s.add_argument("points")
+    s.add_argument("cameras")
+    s.add_argument("--out", required=True, help=".npz or .csv")
+    s.add_argument("--camera", action="append", help="only this camera (repeatable)")
+    s.add_argument("--near", type=float, default=None)
+    s.add_argument("--far", type=float, default=None)
+    s.add_argument("--margin-px", type=float, default=0.0)
+    s.add_argument("--zbuffer", action="store_true")
+    s.add_argument("--progress", action="store_true", help="progress bar over chunks")
+    device(s)
+    s.set_defaults(func=cmd_project)
     return p
 
 
