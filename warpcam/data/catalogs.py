@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry._checks import readonly
+
 #: Records in ESA I/311 ``hip2.dat`` (van Leeuwen 2007, corrected version of 16 Sep 2008).
 HIP2_RECORDS = 117_955
 #: Epoch of the Hipparcos-2 astrometry (Julian year, TT).
@@ -51,12 +53,6 @@ def _float_column(name: str, value, n: int) -> np.ndarray:
     if arr.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},) like ids, got {arr.shape}")
     return arr
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,13 +95,13 @@ class StarCatalog:
         if ids.ndim != 1 or not (np.issubdtype(ids.dtype, np.integer) or ids.size == 0):
             raise ValueError(f"ids must be a 1-D integer array, got shape {ids.shape} dtype {ids.dtype}")
         n = len(ids)
-        set_(self, "ids", _readonly(ids.astype(np.int64)))
+        set_(self, "ids", readonly(ids, np.int64))
         for name in ("ra_rad", "dec_rad", "pm_ra_mas_yr", "pm_dec_mas_yr", "parallax_mas", "mag", "b_v"):
             arr = _float_column(name, getattr(self, name), n)
             if name not in ("parallax_mas", "b_v") and not np.all(np.isfinite(arr)):
                 i = int(np.flatnonzero(~np.isfinite(arr))[0])
                 raise ValueError(f"{name} must be finite, got {arr[i]} for star {int(ids[i])} (row {i})")
-            set_(self, name, _readonly(arr))
+            set_(self, name, readonly(arr))
         if np.any(np.abs(self.dec_rad) > math.pi / 2):
             i = int(np.flatnonzero(np.abs(self.dec_rad) > math.pi / 2)[0])
             raise ValueError(f"dec_rad must lie in [−π/2, π/2], got {self.dec_rad[i]} for star {int(ids[i])}")

@@ -32,6 +32,14 @@ def pixel_of(uv: wp.vec2, m: int, width: wp.array(dtype=wp.int32), height: wp.ar
     return offset[m] + wp.int64(py) * wp.int64(width[m]) + wp.int64(px)
 
 
+@wp.func
+def zbuffer_depth(w: wp.float32, depth: wp.float32) -> wp.float32:
+    """The depth a point competes with: directions (w = 0) are behind every point."""
+    if w == 0.0:
+        return FLT_MAX
+    return depth
+
+
 @wp.kernel
 def zmin_kernel(
     points: wp.array(dtype=Any),
@@ -47,10 +55,7 @@ def zmin_kernel(
     if culled[m, i] == wp.uint8(0):
         pix = pixel_of(uv[m, i], m, width, height, offset)
         if pix >= wp.int64(0):
-            z = depth[m, i]
-            if point_w(points[i]) == 0.0:
-                z = FLT_MAX
-            wp.atomic_min(zdepth, pix, z)
+            wp.atomic_min(zdepth, pix, zbuffer_depth(point_w(points[i]), depth[m, i]))
 
 
 @wp.kernel
@@ -69,12 +74,8 @@ def zindex_kernel(
     m, i = wp.tid()
     if culled[m, i] == wp.uint8(0):
         pix = pixel_of(uv[m, i], m, width, height, offset)
-        if pix >= wp.int64(0):
-            z = depth[m, i]
-            if point_w(points[i]) == 0.0:
-                z = FLT_MAX
-            if z == zdepth[pix]:
-                wp.atomic_min(zidx, pix, base + wp.int64(i))
+        if pix >= wp.int64(0) and zbuffer_depth(point_w(points[i]), depth[m, i]) == zdepth[pix]:
+            wp.atomic_min(zidx, pix, base + wp.int64(i))
 
 
 @wp.kernel

@@ -87,3 +87,10 @@ def as_size(name: str, value) -> int:
     if value <= 0:
         raise ValueError(f"{name} must be a positive number of pixels, got {value}")
     return int(value)
+
+
+def readonly(a, dtype=np.float64) -> np.ndarray:
+    """A read-only copy of ``a`` (as ``dtype``; None keeps the dtype)."""
+    a = np.array(a, dtype=dtype)
+    a.setflags(write=False)
+    return a

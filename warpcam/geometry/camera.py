@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._checks import as_float_array, as_rotation, as_size
+from ._checks import as_float_array, as_rotation, as_size, readonly
 from .anatomy import (
     axis_planes_from_P,
     origin_image_from_P,
@@ -164,10 +164,23 @@ class FieldOfView(NamedTuple):
     diagonal: float
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
+def _set_camera_fields(cam, P_from) -> None:
+    """Validate and freeze the fields shared by both camera classes; ``P_from(K, R, C)`` gives P."""
+    set_ = object.__setattr__
+    set_(cam, "K", readonly(as_K(cam.K)))
+    set_(cam, "R", readonly(as_rotation("R", cam.R)))
+    set_(cam, "C", readonly(as_float_array("C", cam.C, (3,))))
+    set_(cam, "width", as_size("width", cam.width))
+    set_(cam, "height", as_size("height", cam.height))
+    if cam.name is not None and not isinstance(cam.name, str):
+        raise TypeError(f"name must be a str or None, got {type(cam.name).__name__}")
+    set_(cam, "P", readonly(P_from(cam.K, cam.R, cam.C)))
+
+
+def _affine_P_from_KRC(K, R, C) -> np.ndarray:
+    """(3, 4) affine P of an orthographic camera: ``(u, v) = K (x_cam, y_cam, 1)``, last row (0, 0, 0, 1)."""
+    Rt = np.hstack([R, (-R @ C)[:, None]])
+    return np.vstack([K[:2, :2] @ Rt[:2] + np.outer(K[:2, 2], [0, 0, 0, 1]), [0.0, 0.0, 0.0, 1.0]])
 
 
 @dataclass(frozen=True, eq=False)
@@ -198,15 +211,7 @@ class Camera:
     P: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
-        set_ = object.__setattr__
-        set_(self, "K", _readonly(as_K(self.K)))
-        set_(self, "R", _readonly(as_rotation("R", self.R)))
-        set_(self, "C", _readonly(as_float_array("C", self.C, (3,))))
-        set_(self, "width", as_size("width", self.width))
-        set_(self, "height", as_size("height", self.height))
-        if self.name is not None and not isinstance(self.name, str):
-            raise TypeError(f"name must be a str or None, got {type(self.name).__name__}")
-        set_(self, "P", _readonly(P_from_KRC(self.K, self.R, self.C)))
+        _set_camera_fields(self, P_from_KRC)
 
     # -- constructors ---------------------------------------------------------------------------
     @classmethod
@@ -338,15 +343,7 @@ class OrthographicCamera:
     P: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
-        set_ = object.__setattr__
-        set_(self, "K", _readonly(as_K(self.K)))
-        set_(self, "R", _readonly(as_rotation("R", self.R)))
-        set_(self, "C", _readonly(as_float_array("C", self.C, (3,))))
-        set_(self, "width", as_size("width", self.width))
-        set_(self, "height", as_size("height", self.height))
-        Rt = np.hstack([self.R, (-self.R @ self.C)[:, None]])
-        P = np.vstack([self.K[:2, :2] @ Rt[:2] + np.outer(self.K[:2, 2], [0, 0, 0, 1]), [0.0, 0.0, 0.0, 1.0]])
-        set_(self, "P", _readonly(P))
+        _set_camera_fields(self, _affine_P_from_KRC)
 
     @property
     def direction(self) -> np.ndarray:
