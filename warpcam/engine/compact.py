@@ -14,8 +14,10 @@ wp.set_module_options({"enable_backward": False})
 
 
 @wp.kernel
-def count_kernel(culled: wp.array2d(dtype=wp.uint8), block: int, counts: wp.array(dtype=wp.int64)):
-    m, b = wp.tid()
+def count_kernel(culled: wp.array2d(dtype=wp.uint8), block: int, b0: int, counts: wp.array(dtype=wp.int64)):
+    """Launch dim (M, blocks): block b0 + b of camera m (b0 lets CPU threads take disjoint block ranges)."""
+    m, bl = wp.tid()
+    b = b0 + bl
     n = culled.shape[1]
     start = b * block
     end = wp.min(start + block, n)
@@ -32,6 +34,7 @@ def write_kernel(
     depth: wp.array2d(dtype=wp.float32),
     culled: wp.array2d(dtype=wp.uint8),
     block: int,
+    b0: int,
     offsets: wp.array(dtype=wp.int64),
     point_base: wp.int64,
     cam_index: wp.array(dtype=wp.int32),
@@ -39,7 +42,8 @@ def write_kernel(
     out_uv: wp.array(dtype=wp.vec2),
     out_depth: wp.array(dtype=wp.float32),
 ):
-    m, b = wp.tid()
+    m, bl = wp.tid()
+    b = b0 + bl
     n = culled.shape[1]
     start = b * block
     end = wp.min(start + block, n)

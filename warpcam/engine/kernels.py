@@ -110,30 +110,23 @@ def project_one(X: wp.vec4d, cam: CameraData):
     # error (6e-8) now scales with the distance from the principal point in pixels, not with f
     x = wp.vec3(float(xd[0]), float(xd[1]), float(xd[2]))
     Tf = float(T)
-    bits = wp.uint8(0)
-    u = 0.0
-    v = 0.0
-    z = 0.0
-    if cam.affine == 0:
-        z = x[2]
-        if Tf != 1.0 and Tf != 0.0:
-            z = z / Tf
-        inv = 1.0 / x[2]
-        xn = x[0] * inv
-        yn = x[1] * inv
-        u = cam.fx * xn + cam.skew * yn + cam.cx
-        v = cam.fy * yn + cam.cy
-        bits = wp.where(z <= 0.0, BEHIND, wp.uint8(0))
-    elif Tf != 0.0:
-        x = x / Tf
-        u = cam.fx * x[0] + cam.skew * x[1] + cam.cx
-        v = cam.fy * x[1] + cam.cy
-        z = x[2]
-        bits = wp.where(z <= 0.0, BEHIND, wp.uint8(0))
-    else:
-        bits = OUTSIDE  # a direction has no finite image in an affine camera
+    # the perspective and the affine image are both formed and one is selected: no branch on the camera
+    # type in the hot loop (it cost ~10 % on CPU)
+    persp = cam.affine == 0
+    inv_T = 1.0
+    if Tf != 1.0:  # Euclidean input never takes this branch
+        inv_T = wp.where(Tf != 0.0, 1.0 / Tf, 0.0)
+    z = x[2] * wp.where(Tf != 0.0, inv_T, 1.0)  # directions: the component along the axis
+    s_xy = wp.where(persp, 1.0 / x[2], inv_T)  # 1/x3 (x3 = 0: inf, caught below) or 1/T
+    xn = x[0] * s_xy
+    yn = x[1] * s_xy
+    u = cam.fx * xn + cam.skew * yn + cam.cx
+    v = cam.fy * yn + cam.cy
+    bits = wp.where(z <= 0.0, BEHIND, wp.uint8(0))
+    if not persp and Tf == 0.0:
         if X[0] == wp.float64(0.0) and X[1] == wp.float64(0.0) and X[2] == wp.float64(0.0):
             return 0.0, 0.0, 0.0, INVALID
+        return 0.0, 0.0, 0.0, OUTSIDE  # a direction has no finite image in an affine camera
     inside = (wp.where(u >= cam.u_lo, 1, 0) & wp.where(u < cam.u_hi, 1, 0)
               & wp.where(v >= cam.v_lo, 1, 0) & wp.where(v < cam.v_hi, 1, 0))
     bits = bits | wp.where(inside == 1, wp.uint8(0), OUTSIDE)

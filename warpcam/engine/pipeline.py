@@ -463,7 +463,7 @@ def _project(pts, specs, dev, near, far, margin_px, body, body_tol, zbuffer, ret
         depth_images = [np.full((s.height, s.width), np.inf, np.float32) for s in specs]
 
     if compact:
-        return _compact_result(buf, specs, chunks, dev, pts.kind, depth_images)
+        return _compact_result(buf, specs, chunks, dev, pts.kind, depth_images, threads)
     uv, depth, culled = buf.uv, buf.depth, buf.culled
     if isinstance(uv, wp.array):
         uv = wp.array(ptr=uv.ptr, dtype=wp.float32, shape=(m, n, 2), device=dev) if m * n else \
@@ -528,7 +528,22 @@ def _zbuffer(buf: _Buffers, specs, chunks, dev, return_depth_image, progress):
     return [flat[offsets[i]:offsets[i + 1]].reshape(specs[i].height, specs[i].width) for i in range(m)]
 
 
-def _compact_result(buf: _Buffers, specs, chunks, dev, kind, depth_images) -> CompactProjection:
+def _launch_blocks(kernel, m: int, nb: int, dev: str, threads: int, before: list, after: list, outputs: list) -> None:
+    """Launch a (M, blocks) kernel whose inputs are ``[*before, b0, *after]``; on CPU, disjoint block ranges
+    run on the thread pool (the kernels write only their own blocks' outputs, so no atomics are needed)."""
+    def run(b0: int, b1: int) -> None:
+        wp.launch(kernel, dim=(m, b1 - b0), inputs=[*before, int(b0), *after], outputs=outputs, device=dev)
+
+    if dev != "cpu" or threads < 2 or nb < 2 * threads:
+        run(0, nb)
+        return
+    bounds = np.linspace(0, nb, threads + 1).astype(int)
+
+    run(bounds[0], bounds[1])  # loads the module here first (see _project_chunk)
+    list(_pool(threads).map(run, bounds[1:-1], bounds[2:]))
+
+
+def _compact_result(buf: _Buffers, specs, chunks, dev, kind, depth_images, threads) -> CompactProjection:
     m = len(specs)
     parts = []  # per chunk: (counts per camera (M,), arrays)
     for s, e in chunks if m else []:
@@ -537,7 +552,7 @@ def _compact_result(buf: _Buffers, specs, chunks, dev, kind, depth_images) -> Co
         uv, depth, culled = buf.outputs(s, e, upload=True)
         nb = (e - s + COMPACT_BLOCK - 1) // COMPACT_BLOCK
         counts = wp.empty(m * nb, dtype=wp.int64, device=dev)
-        wp.launch(_compact.count_kernel, dim=(m, nb), inputs=[culled, COMPACT_BLOCK], outputs=[counts], device=dev)
+        _launch_blocks(_compact.count_kernel, m, nb, dev, threads, [culled, COMPACT_BLOCK], [], [counts])
         offs = wp.empty_like(counts)
         wp.utils.array_scan(counts, offs, inclusive=False)
         tail = np.concatenate([offs[-1:].numpy(), counts[-1:].numpy()])  # the one host sync: output size
@@ -546,8 +561,8 @@ def _compact_result(buf: _Buffers, specs, chunks, dev, kind, depth_images) -> Co
         pt_i = wp.empty(total, dtype=wp.int64, device=dev)
         o_uv = wp.empty(total, dtype=wp.vec2, device=dev)
         o_d = wp.empty(total, dtype=wp.float32, device=dev)
-        wp.launch(_compact.write_kernel, dim=(m, nb), inputs=[uv, depth, culled, COMPACT_BLOCK, offs, wp.int64(s)],
-                  outputs=[cam_i, pt_i, o_uv, o_d], device=dev)
+        _launch_blocks(_compact.write_kernel, m, nb, dev, threads, [uv, depth, culled, COMPACT_BLOCK],
+                       [offs, wp.int64(s)], [cam_i, pt_i, o_uv, o_d])
         per_cam = offs.numpy()[::nb] if total else np.zeros(m, np.int64)
         per_cam = np.diff(np.append(per_cam, total))
         parts.append((per_cam, (cam_i, pt_i, o_uv, o_d)))
