@@ -1,4 +1,5 @@
-"""warpcam Blender add-on: export and import camera matrices K, R, C, P; a live camera-matrix panel.
+"""warpcam Blender add-on: export and import camera matrices K, R, C, P; a live camera-matrix panel; a check
+of the camera model against a Cycles render (``warpcam.compare_render``).
 
 Loads as an extension (Blender ≥ 4.2, ``blender_manifest.toml``) and as a legacy add-on (``bl_info``,
 Blender 3.4–4.1). The camera math lives in the bpy-free ``warpcam`` package (vendored in the zip).

@@ -14,5 +14,6 @@ except ImportError:
 blender = importlib.import_module(warpcam.__name__ + ".geometry.blender")
 cameras_json = importlib.import_module(warpcam.__name__ + ".io.cameras_json")
 camera = importlib.import_module(warpcam.__name__ + ".geometry.camera")
+compare_run = importlib.import_module(warpcam.__name__ + ".compare.run")
 
-__all__ = ["blender", "camera", "cameras_json", "warpcam"]
+__all__ = ["blender", "camera", "cameras_json", "compare_run", "warpcam"]

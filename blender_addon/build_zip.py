@@ -5,8 +5,9 @@ Usage::
     python blender_addon/build_zip.py [--out dist/warpcam-<version>.zip] [--legacy]
 
 The zip holds ``blender_manifest.toml`` and the add-on modules at its root and ``vendor/warpcam/``
-(``__init__.py``, ``geometry/``, ``io/``, ``data/``: NumPy only, which Blender bundles) in the zip only. The
-Warp engine is not vendored; the add-on does not use it. ``--legacy`` puts everything under a top-level
+(``__init__.py``, ``geometry/``, ``io/``, ``data/``, ``compare/``: NumPy only at import, which Blender bundles)
+in the zip only. The Warp engine is not vendored: the render check's comparison needs a full warpcam
+install in Blender's Python (its render stage does not). ``--legacy`` puts everything under a top-level
 ``warpcam/`` folder, the layout Blender 3.4–4.1's "Install add-on from file" expects.
 """
 
@@ -21,8 +22,8 @@ from pathlib import Path
 ADDON = Path(__file__).resolve().parent
 REPO = ADDON.parent
 ADDON_FILES = ("blender_manifest.toml", "__init__.py", "_deps.py", "operators.py", "panel.py", "scene_io.py",
-               "headless.py")
-VENDORED = ("__init__.py", "geometry", "io", "data")
+               "headless.py", "render_check.py")
+VENDORED = ("__init__.py", "geometry", "io", "data", "compare")
 
 
 def _vendored_files(package: Path):

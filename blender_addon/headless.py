@@ -5,11 +5,20 @@ Inside Blender (the .blend is already open)::
     blender -b scene.blend --python-exit-code 1 -P blender_addon/headless.py -- export --out cams.json \
         [--frames 1-250] [--cameras all | active | selected | NAME ...] [--npz]
     blender -b scene.blend --python-exit-code 1 -P blender_addon/headless.py -- import cams.json --save out.blend
+    blender -b scene.blend --python-exit-code 1 -P blender_addon/headless.py -- compare --out report/ \
+        [--camera NAME] [--frame N] [--render-only] [--no-markers]
 
 With the ``bpy`` module (the .blend is a positional argument; ``import`` without one starts empty)::
 
     python blender_addon/headless.py export scene.blend --out cams.json [--frames 1-250]
     python blender_addon/headless.py import cams.json [scene.blend] --save out.blend
+    python blender_addon/headless.py compare scene.blend --out report/ [--camera NAME] [--frame N]
+
+``compare`` renders the camera with Cycles (``render_check.py``) and checks it against the render
+(``warpcam.compare``): report.json, error_heatmap.png, markers.png in ``--out``. It exits 0 when the check
+passes and 3 when it fails. ``--render-only`` writes just the renders and ``inputs.json``, for a Blender whose
+Python lacks Warp and OpenImageIO (Debian's ``blender``); compare them with
+``warpcam compare --from-render report/``.
 
 Errors end the process with a message and exit status 1 (pass ``--python-exit-code 1`` to Blender,
 which otherwise exits 0 after a Python error).
@@ -64,6 +73,14 @@ def build_parser(in_blender: bool) -> argparse.ArgumentParser:
     imp.add_argument("--width", type=int, default=1920, help="image width of a bare P")
     imp.add_argument("--height", type=int, default=1080, help="image height of a bare P")
     imp.add_argument("--name", default="Camera", help="camera name for a bare P")
+    cmp = sub.add_parser("compare", help="render with Cycles and check the camera model against the render")
+    cmp.add_argument("blend", nargs="?" if in_blender else None, help=blend_help)
+    cmp.add_argument("--out", required=True, help="report directory (created)")
+    cmp.add_argument("--camera", default=None, help="camera object name (default: the scene camera)")
+    cmp.add_argument("--frame", type=int, default=None, help="frame to render (default: the current frame)")
+    cmp.add_argument("--render-only", action="store_true",
+                     help="write the renders and inputs.json only (compare later with warpcam compare --from-render)")
+    cmp.add_argument("--no-markers", action="store_true", help="skip the marker render even if the scene has markers")
     return parser
 
 
@@ -93,8 +110,28 @@ def _import(bpy, operators, args) -> str:
     return "\n".join(lines)
 
 
+def _compare(bpy, operators, args) -> tuple[str, int]:
+    render_check = operators.render_check
+    scene = bpy.context.scene
+    if args.camera is None:
+        obj = scene.camera
+        if obj is None:
+            raise ValueError(f"scene {scene.name!r} has no camera; pass --camera NAME")
+    else:
+        obj = scene.objects.get(args.camera)
+        if obj is None or obj.type != "CAMERA":
+            raise ValueError(f"no camera object named {args.camera!r} in scene {scene.name!r}")
+    if args.render_only:
+        render_check.render_check_dir(bpy.context, obj, args.out, args.frame, markers=not args.no_markers)
+        return f"wrote the renders of {obj.name!r} and inputs.json to {args.out}", 0
+    compare = render_check.compare_module()
+    render_check.render_check_dir(bpy.context, obj, args.out, args.frame, markers=not args.no_markers)
+    report = compare.compare_render_dir(args.out)
+    return f"{obj.name} frame {report['frame']}: {compare.summary_line(report)}", 0 if report["passed"] else 3
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run one command; returns 0, or raises SystemExit with the error message."""
+    """Run one command; returns 0 (``compare``: 0 passed, 3 failed), or raises SystemExit with the error message."""
     import bpy
 
     in_blender = bool(bpy.app.binary_path) and "--" in sys.argv
@@ -107,11 +144,14 @@ def main(argv: list[str] | None = None) -> int:
             bpy.ops.wm.open_mainfile(filepath=str(Path(args.blend).resolve()))
         elif not in_blender:
             bpy.ops.wm.read_factory_settings(use_empty=True)
-        message = (_export if args.command == "export" else _import)(bpy, operators, args)
-    except (ValueError, TypeError, OSError, RuntimeError) as exc:
+        if args.command == "compare":
+            message, status = _compare(bpy, operators, args)
+        else:
+            message, status = (_export if args.command == "export" else _import)(bpy, operators, args), 0
+    except (ValueError, TypeError, OSError, RuntimeError, ImportError) as exc:
         raise SystemExit(f"warpcam {args.command} failed: {exc}") from exc
     print(message)
-    return 0
+    return status
 
 
 if __name__ == "__main__":

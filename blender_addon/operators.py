@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from . import scene_io
+from . import render_check, scene_io
 from ._deps import camera, cameras_json
 
 CAMERA_SETS = (
@@ -132,6 +133,41 @@ class WARPCAM_OT_import_cameras(bpy.types.Operator, ImportHelper):  # noqa: N801
         return {"FINISHED"}
 
 
+def compare_directory(cam_name: str, directory: str = "") -> Path:
+    """``directory``, or a per-camera folder in Blender's (else the system's) temporary directory."""
+    if directory:
+        return Path(bpy.path.abspath(directory))
+    return Path(bpy.app.tempdir or tempfile.gettempdir()) / "warpcam_compare" / bpy.path.clean_name(cam_name)
+
+
+class WARPCAM_OT_compare_render(bpy.types.Operator):  # noqa: N801  (Blender requires PREFIX_OT_name)
+    """Render the camera with Cycles (1 sample, Position + Depth) and check warpcam's K, R, C against it"""
+
+    bl_idname = "warpcam.compare_render"
+    bl_label = "Check Camera Against Render"
+    bl_options = {"REGISTER"}  # noqa: RUF012  (Blender reads a plain set)
+
+    directory: StringProperty(name="Report Folder", subtype="DIR_PATH", default="",
+                              description="Where report.json and the heat map go (empty: a temporary folder)")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.object
+        return (obj is not None and obj.type == "CAMERA") or context.scene.camera is not None
+
+    def execute(self, context):
+        obj = context.object if context.object is not None and context.object.type == "CAMERA" else context.scene.camera
+        out = compare_directory(obj.name, self.directory)
+        try:
+            report = render_check.compare_camera(context, obj, out)
+        except (ValueError, OSError, RuntimeError, ImportError) as exc:
+            self.report({"ERROR"}, f"warpcam render check failed: {exc}")
+            return {"CANCELLED"}
+        self.report({"INFO"} if report["passed"] else {"WARNING"},
+                    f"{obj.name}: {render_check.LAST_SUMMARY[obj.name]} (report in {out})")
+        return {"FINISHED"}
+
+
 def _menu_export(self, context):
     self.layout.operator(WARPCAM_OT_export_cameras.bl_idname, text="Camera matrices (.json)")
 
@@ -140,7 +176,7 @@ def _menu_import(self, context):
     self.layout.operator(WARPCAM_OT_import_cameras.bl_idname, text="Camera matrices (.json)")
 
 
-CLASSES = (WARPCAM_OT_export_cameras, WARPCAM_OT_import_cameras)
+CLASSES = (WARPCAM_OT_export_cameras, WARPCAM_OT_import_cameras, WARPCAM_OT_compare_render)
 
 
 def register():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import scene_io
+from . import render_check, scene_io
 from ._deps import camera
 
 
@@ -52,6 +52,11 @@ class WARPCAM_PT_camera_matrices(bpy.types.Panel):  # noqa: N801  (Blender requi
         row = layout.row()
         row.operator("warpcam.export_cameras", text="Export…", icon="EXPORT")
         row.operator("warpcam.import_cameras", text="Import…", icon="IMPORT")
+        box = layout.box()
+        box.operator("warpcam.compare_render", text="Check against Cycles render", icon="RENDER_STILL")
+        summary = render_check.LAST_SUMMARY.get(context.object.name)
+        if summary is not None:
+            box.label(text=summary, icon="CHECKMARK" if summary.endswith("PASS") else "ERROR")
 
 
 def register():

@@ -3,8 +3,10 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 
 def run(*args, stdin=None):
@@ -123,3 +125,19 @@ def oiio_read(path):
     a = inp.read_image(inp.spec().format)
     inp.close()
     return a[..., 0] if a.ndim == 3 and a.shape[2] == 1 else a
+
+
+@pytest.mark.blender
+def test_compare_command_renders_and_passes(tmp_path):
+    repo = Path(__file__).resolve().parents[1]
+    blend = tmp_path / "scene.blend"
+    build = subprocess.run([sys.executable, str(repo / "scenes" / "render_check.py"), "--out", str(blend),
+                            "--no-markers"], capture_output=True, text=True, timeout=300)
+    assert build.returncode == 0, build.stderr
+    r = run("compare", str(blend), "--no-markers", "--out", str(tmp_path / "report"))
+    assert r.returncode == 0, r.stdout + r.stderr
+    report = json.loads((tmp_path / "report" / "report.json").read_text())
+    assert report["passed"] and report["dense"]["reprojection_px"]["max"] < 0.01
+    assert (tmp_path / "report" / "error_heatmap.png").exists()
+    r = run("compare", str(tmp_path / "missing.blend"), "--out", str(tmp_path / "r2"))
+    assert r.returncode == 1

@@ -335,10 +335,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--progress", action="store_true", help="progress bar over chunks")
     device(s)
     s.set_defaults(func=cmd_project)
+
+    # listed for --help; main() hands `compare ...` to warpcam.compare.cli before this parser runs
+    sub.add_parser("compare", add_help=False, help="render a .blend camera with Cycles and check the camera model "
+                   "pixel by pixel (warpcam compare --help)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["compare"]:  # its own parser, options included (see warpcam.compare.cli)
+        from .compare.cli import main_compare
+
+        return main_compare(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

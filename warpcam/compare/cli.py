@@ -1,0 +1,110 @@
+"""``warpcam compare``: render a .blend camera with Cycles and check warpcam's camera model against it.
+
+::
+
+    warpcam compare scene.blend [--camera NAME] [--frame N] --out report/            # bpy module
+    warpcam compare scene.blend --blender /usr/bin/blender [...] --out report/       # a Blender binary
+    warpcam compare --from-render report/ [--out other/]                             # files already rendered
+
+With the ``bpy`` module the render and the comparison run in a child process
+(``python blender_addon/headless.py compare``), which keeps Blender's global state and log out of the
+caller. With ``--blender`` the binary only renders (``headless.py -- compare --render-only``: its Python
+needs nothing but NumPy) and the comparison runs here. Exit status: 0 passed, 3 failed, 1 error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+from .run import REPORT_NAME, compare_render_dir, summary_line
+
+#: ``blender_addon/headless.py`` of the checkout this package lives in.
+HEADLESS = Path(__file__).resolve().parents[2] / "blender_addon" / "headless.py"
+EXIT_FAILED = 3
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="warpcam compare", description=__doc__.splitlines()[0])
+    parser.add_argument("blend", nargs="?", help="the .blend to render")
+    parser.add_argument("--out", help="report directory (created; default with --from-render: that directory)")
+    parser.add_argument("--camera", default=None, help="camera object name (default: the scene camera)")
+    parser.add_argument("--frame", type=int, default=None, help="frame to render (default: the file's current frame)")
+    parser.add_argument("--blender", default=None, help="render with this Blender executable instead of bpy")
+    parser.add_argument("--from-render", default=None, metavar="DIR",
+                        help="compare an existing render-check directory (inputs.json + EXRs); renders nothing")
+    parser.add_argument("--no-markers", action="store_true", help="skip the marker render")
+    parser.add_argument("--device", default="cpu", help="Warp device for the projection (default cpu)")
+    parser.add_argument("--timeout", type=float, default=600.0, help="seconds allowed for Blender (default 600)")
+    return parser
+
+
+def _headless_args(args) -> list[str]:
+    extra = ["--out", str(Path(args.out).resolve())]
+    if args.camera is not None:
+        extra += ["--camera", args.camera]
+    if args.frame is not None:
+        extra += ["--frame", str(args.frame)]
+    if args.no_markers:
+        extra.append("--no-markers")
+    return extra
+
+
+def _run(cmd: list[str], timeout: float) -> subprocess.CompletedProcess:
+    try:
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
+    except FileNotFoundError as exc:
+        raise SystemExit(f"warpcam compare failed: cannot run {cmd[0]!r}: {exc}") from exc
+    except subprocess.TimeoutExpired as exc:
+        raise SystemExit(f"warpcam compare failed: Blender took longer than {timeout:g} s") from exc
+
+
+def _tail(text: str, lines: int = 15) -> str:
+    return "\n".join(text.strip().splitlines()[-lines:])
+
+
+def main_compare(argv: list[str] | None = None) -> int:
+    """Run ``warpcam compare``; returns 0 (passed) or 3 (failed), raises SystemExit with a message on errors."""
+    args = build_parser().parse_args(argv)
+    if args.from_render is not None:
+        if args.blend is not None:
+            raise SystemExit("warpcam compare: give a .blend or --from-render DIR, not both")
+        out = args.out or args.from_render
+        try:
+            report = compare_render_dir(args.from_render, out, device=args.device)
+        except (ValueError, OSError) as exc:
+            raise SystemExit(f"warpcam compare failed: {exc}") from exc
+    else:
+        if args.blend is None or args.out is None:
+            raise SystemExit("warpcam compare: needs a .blend and --out DIR (or --from-render DIR)")
+        blend = Path(args.blend)
+        if not blend.is_file():
+            raise SystemExit(f"warpcam compare failed: {blend} does not exist")
+        if not HEADLESS.is_file():
+            raise SystemExit(f"warpcam compare needs blender_addon/headless.py of a warpcam checkout, not found at "
+                             f"{HEADLESS}")
+        if args.blender is not None:
+            cmd = [args.blender, "-b", str(blend.resolve()), "--python-exit-code", "1", "-P", str(HEADLESS), "--",
+                   "compare", "--render-only", *_headless_args(args)]
+        else:
+            cmd = [sys.executable, str(HEADLESS), "compare", str(blend.resolve()), *_headless_args(args)]
+        run = _run(cmd, args.timeout)
+        if run.returncode not in (0, EXIT_FAILED):
+            raise SystemExit(f"warpcam compare failed (exit {run.returncode}):\n{_tail(run.stderr + run.stdout)}")
+        if args.blender is not None:
+            try:
+                report = compare_render_dir(args.out, device=args.device)
+            except (ValueError, OSError) as exc:
+                raise SystemExit(f"warpcam compare failed: {exc}") from exc
+        else:
+            import json
+
+            report = json.loads((Path(args.out) / REPORT_NAME).read_text(encoding="utf-8"))
+    print(f"{report['camera']} frame {report['frame']}: {summary_line(report)}")
+    return 0 if report["passed"] else EXIT_FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main_compare())

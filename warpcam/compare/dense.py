@@ -1,0 +1,145 @@
+"""Dense render check: every rendered pixel's world point, pushed through the camera, lands on its centre.
+
+A Cycles render with one sample and a 0.01 px box filter shoots one ray per pixel, through (within
+±0.005 px of) the pixel centre ``(i + 0.5, j + 0.5)``. Its Position pass is the world point X that ray hit
+and its Depth pass that point's planar depth. A camera model that is Blender's camera maps X back onto the
+pixel centre and reproduces the depth:
+
+.. math::
+
+    e_{ij} = \\lVert \\pi(X_{ij}) - (i + \\tfrac12, j + \\tfrac12) \\rVert, \\quad
+    \\delta_{ij} = |z(X_{ij}) - d_{ij}| / d_{ij}
+
+with π the camera's projection (the Warp engine, :func:`warpcam.project`) and z its depth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..geometry.camera import Camera, OrthographicCamera
+from .exr import RenderPasses
+
+#: Default pass/fail bounds: 0.01 px (twice the box filter's ±0.005 px jitter) and 1e-5 relative depth.
+TOL_PX = 0.01
+TOL_DEPTH_REL = 1e-5
+
+
+def _stats(values: np.ndarray) -> dict:
+    return {"mean": float(values.mean()), "p99": float(np.percentile(values, 99)), "max": float(values.max())}
+
+
+@dataclass(frozen=True, eq=False)
+class ReprojectionReport:
+    """Result of :func:`reprojection_check`.
+
+    Attributes
+    ----------
+    width, height : int
+        Image size in pixels.
+    coverage : float
+        Fraction of pixels that see geometry.
+    reprojection_px : dict
+        ``mean``, ``p99``, ``max`` of the pixel-centre error over the covered pixels, in pixels.
+    depth_rel : dict
+        ``mean``, ``p99``, ``max`` of the relative planar-depth error.
+    worst_pixel : (int, int)
+        ``(i, j)`` (column, row) of the largest reprojection error.
+    n_culled : int
+        Covered pixels whose world point the engine culls as behind the camera or invalid (must be 0).
+    tol_px, tol_depth_rel : float
+        Bounds ``passed`` was judged against.
+    error_px : (H, W) float64 ndarray
+        Per-pixel reprojection error in pixels, NaN on background.
+    depth_error_rel : (H, W) float64 ndarray
+        Per-pixel relative depth error, NaN on background.
+    """
+
+    width: int
+    height: int
+    coverage: float
+    reprojection_px: dict
+    depth_rel: dict
+    worst_pixel: tuple[int, int]
+    n_culled: int
+    tol_px: float
+    tol_depth_rel: float
+    error_px: np.ndarray = field(repr=False)
+    depth_error_rel: np.ndarray = field(repr=False)
+
+    @property
+    def passed(self) -> bool:
+        """Max reprojection ≤ ``tol_px``, max relative depth error ≤ ``tol_depth_rel``, nothing culled."""
+        return (self.reprojection_px["max"] <= self.tol_px and self.depth_rel["max"] <= self.tol_depth_rel
+                and self.n_culled == 0)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (no per-pixel arrays)."""
+        return {"width": self.width, "height": self.height, "coverage": self.coverage,
+                "n_pixels": round(self.coverage * self.width * self.height),
+                "reprojection_px": self.reprojection_px, "depth_rel": self.depth_rel,
+                "worst_pixel": list(self.worst_pixel), "n_culled": self.n_culled,
+                "tol_px": self.tol_px, "tol_depth_rel": self.tol_depth_rel, "passed": self.passed}
+
+
+def pixel_centres(height: int, width: int) -> np.ndarray:
+    """(H, W, 2) float64 ``(i + 0.5, j + 0.5)`` of every pixel (column i, row j), warpcam's convention."""
+    j, i = np.mgrid[0:height, 0:width]
+    return np.stack([i + 0.5, j + 0.5], axis=-1).astype(np.float64)
+
+
+def reprojection_check(passes: RenderPasses, camera: Camera | OrthographicCamera, *, device: str = "cpu",
+                       tol_px: float = TOL_PX, tol_depth_rel: float = TOL_DEPTH_REL) -> ReprojectionReport:
+    """Project every covered pixel's world position with the Warp engine and compare with its centre.
+
+    Parameters
+    ----------
+    passes : RenderPasses
+        With ``position`` (H, W, 3) and ``depth`` (H, W) (:func:`~warpcam.compare.exr.read_render_passes`).
+    camera : Camera or OrthographicCamera
+        The camera the render is checked against; its ``(width, height)`` must be the render's.
+    device : str
+        Warp device for :func:`warpcam.project`.
+    tol_px, tol_depth_rel : float
+        Bounds for :attr:`ReprojectionReport.passed`.
+
+    Returns
+    -------
+    ReprojectionReport
+
+    Raises
+    ------
+    ValueError
+        Missing passes, a size mismatch, or no pixel with geometry.
+    """
+    from ..engine import CULL_BITS, project
+
+    if not isinstance(camera, (Camera, OrthographicCamera)):
+        raise TypeError(f"camera must be a Camera or OrthographicCamera, got {type(camera).__name__}")
+    if passes.position is None or passes.depth is None:
+        raise ValueError("the reprojection check needs the Position and Depth passes")
+    H, W = passes.shape
+    if (camera.width, camera.height) != (W, H):
+        raise ValueError(f"camera is {camera.width}×{camera.height} px but the render is {W}×{H} px")
+    mask = passes.geometry_mask & np.all(np.isfinite(passes.position), axis=-1)
+    n = int(mask.sum())
+    if n == 0:
+        raise ValueError(f"no pixel of the {W}×{H} render sees geometry (all depth ≥ 1e9): nothing to check")
+    X = passes.position[mask].astype(np.float64)
+    result = project(X, camera, device=device)
+    uv = np.asarray(result.uv)[0].astype(np.float64)
+    z = np.asarray(result.depth)[0].astype(np.float64)
+    culled = np.asarray(result.culled)[0]
+    bad = (culled & (CULL_BITS["behind"] | CULL_BITS["invalid"])) != 0
+    err = np.linalg.norm(uv - pixel_centres(H, W)[mask], axis=1)
+    d = passes.depth[mask].astype(np.float64)
+    rel = np.abs(z - d) / np.abs(d)
+    error_px = np.full((H, W), np.nan)
+    error_px[mask] = err
+    depth_error = np.full((H, W), np.nan)
+    depth_error[mask] = rel
+    jw, iw = np.unravel_index(np.nanargmax(error_px), (H, W))
+    return ReprojectionReport(W, H, n / (W * H), _stats(err), _stats(rel), (int(iw), int(jw)), int(bad.sum()),
+                              float(tol_px), float(tol_depth_rel), error_px, depth_error)

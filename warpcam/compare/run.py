@@ -1,0 +1,140 @@
+"""A render-check directory: what Blender wrote (renders + ``inputs.json``) in, the report files out.
+
+The Blender side (``blender_addon/render_check.py``) renders and writes, into one directory::
+
+    inputs.json    {"format": "warpcam.render_check/1", "blender_version": str, "blend": str | null,
+                    "camera": <a warpcam.cameras/1 document with one camera>,
+                    "dense_exr": "dense.exr",
+                    "markers": null | {"exr": "markers.exr", "names": [str], "centres": [[x, y, z]], "radii": [r]},
+                    "render_seconds": {"dense": s, "markers": s | null}}
+    dense.exr      1 sample, box filter 0.01 px: Position, Depth, Combined
+    markers.exr    (scenes with markers) many samples, box filter 1 px: Combined
+
+:func:`compare_render_dir` reads it (pure: NumPy, OpenImageIO, Warp; no ``bpy``) and writes ``report.json``,
+``error_heatmap.png`` and, with markers, ``markers.png``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..geometry.camera import Camera, OrthographicCamera
+from ..io.cameras_json import CameraRecord, cameras_from_dict, cameras_to_dict
+from .dense import TOL_DEPTH_REL, TOL_PX, reprojection_check
+from .exr import read_render_passes
+from .markers import intensity_from_rgba, marker_check
+from .report import REPORT_FORMAT, write_error_heatmap, write_json, write_marker_overlay
+
+INPUTS_FORMAT = "warpcam.render_check/1"
+INPUTS_NAME = "inputs.json"
+REPORT_NAME = "report.json"
+HEATMAP_NAME = "error_heatmap.png"
+MARKERS_NAME = "markers.png"
+
+
+def inputs_document(record: CameraRecord, *, dense_exr: str = "dense.exr", markers: dict | None = None,
+                    blender_version: str = "", blend: str | None = None, render_seconds: dict | None = None) -> dict:
+    """The ``inputs.json`` document (see the module docstring) for one camera record."""
+    return {"format": INPUTS_FORMAT, "blender_version": blender_version, "blend": blend,
+            "camera": cameras_to_dict([record]), "dense_exr": dense_exr, "markers": markers,
+            "render_seconds": render_seconds or {}}
+
+
+def read_inputs(directory) -> tuple[dict, CameraRecord]:
+    """Parse and validate ``directory/inputs.json``; returns the document and its camera record."""
+    path = Path(directory) / INPUTS_NAME
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path} does not exist: not a render-check directory") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path} is not JSON: {exc}") from exc
+    if not isinstance(doc, dict) or doc.get("format") != INPUTS_FORMAT:
+        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+        raise ValueError(f"{path}: format must be {INPUTS_FORMAT!r}, got {got!r}")
+    for key in ("camera", "dense_exr", "markers"):
+        if key not in doc:
+            raise ValueError(f"{path} is missing key {key!r}")
+    records = cameras_from_dict(doc["camera"])
+    if len(records) != 1:
+        raise ValueError(f"{path}: camera must hold exactly one camera, got {len(records)}")
+    markers = doc["markers"]
+    if markers is not None:
+        missing = [k for k in ("exr", "centres", "radii") if k not in markers]
+        if missing:
+            raise ValueError(f"{path}: markers is missing keys {missing}")
+    return doc, records[0]
+
+
+def compare_render_dir(directory, out_dir=None, *, camera: Camera | OrthographicCamera | None = None,
+                       device: str = "cpu", tol_px: float = TOL_PX, tol_depth_rel: float = TOL_DEPTH_REL,
+                       marker_threshold: float | None = None, pictures: bool = True) -> dict:
+    """Check the renders of a render-check directory against its camera; write the report.
+
+    Parameters
+    ----------
+    directory : str or os.PathLike
+        Holds ``inputs.json`` and the EXRs it names.
+    out_dir : str or os.PathLike, optional
+        Where the report files go (default: ``directory``).
+    camera : Camera or OrthographicCamera, optional
+        Check against this camera instead of the recorded one (e.g. a third-party conversion's K).
+    device : str
+        Warp device for the projection.
+    tol_px, tol_depth_rel : float
+        Dense-check bounds (:func:`~warpcam.compare.dense.reprojection_check`).
+    marker_threshold : float, optional
+        Blob threshold on the Combined intensity (:func:`~warpcam.compare.markers.detect_blobs`); default
+        a quarter of the brightest pixel (markers should be the brightest things in view).
+    pictures : bool
+        Also write ``error_heatmap.png`` (and ``markers.png``).
+
+    Returns
+    -------
+    dict
+        The report written to ``report.json`` (format ``warpcam.render_check_report/1``).
+    """
+    directory = Path(directory)
+    out_dir = directory if out_dir is None else Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    doc, record = read_inputs(directory)
+    cam = record.camera if camera is None else camera
+    passes = read_render_passes(directory / doc["dense_exr"], ("position", "depth"))
+    dense = reprojection_check(passes, cam, device=device, tol_px=tol_px, tol_depth_rel=tol_depth_rel)
+    files = {"report": REPORT_NAME}
+    if pictures:
+        write_error_heatmap(out_dir / HEATMAP_NAME, dense.error_px,
+                            title=f"{cam.name or 'camera'}: |P X − pixel centre| (Cycles Position pass)")
+        files["heatmap"] = HEATMAP_NAME
+    markers = None
+    if doc["markers"] is not None:
+        m = doc["markers"]
+        combined = read_render_passes(directory / m["exr"], ("combined",)).combined
+        threshold = marker_threshold
+        if threshold is None:
+            threshold = 0.25 * float(intensity_from_rgba(combined).max()) or 1.0
+        markers = marker_check(combined, cam, m["centres"], m["radii"], threshold=threshold)
+        if pictures:
+            write_marker_overlay(out_dir / MARKERS_NAME, combined, markers.expected_px, markers.detected_px,
+                                 title=f"{cam.name or 'camera'}: analytic P X (+) and blob centroids (o)")
+            files["markers"] = MARKERS_NAME
+    marker_doc = None if markers is None else {**markers.to_dict(), "threshold": threshold}
+    passed = dense.passed and (marker_doc is None or marker_doc["n_unmatched"] == 0)
+    report = {"format": REPORT_FORMAT, "camera": cam.name, "frame": record.frame,
+              "blender_version": doc.get("blender_version", ""), "blend": doc.get("blend"),
+              "camera_overridden": camera is not None, "dense": dense.to_dict(), "markers": marker_doc,
+              "passed": bool(passed), "render_seconds": doc.get("render_seconds", {}), "files": files}
+    write_json(out_dir / REPORT_NAME, report)
+    return report
+
+
+def summary_line(report: dict) -> str:
+    """One line for a UI or a log: max / p99 reprojection error, depth error, markers, PASS/FAIL."""
+    d = report["dense"]
+    text = (f"max {d['reprojection_px']['max']:.3g} px, p99 {d['reprojection_px']['p99']:.3g} px, "
+            f"depth {d['depth_rel']['max']:.2g} rel, coverage {d['coverage']:.0%}")
+    m = report.get("markers")
+    if m and m["error_px"]:
+        text += f"; markers {m['n_matched']}/{m['n_markers_in_view']} max {m['error_px']['max']:.3g} px"
+    return text + (" — PASS" if report["passed"] else " — FAIL")
