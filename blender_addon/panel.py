@@ -14,6 +14,23 @@ def format_rows(M, precision: int = 6) -> list[str]:
     return ["  ".join(f"{x: .{precision}g}".rjust(precision + 7) for x in row) for row in rows]
 
 
+def panel_items(cam) -> list[tuple[str, str]]:
+    """What the panel shows for a camera, as (kind, text) pairs: kind is "label", "box" (a box's title) or
+    "row" (a line in the last box). Pure, so a picture of the panel can be drawn outside Blender's UI."""
+    items = [("label", f"{cam.width} × {cam.height} px, pixel centres at +0.5")]
+    for title, M in (("K", cam.K), ("R (world → camera)", cam.R), ("C (centre)", cam.C), ("P", cam.P)):
+        items.append(("box", title))
+        items += [("row", row) for row in format_rows(M)]
+    cx, cy = cam.K[0, 2], cam.K[1, 2]
+    items.append(("label", f"principal point ({cx:.4f}, {cy:.4f}) px"))
+    if isinstance(cam, camera.Camera):
+        fov = cam.fov_deg
+        items.append(("label", f"FOV h {fov.horizontal:.4f}°  v {fov.vertical:.4f}°  d {fov.diagonal:.4f}°"))
+    else:
+        items.append(("label", f"orthographic: {cam.K[0, 0]:.6g} px per unit (x), {cam.K[1, 1]:.6g} (y)"))
+    return items
+
+
 class WARPCAM_PT_camera_matrices(bpy.types.Panel):  # noqa: N801  (Blender requires PREFIX_OT_name)
     """warpcam camera matrices of the active camera (pixel origin top-left, centres at +0.5)"""
 
@@ -35,20 +52,15 @@ class WARPCAM_PT_camera_matrices(bpy.types.Panel):  # noqa: N801  (Blender requi
         except ValueError as exc:
             layout.label(text=str(exc), icon="ERROR")
             return
-        col = layout.column(align=True)
-        col.label(text=f"{cam.width} × {cam.height} px, pixel centres at +0.5")
-        for title, M in (("K", cam.K), ("R (world → camera)", cam.R), ("C (centre)", cam.C), ("P", cam.P)):
-            box = layout.box()
-            box.label(text=title)
-            for row in format_rows(M):
-                box.label(text=row)
-        cx, cy = cam.K[0, 2], cam.K[1, 2]
-        layout.label(text=f"principal point ({cx:.4f}, {cy:.4f}) px")
-        if isinstance(cam, camera.Camera):
-            fov = cam.fov_deg
-            layout.label(text=f"FOV h {fov.horizontal:.4f}°  v {fov.vertical:.4f}°  d {fov.diagonal:.4f}°")
-        else:
-            layout.label(text=f"orthographic: {cam.K[0, 0]:.6g} px per unit (x), {cam.K[1, 1]:.6g} (y)")
+        box = None
+        for kind, text in panel_items(cam):
+            if kind == "box":
+                box = layout.box()
+                box.label(text=text)
+            elif kind == "row":
+                box.label(text=text)
+            else:
+                layout.label(text=text)
         row = layout.row()
         row.operator("warpcam.export_cameras", text="Export…", icon="EXPORT")
         row.operator("warpcam.import_cameras", text="Import…", icon="IMPORT")

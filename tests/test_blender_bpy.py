@@ -382,3 +382,21 @@ def test_extension_zip_installs_and_exports(tmp_path):
     ref = np.column_stack([ndc[:, 0] * rec.camera.width, (1 - ndc[:, 1]) * rec.camera.height])
     assert (rec.camera.width, rec.camera.height) == (540, 960)
     assert np.abs(project(rec.camera, np.array(oracle_doc["X"])) - ref).max() < TOL_PX
+
+
+def test_panel_items_show_the_camera():
+    from blender_addon import panel
+
+    cam = wc.Camera(wc.K_from_params(1200.0, 1100.0, 640.5, 360.25), wc.R_from_euler([10, 20, 30], "xyz", degrees=True),
+                    [1.0, -2.0, 3.5], 1280, 720)
+    items = panel.panel_items(cam)
+    rows = [t for k, t in items if k == "row"]
+    assert [t for k, t in items if k == "box"] == ["K", "R (world → camera)", "C (centre)", "P"]
+    assert rows[:3] == panel.format_rows(cam.K) and rows[6] == panel.format_rows(cam.C)[0]
+    parsed = np.array([[float(x) for x in r.split()] for r in rows[:3]])
+    np.testing.assert_allclose(parsed, cam.K, rtol=1e-5)
+    assert ("label", "principal point (640.5000, 360.2500) px") in items
+    fov = [t for k, t in items if t.startswith("FOV")][0]
+    assert f"{cam.fov_deg.horizontal:.4f}" in fov
+    ortho = wc.OrthographicCamera(wc.K_from_params(50.0, 40.0, 10, 10), np.eye(3), [0, 0, 0], 20, 20)
+    assert any(t.startswith("orthographic: 50 px per unit") for _, t in panel.panel_items(ortho))
