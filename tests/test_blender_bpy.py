@@ -396,7 +396,7 @@ def test_panel_items_show_the_camera():
     parsed = np.array([[float(x) for x in r.split()] for r in rows[:3]])
     np.testing.assert_allclose(parsed, cam.K, rtol=1e-5)
     assert ("label", "principal point (640.5000, 360.2500) px") in items
-    fov = [t for k, t in items if t.startswith("FOV")][0]
+    fov = next(t for _, t in items if t.startswith("FOV"))
     assert f"{cam.fov_deg.horizontal:.4f}" in fov
     ortho = wc.OrthographicCamera(wc.K_from_params(50.0, 40.0, 10, 10), np.eye(3), [0, 0, 0], 20, 20)
     assert any(t.startswith("orthographic: 50 px per unit") for _, t in panel.panel_items(ortho))
