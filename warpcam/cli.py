@@ -129,7 +129,8 @@ def _catalog(args):
     if args.catalog == "hipparcos":
         return data.load_hipparcos()
     if args.catalog == "synthetic":
-        return data.synthetic_catalog(args.synthetic_n, seed=args.seed)
+        return data.synthetic_catalog(args.synthetic_n, seed=args.seed, center_radec_deg=(args.ra, args.dec),
+                                      radius_deg=args.synthetic_radius_deg)
     if args.catalog.endswith(".csv"):
         return data.catalog_from_csv(args.catalog)
     if args.catalog.endswith(".npz"):
@@ -290,6 +291,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--catalog", default="hipparcos", help="hipparcos, synthetic, a .csv (ra_deg,dec_deg,mag[,id]) "
                    "or a tetra3 .npz")
     s.add_argument("--synthetic-n", type=int, default=1_000_000, help="stars in the synthetic sky")
+    s.add_argument("--synthetic-radius-deg", type=float, default=180.0,
+                   help="synthetic stars fill a cap of this radius around the boresight (180: the whole sky)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--epoch", type=float, default=2026.0, help="Julian year for proper motion")
     s.add_argument("--mag-limit", type=float, default=None)

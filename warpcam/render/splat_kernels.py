@@ -21,7 +21,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})
 
-MAX_WINDOW = 64  # pixels per axis of one PSF window: radius_sigma · σ ≤ 31
+MAX_WINDOW = 32  # pixels per axis of one PSF window: radius_sigma · σ ≤ 15
 WindowWeights = wp.types.vector(length=MAX_WINDOW, dtype=wp.float32)
 INV_SQRT2 = wp.constant(0.70710678118654752)
 

@@ -106,7 +106,7 @@ def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.
     sigma_px : float
         PSF standard deviation, pixels.
     radius_sigma : float
-        Truncation radius in σ; ``radius_sigma · sigma_px`` ≤ 31 px.
+        Truncation radius in σ; ``radius_sigma · sigma_px`` ≤ 15 px.
     device : {"cpu", "cuda", "cuda:N", None}
     threads : int, optional
         CPU threads (default all cores).
