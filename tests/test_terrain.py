@@ -103,3 +103,35 @@ def test_lunar_heightmap_is_deterministic_and_cratered():
     flat = lunar_heightmap(128, seed=7, craters=0)
     assert a.min() < flat.min() - 0.05  # bowls go deeper than the noise
     assert a.shape == (128, 128) and np.all(np.isfinite(a))
+
+
+def test_terrain_on_wgs84_matches_geodetic_and_ellipsoid_normals():
+    from warpcam.terrain import terrain_on_body
+
+    rng = np.random.default_rng(4)
+    h = rng.uniform(0, 1, (21, 31))
+    t = terrain_on_body(h, wc.WGS84, lat_deg=(40, 50), lon_deg=(-125, -115), height_scale_m=3000.0)
+    lat = np.repeat(np.linspace(50, 40, 21), 31)
+    lon = np.tile(np.linspace(-125, -115, 31), 21)
+    np.testing.assert_allclose(t.points, wc.geodetic_to_ecef(lat, lon, 3000.0 * h.ravel()), rtol=0, atol=1e-6)
+    flat = terrain_on_body(np.zeros((21, 31)), wc.WGS84, lat_deg=(40, 50), lon_deg=(-125, -115))
+    a, b = wc.WGS84.radii[0], wc.WGS84.radii[2]
+    q = flat.points / [a, a, b]
+    np.testing.assert_allclose(np.einsum("ij,ij->i", q, q), 1.0, atol=1e-12)  # on the ellipsoid
+    grad = flat.points / np.array([a, a, b]) ** 2  # ∇ of the implicit surface x²/a² + y²/a² + z²/b²
+    np.testing.assert_allclose(flat.normals, grad / np.linalg.norm(grad, axis=1, keepdims=True), atol=1e-12)
+
+
+def test_terrain_on_a_rotated_moved_body():
+    from warpcam.terrain import terrain_on_body
+
+    R_body = wc.R_from_euler([10, 20, 30], "xyz", degrees=True)
+    body = wc.Ellipsoid([1e8, 2e7, -3e6], [1737.4e3] * 3, R_body)
+    t = terrain_on_body(np.zeros((5, 6)), body, lat_deg=(-2, 2), lon_deg=(0, 3))
+    rel = t.points - body.center
+    np.testing.assert_allclose(np.linalg.norm(rel, axis=1), 1737.4e3, rtol=1e-12)
+    np.testing.assert_allclose(t.normals, rel / 1737.4e3, atol=1e-9)
+    np.testing.assert_allclose((rel @ R_body.T)[0], 1737.4e3 * np.array(
+        [np.cos(np.radians(2)), 0.0, np.sin(np.radians(2))]), atol=1e-6)  # lat 2°, lon 0° in the body frame
+    with pytest.raises(ValueError, match="revolution"):
+        terrain_on_body(np.zeros((3, 3)), wc.Ellipsoid([0, 0, 0], [1, 2, 3]))
