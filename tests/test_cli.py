@@ -55,10 +55,11 @@ def test_stars_writes_image_and_truth(tmp_path):
     assert img.shape == (192, 256) and img.dtype == np.uint8
     rows = np.loadtxt(truth, delimiter=",", skiprows=1, ndmin=2)
     assert len(rows) > 5 and str(len(rows)) in r.stdout
-    # every true centroid sits on a lit pixel of the noise-free image
+    # every true centroid of a star whose brightest pixel (≥ 5 % of its flux for σ = 1.1 px) reaches one ADU
+    # (full well 20,000 e over 255 codes) sits on a lit pixel of the noise-free image
     x, y = rows[:, 0].astype(int), rows[:, 1].astype(int)
-    bright = rows[:, 2] < np.percentile(rows[:, 2], 50)
-    assert np.all(img[y[bright], x[bright]] > 0)
+    bright = 0.05 * rows[:, 4] > 20_000 / 255
+    assert bright.sum() > 3 and np.all(img[y[bright], x[bright]] > 0)
 
 
 def test_stars_bad_catalog_path_writes_nothing(tmp_path):
