@@ -6,10 +6,10 @@
     warpcam compare scene.blend --blender /usr/bin/blender [...] --out report/       # a Blender binary
     warpcam compare --from-render report/ [--out other/]                             # files already rendered
 
-With the ``bpy`` module the render and the comparison run in a child process
-(``python blender_addon/headless.py compare``), which keeps Blender's global state and log out of the
-caller. With ``--blender`` the binary only renders (``headless.py -- compare --render-only``: its Python
-needs nothing but NumPy) and the comparison runs here. Exit status: 0 passed, 3 failed, 1 error.
+Blender only renders, in a child process (``python blender_addon/headless.py compare --render-only`` with
+the bpy module, which keeps Blender's global state and log out of the caller; with ``--blender`` the binary
+runs ``headless.py -- compare --render-only``: its Python needs nothing but NumPy), and the comparison runs
+here. Exit status: 0 passed, 3 failed, 1 error.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .run import REPORT_NAME, compare_render_dir, summary_line
+from .run import compare_render_dir, summary_line
 
 #: ``blender_addon/headless.py`` of the checkout this package lives in.
 HEADLESS = Path(__file__).resolve().parents[2] / "blender_addon" / "headless.py"
@@ -38,6 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-markers", action="store_true", help="skip the marker render")
     parser.add_argument("--device", default="cpu", help="Warp device for the projection (default cpu)")
     parser.add_argument("--timeout", type=float, default=600.0, help="seconds allowed for Blender (default 600)")
+    parser.add_argument("--marker-threshold", type=float, default=None,
+                        help="blob threshold in Combined-pass units (default: a quarter of the brightest pixel; "
+                        "lower it for markers of very different brightness, e.g. stars)")
     return parser
 
 
@@ -73,7 +76,8 @@ def main_compare(argv: list[str] | None = None) -> int:
             raise SystemExit("warpcam compare: give a .blend or --from-render DIR, not both")
         out = args.out or args.from_render
         try:
-            report = compare_render_dir(args.from_render, out, device=args.device)
+            report = compare_render_dir(args.from_render, out, device=args.device,
+                                        marker_threshold=args.marker_threshold)
         except (ValueError, OSError) as exc:
             raise SystemExit(f"warpcam compare failed: {exc}") from exc
     else:
@@ -85,23 +89,20 @@ def main_compare(argv: list[str] | None = None) -> int:
         if not HEADLESS.is_file():
             raise SystemExit(f"warpcam compare needs blender_addon/headless.py of a warpcam checkout, not found at "
                              f"{HEADLESS}")
+        # Blender (the binary, or the bpy module in a child process) only renders; the comparison runs here
         if args.blender is not None:
             cmd = [args.blender, "-b", str(blend.resolve()), "--python-exit-code", "1", "-P", str(HEADLESS), "--",
                    "compare", "--render-only", *_headless_args(args)]
         else:
-            cmd = [sys.executable, str(HEADLESS), "compare", str(blend.resolve()), *_headless_args(args)]
+            cmd = [sys.executable, str(HEADLESS), "compare", str(blend.resolve()), "--render-only",
+                   *_headless_args(args)]
         run = _run(cmd, args.timeout)
-        if run.returncode not in (0, EXIT_FAILED):
+        if run.returncode != 0:
             raise SystemExit(f"warpcam compare failed (exit {run.returncode}):\n{_tail(run.stderr + run.stdout)}")
-        if args.blender is not None:
-            try:
-                report = compare_render_dir(args.out, device=args.device)
-            except (ValueError, OSError) as exc:
-                raise SystemExit(f"warpcam compare failed: {exc}") from exc
-        else:
-            import json
-
-            report = json.loads((Path(args.out) / REPORT_NAME).read_text(encoding="utf-8"))
+        try:
+            report = compare_render_dir(args.out, device=args.device, marker_threshold=args.marker_threshold)
+        except (ValueError, OSError) as exc:
+            raise SystemExit(f"warpcam compare failed: {exc}") from exc
     print(f"{report['camera']} frame {report['frame']}: {summary_line(report)}")
     return 0 if report["passed"] else EXIT_FAILED
 
