@@ -12,6 +12,10 @@ from pathlib import Path
 
 import bpy
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
+
+from _common import script_argv
+
 
 def build(squares: int = 8, square_m: float = 1.0):
     """Replace the open file's content with the checkerboard scene; returns (scene, camera object)."""
@@ -48,8 +52,7 @@ def build(squares: int = 8, square_m: float = 1.0):
 
 
 def main(argv: list[str] | None = None) -> int:
-    if argv is None:
-        argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    argv = script_argv(argv)
     parser = argparse.ArgumentParser(description="build the checkerboard scene")
     parser.add_argument("--out", type=Path, default=Path(__file__).with_name("checkerboard.blend"))
     args = parser.parse_args(argv)

@@ -16,6 +16,10 @@ from pathlib import Path
 
 import bpy
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
+
+from _common import script_argv
+
 
 def build(frames: int = 120, radius: float = 10.0, height: float = 4.0):
     """Replace the open file's content with the orbit scene; returns (scene, camera object)."""
@@ -45,8 +49,7 @@ def build(frames: int = 120, radius: float = 10.0, height: float = 4.0):
 
 
 def main(argv: list[str] | None = None) -> int:
-    if argv is None:
-        argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    argv = script_argv(argv)
     parser = argparse.ArgumentParser(description="build the orbit scene")
     parser.add_argument("--out", type=Path, default=Path(__file__).with_name("orbit.blend"))
     args = parser.parse_args(argv)

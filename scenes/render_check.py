@@ -17,6 +17,10 @@ from pathlib import Path
 
 import bpy
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
+
+from _common import script_argv, uv_sphere
+
 MARKER_RADIUS_PROP = "warpcam_marker_radius"  # blender_addon.render_check.MARKER_RADIUS_PROP
 #: Marker sphere centres and radius (world units): 0.3 units at 13–20 units is a 2–3 px radius at 160 px.
 MARKERS = ((-3.0, 4.0, 5.0), (0.0, 6.0, 6.3), (2.5, 3.0, 4.2), (4.5, 9.0, 5.6), (-2.0, 11.0, 5.8))
@@ -54,22 +58,7 @@ def _mesh(name, verts, faces):
 
 
 def _uv_sphere(name, radius, segments=48, rings=24):
-    import math
-
-    verts = [(0.0, 0.0, radius)]
-    for r in range(1, rings):
-        t = math.pi * r / rings
-        verts += [(radius * math.sin(t) * math.cos(2 * math.pi * s / segments),
-                   radius * math.sin(t) * math.sin(2 * math.pi * s / segments), radius * math.cos(t))
-                  for s in range(segments)]
-    verts.append((0.0, 0.0, -radius))
-    faces = [(0, 1 + (s + 1) % segments, 1 + s) for s in range(segments)]
-    for r in range(rings - 2):
-        a, b = 1 + r * segments, 1 + (r + 1) * segments
-        faces += [(a + s, a + (s + 1) % segments, b + (s + 1) % segments, b + s) for s in range(segments)]
-    last = len(verts) - 1
-    base = 1 + (rings - 2) * segments
-    faces += [(base + s, base + (s + 1) % segments, last) for s in range(segments)]
+    verts, faces = uv_sphere(radius, segments, rings)
     return _mesh(name, verts, faces)
 
 
@@ -120,8 +109,7 @@ def build(markers: bool = True, resolution=(160, 120), marker_radius: float = MA
 
 
 def main(argv: list[str] | None = None) -> int:
-    if argv is None:
-        argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    argv = script_argv(argv)
     parser = argparse.ArgumentParser(description="build the render-check scene")
     parser.add_argument("--out", type=Path, default=Path(__file__).with_name("render_check.blend"))
     parser.add_argument("--no-markers", action="store_true", help="leave out the emissive marker spheres")

@@ -31,6 +31,10 @@ from pathlib import Path
 import bpy
 from mathutils import Matrix
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
+
+from _common import script_argv, uv_sphere
+
 MARKER_RADIUS_PROP = "warpcam_marker_radius"  # blender_addon.render_check.MARKER_RADIUS_PROP
 ORION = (83.8, -1.2)
 #: (name, RA deg, Dec deg, V mag), J2000.0: the brightest stars, and all of Orion's brighter than 2.3.
@@ -144,20 +148,7 @@ def _emission_material(name: str, strength: float):
 
 
 def _uv_sphere_mesh(name: str, radius: float, segments: int = 32, rings: int = 16):
-    verts = [(0.0, 0.0, radius)]
-    for r in range(1, rings):
-        t = math.pi * r / rings
-        verts += [(radius * math.sin(t) * math.cos(2 * math.pi * s / segments),
-                   radius * math.sin(t) * math.sin(2 * math.pi * s / segments), radius * math.cos(t))
-                  for s in range(segments)]
-    verts.append((0.0, 0.0, -radius))
-    faces = [(0, 1 + (s + 1) % segments, 1 + s) for s in range(segments)]
-    for r in range(rings - 2):
-        a, b = 1 + r * segments, 1 + (r + 1) * segments
-        faces += [(a + s, a + (s + 1) % segments, b + (s + 1) % segments, b + s) for s in range(segments)]
-    last = len(verts) - 1
-    base = 1 + (rings - 2) * segments
-    faces += [(base + s, base + (s + 1) % segments, last) for s in range(segments)]
+    verts, faces = uv_sphere(radius, segments, rings)
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata(verts, [], faces)
     return mesh
@@ -215,8 +206,7 @@ def build(stars=None, *, ra_deg: float = ORION[0], dec_deg: float = ORION[1], ro
 
 
 def main(argv: list[str] | None = None) -> int:
-    if argv is None:
-        argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    argv = script_argv(argv)
     parser = argparse.ArgumentParser(description="build the star-dome scene")
     parser.add_argument("--out", type=Path, default=Path(__file__).with_name("star_dome.blend"))
     parser.add_argument("--stars-csv", type=Path, default=None, help="CSV with ra_deg, dec_deg, mag (J2000)")

@@ -25,6 +25,10 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
+
+from _common import script_argv
+
 
 def fractal_heightmap(size: int, seed: int = 0, beta: float = 3.2, relief: float = 0.05) -> np.ndarray:
     """(size, size) periodic 1/f^β noise, zero mean, standard deviation ``relief · size`` (grid-pixel units)."""
@@ -118,8 +122,7 @@ def build(size: int = 128, seed: int = 0, spacing: float = 1.0, sun_azimuth: flo
 
 
 def main(argv: list[str] | None = None) -> int:
-    if argv is None:
-        argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    argv = script_argv(argv)
     parser = argparse.ArgumentParser(description="build the terrain scene")
     parser.add_argument("--out", type=Path, default=Path(__file__).with_name("terrain.blend"))
     parser.add_argument("--size", type=int, default=128, help="grid vertices per side (default 128)")

@@ -1,0 +1,32 @@
+"""Shared by the scene scripts (which run with the bpy module or inside a Blender binary via ``-P``)."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+
+def script_argv(argv: list[str] | None) -> list[str]:
+    """The script's own arguments: after ``--`` inside Blender (``blender -b -P X.py -- ...``), else argv[1:]."""
+    if argv is not None:
+        return argv
+    return sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+
+
+def uv_sphere(radius: float, segments: int, rings: int) -> tuple[list, list]:
+    """Vertices and faces of a UV sphere (poles on ±z): triangle fans at the poles, quads between."""
+    verts = [(0.0, 0.0, radius)]
+    for r in range(1, rings):
+        t = math.pi * r / rings
+        verts += [(radius * math.sin(t) * math.cos(2 * math.pi * s / segments),
+                   radius * math.sin(t) * math.sin(2 * math.pi * s / segments), radius * math.cos(t))
+                  for s in range(segments)]
+    verts.append((0.0, 0.0, -radius))
+    faces = [(0, 1 + (s + 1) % segments, 1 + s) for s in range(segments)]
+    for r in range(rings - 2):
+        a, b = 1 + r * segments, 1 + (r + 1) * segments
+        faces += [(a + s, a + (s + 1) % segments, b + (s + 1) % segments, b + s) for s in range(segments)]
+    last = len(verts) - 1
+    base = 1 + (rings - 2) * segments
+    faces += [(base + s, base + (s + 1) % segments, last) for s in range(segments)]
+    return verts, faces
