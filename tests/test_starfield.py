@@ -123,16 +123,17 @@ def test_full_well_saturates_to_the_top_code():
     assert apply_sensor(e, Sensor(shot_noise=False), exposure_s=1.0)[1] is None
 
 
-def test_noise_statistics():
+def test_noise_statistics(device):
     flat = np.full((512, 512), 100.0, np.float32)
-    shot, _ = apply_sensor(flat, Sensor(shot_noise=True), exposure_s=1.0, seed=1)
+    shot, _ = apply_sensor(flat, Sensor(shot_noise=True), exposure_s=1.0, seed=1, device=device)
     assert np.all(shot == np.round(shot))  # Poisson counts are integers
     assert abs(shot.mean() - 100) < 0.1 and abs(shot.var() / 100 - 1) < 0.02
-    read, _ = apply_sensor(flat, Sensor(shot_noise=False, read_noise_e=5.0), exposure_s=1.0, seed=2)
+    read, _ = apply_sensor(flat, Sensor(shot_noise=False, read_noise_e=5.0), exposure_s=1.0, seed=2, device=device)
     assert abs(read.mean() - 100) < 0.05 and abs(read.std() / 5 - 1) < 0.01
-    dark, _ = apply_sensor(np.zeros((512, 512), np.float32), Sensor(dark_current_e_s=20.0), exposure_s=0.5, seed=3)
+    dark, _ = apply_sensor(np.zeros((512, 512), np.float32), Sensor(dark_current_e_s=20.0), exposure_s=0.5, seed=3,
+                           device=device)
     assert abs(dark.mean() - 10) < 0.05 and abs(dark.var() / 10 - 1) < 0.02  # Poisson on the dark signal
-    bright, _ = apply_sensor(np.full((64, 64), 4e7, np.float32), Sensor(), exposure_s=1.0)
+    bright, _ = apply_sensor(np.full((64, 64), 4e7, np.float32), Sensor(), exposure_s=1.0, device=device)
     assert abs(bright.mean() / 4e7 - 1) < 1e-5 and abs(bright.std() / math.sqrt(4e7) - 1) < 0.05
 
 
@@ -163,10 +164,10 @@ def test_sensor_errors():
 # end to end
 
 
-def test_render_synthetic_field_truth():
+def test_render_synthetic_field_truth(device):
     cam = star_tracker_camera(12.0, 640, 480, 4.8, 45.0, 20.0, 15.0)
     cat = synthetic_catalog(3000, seed=4, center_radec_deg=(45.0, 20.0), radius_deg=10.0, mag_min=2, mag_max=9)
-    sf = render_starfield(cat, cam, exposure_s=0.2, psf_sigma_px=1.3)
+    sf = render_starfield(cat, cam, exposure_s=0.2, psf_sigma_px=1.3, device=device)
     assert sf.electrons is sf.signal_e and sf.adu is None and sf.electrons.shape == (480, 640)
     # truth: float64 projection of the visible stars, all inside the image
     d = cat.directions()
