@@ -56,7 +56,8 @@ def cmd_demo(args) -> int:
     info["attitude"] = f"RA {stars.ra}°, Dec {stars.dec}°, roll {stars.roll}° (boresight on Orion's belt)"
     info["camera"] = f"{stars.width}x{stars.height}, {stars.fov}° FOV, {stars.pixel_pitch_um} µm pixels"
     _print_table("Hipparcos-2 through a star tracker", info)
-    moon = build_parser().parse_args(["terrain", "--out", str(out), "--device", args.device or "cpu"])
+    moon = build_parser().parse_args(["terrain", "--out", str(out), "--device", args.device or "cpu",
+                                      *(["--progress"] if sys.stderr.isatty() else [])])
     info = render_moon(moon, out)
     info["camera"] = f"{moon.width}x{moon.height}, {moon.fov}° FOV, {moon.altitude_km} km above the Moon, looking north"
     _print_table("Procedural lunar terrain from orbit", info)
@@ -171,14 +172,15 @@ def cmd_stars(args) -> int:
     return 0
 
 
-def _moon_scene(size: int, seed: int, altitude_m: float, width: int, height: int, fov_deg: float):
+def _moon_scene(size: int, seed: int, altitude_m: float, width: int, height: int, fov_deg: float,
+                progress: bool = False):
     """A procedural lunar patch north of (0°, 0°) and a camera at ``altitude_m`` looking north at the limb."""
     from .terrain import lunar_heightmap, terrain_on_sphere
 
     R = float(g.MOON.radii[0])
     lat_span = 22.0
     h = lunar_heightmap(size, seed=seed, craters=int(3000 * (size / 2048) ** 2) + 50, min_radius_px=1.5,
-                        max_radius_px=size / 17)
+                        max_radius_px=size / 17, progress=progress)
     spacing_m = np.radians(lat_span) * R / size
     terrain = terrain_on_sphere(h, R, lat_deg=(0.5, 0.5 + lat_span), lon_deg=(-11.0, 11.0), height_scale_m=spacing_m)
     C = np.array([R + altitude_m, 0.0, 0.0])
@@ -195,7 +197,7 @@ def render_moon(args, out_dir: Path) -> dict:
     from .terrain import render_terrain
 
     (terrain, cam, body), t_make = _timed(_moon_scene, args.size, args.seed, args.altitude_km * 1e3,
-                                          args.width, args.height, args.fov)
+                                          args.width, args.height, args.fov, args.progress)
     sun = np.array([0.25, -1.0, 0.1])  # low sun from the west: long shading across the craters
     img, t_render = _timed(render_terrain, terrain, cam, sun, body=body, device=args.device, fill_holes=3)
     lit = img.shaded[img.point_index >= 0]
@@ -323,6 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--width", type=int, default=1280)
     s.add_argument("--height", type=int, default=720)
     s.add_argument("--out", default="out", help="folder for moon.png and moon_depth.exr")
+    s.add_argument("--progress", action="store_true", help="progress bar while the craters are made")
     device(s)
     s.set_defaults(func=cmd_terrain)
 

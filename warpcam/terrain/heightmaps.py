@@ -56,7 +56,8 @@ def _fractal_noise(size: int, beta: float, rng: np.random.Generator) -> np.ndarr
 
 
 def lunar_heightmap(size: int = 1024, *, seed: int = 0, craters: int = 400, roughness: float = 0.08,
-                    beta: float = 3.2, min_radius_px: float = 2.0, max_radius_px: float | None = None) -> np.ndarray:
+                    beta: float = 3.2, min_radius_px: float = 2.0, max_radius_px: float | None = None,
+                    progress: bool = False) -> np.ndarray:
     """(size, size) procedural lunar height map, heights in pixel units: multiply by the grid spacing
     (metres per pixel) for metres, so that crater shapes keep their proportions.
 
@@ -76,7 +77,12 @@ def lunar_heightmap(size: int = 1024, *, seed: int = 0, craters: int = 400, roug
     radii = min_radius_px / np.sqrt(1 - u * (1 - (min_radius_px / r_max) ** 2))
     centres = rng.uniform(0, size, (craters, 2))
     yy, xx = np.mgrid[0:size, 0:size]
-    for (cy, cx), r in zip(centres, radii[np.argsort(-radii)], strict=True):
+    order = zip(centres, radii[np.argsort(-radii)], strict=True)
+    if progress:
+        from tqdm.auto import tqdm
+
+        order = tqdm(order, total=craters, desc="craters", unit="crater")
+    for (cy, cx), r in order:
         lo_y, hi_y = int(max(cy - 2 * r, 0)), int(min(cy + 2 * r + 1, size))
         lo_x, hi_x = int(max(cx - 2 * r, 0)), int(min(cx + 2 * r + 1, size))
         if lo_y >= hi_y or lo_x >= hi_x:
