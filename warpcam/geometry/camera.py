@@ -184,7 +184,23 @@ def _affine_P_from_KRC(K, R, C) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class Camera:
+class _CameraFields:
+    """The fields both camera classes share, validated and frozen (read-only float64 arrays)."""
+
+    K: np.ndarray
+    R: np.ndarray
+    C: np.ndarray
+    width: int
+    height: int
+    name: str | None = field(default=None)
+    P: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        _set_camera_fields(self, self._P_from_KRC)
+
+
+@dataclass(frozen=True, eq=False)
+class Camera(_CameraFields):
     """A finite pinhole camera ``P = K R [I | −C]`` with an image size.
 
     Parameters
@@ -202,16 +218,7 @@ class Camera:
     All arrays are stored read-only float64; the object is immutable.
     """
 
-    K: np.ndarray
-    R: np.ndarray
-    C: np.ndarray
-    width: int
-    height: int
-    name: str | None = field(default=None)
-    P: np.ndarray = field(init=False, repr=False)
-
-    def __post_init__(self):
-        _set_camera_fields(self, P_from_KRC)
+    _P_from_KRC = staticmethod(P_from_KRC)
 
     # -- constructors ---------------------------------------------------------------------------
     @classmethod
@@ -316,7 +323,7 @@ class Camera:
 
 
 @dataclass(frozen=True, eq=False)
-class OrthographicCamera:
+class OrthographicCamera(_CameraFields):
     """An affine (orthographic) camera: a camera at infinity, e.g. Blender's ORTHO camera.
 
     ``x_cam = R (X − C)``; the image is ``u = fx x + s y + cx``, ``v = fy y + cy`` (K's entries, pixels
@@ -334,16 +341,7 @@ class OrthographicCamera:
     width, height : int
     """
 
-    K: np.ndarray
-    R: np.ndarray
-    C: np.ndarray
-    width: int
-    height: int
-    name: str | None = field(default=None)
-    P: np.ndarray = field(init=False, repr=False)
-
-    def __post_init__(self):
-        _set_camera_fields(self, _affine_P_from_KRC)
+    _P_from_KRC = staticmethod(_affine_P_from_KRC)
 
     @property
     def direction(self) -> np.ndarray:
