@@ -12,8 +12,6 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-KINDS = ("numpy", "warp", "torch", "cupy")
-
 
 def kind_of(a) -> str:
     """'numpy', 'warp', 'torch' or 'cupy' — by type, without importing torch or cupy."""
