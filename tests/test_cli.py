@@ -142,3 +142,25 @@ def test_compare_command_renders_and_passes(tmp_path):
     assert (tmp_path / "report" / "error_heatmap.png").exists()
     r = run("compare", str(tmp_path / "missing.blend"), "--out", str(tmp_path / "r2"))
     assert r.returncode == 1
+
+
+def test_terrain_from_a_16bit_heightmap_and_a_bad_one(tmp_path):
+    import OpenImageIO as oiio
+
+    yy, xx = np.mgrid[0:128, 0:128]
+    data = (32767 + 30000 * np.sin(xx / 9.0) * np.cos(yy / 7.0)).astype(np.uint16)
+    png = tmp_path / "h.png"
+    out = oiio.ImageOutput.create(str(png))
+    out.open(str(png), oiio.ImageSpec(128, 128, 1, "uint16"))
+    out.write_image(data[..., None])
+    out.close()
+    r = run("terrain", "--heightmap", str(png), "--height-scale-m", "2000", "--width", "96", "--height", "54",
+            "--out", str(tmp_path / "o"), "--device", "cpu")
+    assert r.returncode == 0, r.stderr
+    depth = oiio_read(tmp_path / "o" / "moon_depth.exr")
+    assert np.isfinite(depth).any() and np.all(depth[np.isfinite(depth)] > 90e3)
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"\x89PNG broken")
+    r = run("terrain", "--heightmap", str(bad), "--out", str(tmp_path / "o2"), "--device", "cpu")
+    assert r.returncode == 2 and "cannot read height map" in r.stderr
+    assert not (tmp_path / "o2").exists()

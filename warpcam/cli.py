@@ -173,16 +173,21 @@ def cmd_stars(args) -> int:
 
 
 def _moon_scene(size: int, seed: int, altitude_m: float, width: int, height: int, fov_deg: float,
-                progress: bool = False):
-    """A procedural lunar patch north of (0°, 0°) and a camera at ``altitude_m`` looking north at the limb."""
-    from .terrain import lunar_heightmap, terrain_on_sphere
+                progress: bool = False, heightmap: str | None = None, height_scale_m: float | None = None):
+    """A lunar patch north of (0°, 0°) — procedural, or ``heightmap`` (any image OIIO reads, heights × scale)
+    — and a camera at ``altitude_m`` looking north at the limb."""
+    from .terrain import heightmap_from_image, lunar_heightmap, terrain_on_sphere
 
     R = float(g.MOON.radii[0])
     lat_span = 22.0
-    h = lunar_heightmap(size, seed=seed, craters=int(3000 * (size / 2048) ** 2) + 50, min_radius_px=1.5,
-                        max_radius_px=size / 17, progress=progress)
-    spacing_m = np.radians(lat_span) * R / size
-    terrain = terrain_on_sphere(h, R, lat_deg=(0.5, 0.5 + lat_span), lon_deg=(-11.0, 11.0), height_scale_m=spacing_m)
+    if heightmap is not None:
+        h = heightmap_from_image(heightmap)
+        scale = 5000.0 if height_scale_m is None else height_scale_m  # metres for the image's full range
+    else:
+        h = lunar_heightmap(size, seed=seed, craters=int(3000 * (size / 2048) ** 2) + 50, min_radius_px=1.5,
+                            max_radius_px=size / 17, progress=progress)
+        scale = np.radians(lat_span) * R / size if height_scale_m is None else height_scale_m  # pixel units
+    terrain = terrain_on_sphere(h, R, lat_deg=(0.5, 0.5 + lat_span), lon_deg=(-11.0, 11.0), height_scale_m=scale)
     C = np.array([R + altitude_m, 0.0, 0.0])
     up = C / np.linalg.norm(C)
     pitch = np.radians(22.0)  # below the local horizontal; the horizon dips 19° from 100 km
@@ -197,12 +202,14 @@ def render_moon(args, out_dir: Path) -> dict:
     from .terrain import render_terrain
 
     (terrain, cam, body), t_make = _timed(_moon_scene, args.size, args.seed, args.altitude_km * 1e3,
-                                          args.width, args.height, args.fov, args.progress)
+                                          args.width, args.height, args.fov, args.progress, args.heightmap,
+                                          args.height_scale_m)
     sun = np.array([0.25, -1.0, 0.1])  # low sun from the west: long shading across the craters
     img, t_render = _timed(render_terrain, terrain, cam, sun, body=body, device=args.device, fill_holes=3)
     lit = img.shaded[img.point_index >= 0]
     scale = 2.5 * float(np.median(lit)) if lit.size else 1.0
     png = (255 * np.clip(img.shaded / scale, 0, 1) ** (1 / 2.2) + 0.5).astype(np.uint8)
+    out_dir.mkdir(parents=True, exist_ok=True)  # only once there is something to write
     write_image(out_dir / "moon.png", png, attributes={"Software": "warpcam"})
     write_image(out_dir / "moon_depth.exr", img.depth.astype(np.float32), attributes={"Software": "warpcam"})
     return {"terrain points": len(terrain.points), "visible points (z-buffer winners)": img.visible_points,
@@ -212,7 +219,6 @@ def render_moon(args, out_dir: Path) -> dict:
 
 def cmd_terrain(args) -> int:
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     info = render_moon(args, out)
     info["device"] = _device_name(args.device)
     _print_table("terrain", info)
@@ -326,6 +332,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--height", type=int, default=720)
     s.add_argument("--out", default="out", help="folder for moon.png and moon_depth.exr")
     s.add_argument("--progress", action="store_true", help="progress bar while the craters are made")
+    s.add_argument("--heightmap", default=None, help="an image to use instead of the procedural terrain "
+                   "(16-bit PNG/TIFF, EXR, ...; integer images scaled to [0, 1])")
+    s.add_argument("--height-scale-m", type=float, default=None,
+                   help="metres per height unit (default: the grid spacing for procedural heights, 5000 for images)")
     device(s)
     s.set_defaults(func=cmd_terrain)
 
