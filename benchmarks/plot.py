@@ -18,7 +18,7 @@ def main() -> int:
     rows = []
     for path in sorted(HERE.glob("*/project_*.json")):
         r = json.loads(path.read_text())
-        dev = path.parent.name
+        dev = path.parent.name.replace("NVIDIA_", "").split("_")[0]  # "H100", "cpu-2core"
         if r.get("device") == "cpu":
             rows += [(f"{dev}\nNumPy", r["numpy_Mpts_per_s"]),
                      (f"{dev}\nwarpcam 1 thread", r["warpcam_1thread_Mpts_per_s"]),
