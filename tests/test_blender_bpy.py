@@ -16,6 +16,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
+from blender_setup import configure_camera
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
@@ -93,13 +94,8 @@ MATRIX = list(itertools.product(
 
 
 def configure(scene, obj, fit, res, shift, aspect, pct, kind):
-    cam, render = obj.data, scene.render
-    cam.sensor_fit, cam.type, cam.lens, cam.ortho_scale = fit, kind, 35.0, 7.0
-    cam.sensor_width, cam.sensor_height = 36.0, 20.0
-    cam.shift_x, cam.shift_y = shift
-    render.resolution_x, render.resolution_y = res
-    render.pixel_aspect_x, render.pixel_aspect_y = aspect
-    render.resolution_percentage = pct
+    configure_camera(scene, obj, fit, res, shift, aspect, pct, kind, lens_mm=35.0, ortho_scale=7.0,
+                     sensor_mm=(36.0, 20.0))
 
 
 @pytest.mark.parametrize(("fit", "res", "shift", "aspect", "pct", "kind"), MATRIX,

@@ -16,6 +16,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
+from blender_setup import configure_camera
 
 import warpcam as wc
 from warpcam.compare import compare_render_dir, read_render_passes, reprojection_check
@@ -43,13 +44,8 @@ SCENE = _scene_module()
 
 
 def configure(scene, obj, fit, res, shift, aspect, pct, kind):
-    cam, render = obj.data, scene.render
-    cam.sensor_fit, cam.type, cam.lens, cam.ortho_scale = fit, kind, 30.0, 14.0
-    cam.sensor_width, cam.sensor_height = 36.0, 24.0
-    cam.shift_x, cam.shift_y = shift
-    render.resolution_x, render.resolution_y = res
-    render.pixel_aspect_x, render.pixel_aspect_y = aspect
-    render.resolution_percentage = pct
+    configure_camera(scene, obj, fit, res, shift, aspect, pct, kind, lens_mm=30.0, ortho_scale=14.0,
+                     sensor_mm=(36.0, 24.0))
 
 
 #: Every factor of tests/test_blender_bpy.py's matrix appears, in combinations that change K differently:
