@@ -131,7 +131,7 @@ def bench_cuda(n: int, m_many: int, out: Path) -> dict:
     import warp as wp
 
     from warpcam.engine import kernels
-    from warpcam.engine.pipeline import camera_data, camera_specs
+    from warpcam.engine.pipeline import camera_data, camera_specs, camera_struct
 
     dev = "cuda:0"
     res = {"device": torch.cuda.get_device_name(0), "n_points": n, "cameras_many": m_many,
@@ -157,16 +157,21 @@ def bench_cuda(n: int, m_many: int, out: Path) -> dict:
         X_np, cams = scene(n, m)
         X = torch.from_numpy(X_np).cuda()
         specs = camera_specs(cams)
-        cams_wp = wp.array(camera_data(specs, None, None, 0.0, None, None), dtype=kernels.CameraData, device=dev)
+        table = camera_data(specs, None, None, 0.0, None, None)
         pts = wp.from_torch(X, dtype=wp.vec3)
         uv = wp.empty((m, n), dtype=wp.vec2, device=dev)
         depth = wp.empty((m, n), dtype=wp.float32, device=dev)
         culled = wp.empty((m, n), dtype=wp.uint8, device=dev)
         stream = wp.stream_from_torch(torch.cuda.current_stream())
+        # the kernel wc.project launches: one camera by value, or the camera table
+        if m == 1:
+            args, k, outs = [pts, camera_struct(table[0])], kernels.project_camera_kernel, [uv[0], depth[0], culled[0]]
+        else:
+            args = [pts, wp.array(table, dtype=kernels.CameraData, device=dev)]
+            k, outs = kernels.project_kernel, [uv, depth, culled]
 
-        def kernel(pts=pts, cams_wp=cams_wp, uv=uv, depth=depth, culled=culled, stream=stream, n=n):
-            wp.launch(kernels.project_kernel, dim=n, inputs=[pts, cams_wp], outputs=[uv, depth, culled], device=dev,
-                      stream=stream)
+        def kernel(k=k, args=args, outs=outs, stream=stream, n=n):
+            wp.launch(k, dim=n, inputs=args, outputs=outs, device=dev, stream=stream)
 
         t_k = cuda_median(kernel)
         bytes_moved = 12 * n + 13 * n * m

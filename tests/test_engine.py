@@ -122,6 +122,63 @@ def test_threads_and_chunks_give_identical_results():
         np.testing.assert_array_equal(getattr(ca, f), getattr(cb, f))
 
 
+@pytest.mark.parametrize("threads", [1, 2])
+def test_every_cpu_kernel_in_one_process(threads, monkeypatch):
+    """The four CPU kernels ((N, 3) / (N, 4) × float32 / float64, built from one closure) each project right in the
+    same process, strided input views included, and slicing at MAX_SLICE points changes nothing."""
+    from warpcam.engine import pipeline
+
+    rng = np.random.default_rng(11)
+    cam = _random_camera(wc.K_from_params(700, 650, 0, 0, 3), wc.R_from_euler([10, 20, 30], "xyz", degrees=True),
+                         rng, inside_cloud=False)
+    Xh = _mixed_points(rng, 9000)
+    wide = np.hstack([Xh, rng.normal(size=(len(Xh), 2))])
+    results = []
+    for dtype in (np.float32, np.float64):
+        # (N, 3) w = 1, (N, 4) contiguous, and (N, 4) as a strided view of a wider array
+        for x in (Xh[Xh[:, 3] == 1, :3].astype(dtype), Xh.astype(dtype), wide.astype(dtype)[:, :4]):
+            r = wc.project(x, cam, device="cpu", threads=threads)
+            _check_against_reference(r.uv[0], r.depth[0], r.culled[0], np.asarray(x, np.float64), cam)
+            results.append(r)
+    monkeypatch.setattr(pipeline, "MAX_SLICE", 1000)
+    r = wc.project(Xh.astype(np.float32), [cam, cam], device="cpu", threads=threads)
+    np.testing.assert_array_equal(r.uv[1], results[1].uv[0])
+    np.testing.assert_array_equal(r.culled[1], results[1].culled[0])
+
+
+@pytest.mark.parametrize("with_body", [False, True])
+def test_gpu_layout_kernels_match_reference_on_cpu(with_body):
+    """The CUDA kernels (a camera table, or one camera by value) are plain Warp: run them on the CPU against the
+    same reference, body occlusion included, so their code is checked where no GPU is."""
+    from warpcam.engine import kernels
+    from warpcam.engine.pipeline import camera_data, camera_specs, camera_struct
+
+    rng = np.random.default_rng(12)
+    cams = [_random_camera(wc.K_from_params(800, 820, 0, 0, 2), wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"), rng,
+                           inside_cloud=False) for _ in range(3)]
+    X = _mixed_points(rng, 5000)
+    body = wc.Ellipsoid.sphere([0.5, 0.0, 0.0], 1.0) if with_body else None
+    table = camera_data(camera_specs(cams), None, None, 0.0, body, None)
+    n = len(X)
+    pts = wp.array(X.astype(np.float32), dtype=wp.vec4, device="cpu")
+    uv = wp.empty((3, n), dtype=wp.vec2, device="cpu")
+    depth = wp.empty((3, n), dtype=wp.float32, device="cpu")
+    culled = wp.empty((3, n), dtype=wp.uint8, device="cpu")
+    wp.launch(kernels.project_kernel, dim=n, inputs=[pts, wp.array(table, dtype=kernels.CameraData, device="cpu")],
+              outputs=[uv, depth, culled], device="cpu")
+    dense = wc.project(X.astype(np.float32), cams, device="cpu", body=body)  # the CPU kernel
+    for m, cam in enumerate(cams):
+        one = [wp.empty(n, dtype=t, device="cpu") for t in (wp.vec2, wp.float32, wp.uint8)]
+        wp.launch(kernels.project_camera_kernel, dim=n, inputs=[pts, camera_struct(table[m])], outputs=one,
+                  device="cpu")
+        for got in ((uv.numpy()[m], depth.numpy()[m], culled.numpy()[m]), [o.numpy() for o in one]):
+            np.testing.assert_array_equal(got[2], dense.culled[m])
+            both = got[2] == 0
+            np.testing.assert_allclose(got[0][both], dense.uv[m][both], atol=1e-3)
+            if not with_body:
+                _check_against_reference(*got, X.astype(np.float32).astype(np.float64), cam)
+
+
 def test_compaction_matches_nonzero_order(device):
     rng = np.random.default_rng(5)
     cams = [wc.Camera.look_at(rng.normal(size=3) * 5, [0, 0, 0], [0, 0, 1], wc.K_from_fov(70, 200, 100), 200, 100)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})
@@ -96,12 +97,21 @@ def body_hides(cam: CameraData, d: wp.vec3d, T: wp.float64) -> wp.bool:
 
 
 @wp.func
-def project_one(X: wp.vec4d, cam: CameraData):
-    """(u, v, depth, culled bits) of one homogeneous world point ``X = (x, y, z, T)``.
+def flag(c: wp.bool) -> wp.int32:
+    """0/1 from a comparison: combining tests with ``&``/``|`` on these keeps the code branch-free (Warp turns
+    ``and``/``or`` into short-circuit branches, which stop the CPU compiler from vectorising the loop)."""
+    return wp.where(c, 1, 0)
 
-    The common path has no data-dependent branch (Warp turns ``and``/``or`` into short-circuit branches, so
-    tests are combined as 0/1 integers with ``&``); non-finite values of any origin — NaN/inf input, the
-    principal plane (x3 = 0), overflow — are caught by one test at the end and handled off the hot path.
+
+@wp.func
+def project_one(X: wp.vec4d, cam: CameraData):
+    """(u, v, depth, culled bits) of one homogeneous world point ``X = (x, y, z, T)``, without the body test
+    (:func:`body_bits`).
+
+    Branch-free: every case (perspective or affine, point or direction, the principal plane, NaN/inf input,
+    overflow) is computed and selected with ``wp.where``, so a CPU loop over points vectorises (AVX2/AVX-512)
+    and a GPU warp never diverges. Non-finite values of any origin are caught by one test: ``x − x`` is
+    exactly 0 for finite x and NaN otherwise.
     """
     T = X[3]
     d = wp.vec3d(X[0], X[1], X[2]) - cam.C * T
@@ -110,48 +120,68 @@ def project_one(X: wp.vec4d, cam: CameraData):
     # error (6e-8) now scales with the distance from the principal point in pixels, not with f
     x = wp.vec3(float(xd[0]), float(xd[1]), float(xd[2]))
     Tf = float(T)
-    # the perspective and the affine image are both formed and one is selected: no branch on the camera
-    # type in the hot loop (it cost ~10 % on CPU)
-    persp = cam.affine == 0
-    inv_T = 1.0
-    if Tf != 1.0:  # Euclidean input never takes this branch
-        inv_T = wp.where(Tf != 0.0, 1.0 / Tf, 0.0)
-    z = x[2] * wp.where(Tf != 0.0, inv_T, 1.0)  # directions: the component along the axis
-    s_xy = wp.where(persp, 1.0 / x[2], inv_T)  # 1/x3 (x3 = 0: inf, caught below) or 1/T
+    persp = flag(cam.affine == 0)
+    is_dir = flag(Tf == 0.0)
+    inv_T = wp.where(is_dir == 1, 1.0, 1.0 / Tf)  # Euclidean input (T = 1) folds this away
+    z = x[2] * inv_T  # depth; for directions the component along the axis
+    s_xy = wp.where(persp == 1, 1.0 / x[2], inv_T)  # 1/x3 (x3 = 0: inf, caught below) or 1/T
     xn = x[0] * s_xy
     yn = x[1] * s_xy
     u = cam.fx * xn + cam.skew * yn + cam.cx
     v = cam.fy * yn + cam.cy
-    bits = wp.where(z <= 0.0, BEHIND, wp.uint8(0))
-    if not persp and Tf == 0.0:
-        if X[0] == wp.float64(0.0) and X[1] == wp.float64(0.0) and X[2] == wp.float64(0.0):
-            return 0.0, 0.0, 0.0, INVALID
-        return 0.0, 0.0, 0.0, OUTSIDE  # a direction has no finite image in an affine camera
-    inside = (wp.where(u >= cam.u_lo, 1, 0) & wp.where(u < cam.u_hi, 1, 0)
-              & wp.where(v >= cam.v_lo, 1, 0) & wp.where(v < cam.v_hi, 1, 0))
-    bits = bits | wp.where(inside == 1, wp.uint8(0), OUTSIDE)
-    clipped = wp.where(z < cam.near, 1, 0) | wp.where(z > cam.far, 1, 0)
-    bits = bits | wp.where(clipped == 1 and Tf != 0.0, CLIPPED, wp.uint8(0))
-    # x − x is exactly 0 for finite x and NaN otherwise: one test for every non-finite value
-    if (u - u) + (v - v) + (z - z) != 0.0:
-        zero = wp.float64(0.0)
-        finite_in = ((X[0] - X[0]) + (X[1] - X[1])) + ((X[2] - X[2]) + (T - T)) == zero
-        if not finite_in or (T == zero and X[0] == zero and X[1] == zero and X[2] == zero):
-            return 0.0, 0.0, 0.0, INVALID
-        # the image is at infinity (principal plane) or overflows: off the sensor, outputs made finite
-        bits = bits | OUTSIDE
-        if not (wp.abs(u) <= FLT_MAX and wp.abs(v) <= FLT_MAX):
-            u = 0.0
-            v = 0.0
-        if not (wp.abs(z) <= FLT_MAX):
-            z = 0.0
+    inside = flag(u >= cam.u_lo) & flag(u < cam.u_hi) & flag(v >= cam.v_lo) & flag(v < cam.v_hi)
+    clipped = (flag(z < cam.near) | flag(z > cam.far)) & (1 - is_dir)
+    bits = (wp.where(z <= 0.0, BEHIND, wp.uint8(0)) | wp.where(inside == 1, wp.uint8(0), OUTSIDE)
+            | wp.where(clipped == 1, CLIPPED, wp.uint8(0)))
+    # an image at infinity (principal plane) or an overflow: off the sensor, outputs made finite
+    uv_finite = flag((u - u) + (v - v) == 0.0)
+    z_finite = flag(z - z == 0.0)
+    bits = wp.where((uv_finite & z_finite) == 1, bits, bits | OUTSIDE)
+    u = wp.where(uv_finite == 1, u, 0.0)
+    v = wp.where(uv_finite == 1, v, 0.0)
+    z = wp.where(z_finite == 1, z, 0.0)
+    # a direction has no finite image in an affine camera
+    affine_dir = (1 - persp) & is_dir
+    # NaN/inf input, or the all-zero homogeneous vector
+    zero = wp.float64(0.0)
+    finite_in = flag(((X[0] - X[0]) + (X[1] - X[1])) + ((X[2] - X[2]) + (T - T)) == zero)
+    null = is_dir & flag(X[0] == zero) & flag(X[1] == zero) & flag(X[2] == zero)
+    invalid = (1 - finite_in) | null
+    blank = affine_dir | invalid
+    bits = wp.where(invalid == 1, INVALID, wp.where(affine_dir == 1, OUTSIDE, bits))
+    return wp.where(blank == 1, 0.0, u), wp.where(blank == 1, 0.0, v), wp.where(blank == 1, 0.0, z), bits
+
+
+@wp.func
+def body_bits(X: wp.vec4d, cam: CameraData, bits: wp.uint8) -> wp.uint8:
+    """``bits`` with BODY added when the camera has a body and the (otherwise visible) point is behind it."""
     if cam.has_body != 0 and bits == wp.uint8(0):
-        if body_hides(cam, d, T):
-            bits = bits | BODY
-    return u, v, z, bits
+        T = X[3]
+        if body_hides(cam, wp.vec3d(X[0], X[1], X[2]) - cam.C * T, T):
+            return BODY
+    return bits
 
 
-@wp.kernel
+@wp.kernel(grid_stride=False)
+def project_camera_kernel(
+    points: wp.array(dtype=Any),
+    cam: CameraData,
+    uv: wp.array(dtype=wp.vec2),
+    depth: wp.array(dtype=wp.float32),
+    culled: wp.array(dtype=wp.uint8),
+):
+    """GPU layout for one camera, passed by value: its fields are read from the constant bank, so the kernel
+    needs few registers (32 on sm_90, against ~90 with a camera table), runs at full occupancy and keeps
+    enough loads in flight to stream at memory speed. Launch dim N."""
+    i = wp.tid()
+    X = homogeneous(points[i])
+    u, v, z, bits = project_one(X, cam)
+    uv[i] = wp.vec2(u, v)
+    depth[i] = z
+    culled[i] = body_bits(X, cam, bits)  # (camera fields are kernel parameters: no aliasing with the stores)
+
+
+@wp.kernel(grid_stride=False)
 def project_kernel(
     points: wp.array(dtype=Any),
     cams: wp.array(dtype=CameraData),
@@ -159,38 +189,86 @@ def project_kernel(
     depth: wp.array2d(dtype=wp.float32),
     culled: wp.array2d(dtype=wp.uint8),
 ):
-    """GPU layout. Launch dim N: thread i reads point i once and loops over the M cameras
-    (writes ``[m, i]`` are coalesced across threads)."""
+    """GPU layout for M cameras in one launch. Launch dim N: thread i reads point i once and loops over the
+    cameras (writes ``[m, i]`` are coalesced across threads)."""
     i = wp.tid()
     X = homogeneous(points[i])
     for m in range(cams.shape[0]):
-        u, v, z, bits = project_one(X, cams[m])
+        cam = cams[m]
+        u, v, z, bits = project_one(X, cam)
+        # every camera field is read before the first store: the compiler may not reorder loads of the table
+        # past stores that might alias it, so a late read would pin the field in a register
+        bits = body_bits(X, cam, bits)
         uv[m, i] = wp.vec2(u, v)
         depth[m, i] = z
         culled[m, i] = bits
 
 
-@wp.kernel
-def project_block_kernel(
-    points: wp.array(dtype=Any),
-    cams: wp.array(dtype=CameraData),
-    block: int,
-    uv: wp.array2d(dtype=wp.vec2),
-    depth: wp.array2d(dtype=wp.float32),
-    culled: wp.array2d(dtype=wp.uint8),
-):
-    """CPU layout. Launch dim ceil(N / block): task t projects points [t·block, (t+1)·block) through every
-    camera, camera-outer, so one camera's data stays in registers over a contiguous run of points."""
-    t = wp.tid()
-    start = t * block
-    end = wp.min(start + block, points.shape[0])
-    for m in range(cams.shape[0]):
-        cam = cams[m]
-        for i in range(start, end):
-            u, v, z, bits = project_one(homogeneous(points[i]), cam)
-            uv[m, i] = wp.vec2(u, v)
-            depth[m, i] = z
-            culled[m, i] = bits
+def _make_project_block_kernel(width: int, dtype):
+    """The CPU kernel for points of ``width`` 3 or 4 and scalar ``dtype`` (compile-time constants: (N, 3)
+    input folds w = 1 away)."""
+
+    # one name per closure: Warp keys kernels by name, and closures sharing one silently share one build
+    @wp.kernel(name=f"project_block_kernel_{width}_{wp.types.type_repr(dtype)}")
+    def project_block_kernel(
+        points_ptr: wp.uint64,
+        count: int,
+        cams: wp.array(dtype=CameraData),
+        block: int,
+        uv_ptr: wp.uint64,
+        depth_ptr: wp.uint64,
+        culled_ptr: wp.uint64,
+        row: wp.uint64,
+    ):
+        """CPU layout. ``count`` points at ``points_ptr`` (C-contiguous (count, width)); camera m's outputs start
+        at ``uv_ptr + 8·row·m``, ``depth_ptr + 4·row·m`` and ``culled_ptr + row·m`` (rows of C-contiguous
+        (M, N, 2), (M, N) arrays: row = N). Launch dim ceil(count / block): task t projects points
+        [t·block, (t+1)·block) through every camera, camera-outer, so one camera's data stays in registers.
+
+        Written for the CPU compiler's loop vectoriser (AVX2/AVX-512): flat 1-D arrays built from pointers
+        (their stride is a compile-time constant; strided or struct-typed accesses stop it), a ``while`` loop
+        (Warp's ``range()`` iterator hides the trip count) and a branch-free body. Pointer offsets are 64-bit,
+        so M·N may exceed 2³¹."""
+        t = wp.tid()
+        start = t * block
+        end = wp.min(start + block, count)
+        if start < 0:
+            return  # never taken; tells the compiler the indices are non-negative (no wrap-around code)
+        points = wp.array(ptr=points_ptr, shape=(count * width,), dtype=dtype)
+        for m in range(cams.shape[0]):
+            cam = cams[m]
+            mm = wp.uint64(m)
+            uv = wp.array(ptr=uv_ptr + mm * row * wp.uint64(8), shape=(2 * count,), dtype=wp.float32)
+            depth = wp.array(ptr=depth_ptr + mm * row * wp.uint64(4), shape=(count,), dtype=wp.float32)
+            culled = wp.array(ptr=culled_ptr + mm * row, shape=(count,), dtype=wp.uint8)
+            i = start
+            while i < end:
+                X = wp.vec4d(wp.float64(points[width * i]), wp.float64(points[width * i + 1]),
+                             wp.float64(points[width * i + 2]), wp.float64(1.0))
+                if wp.static(width == 4):
+                    X[3] = wp.float64(points[width * i + 3])
+                u, v, z, bits = project_one(X, cam)
+                uv[2 * i] = u
+                uv[2 * i + 1] = v
+                depth[i] = z
+                culled[i] = bits
+                i += 1
+            if cam.has_body != 0:  # the body test (a square root and branches) in its own, scalar pass
+                i = start
+                while i < end:
+                    X = wp.vec4d(wp.float64(points[width * i]), wp.float64(points[width * i + 1]),
+                                 wp.float64(points[width * i + 2]), wp.float64(1.0))
+                    if wp.static(width == 4):
+                        X[3] = wp.float64(points[width * i + 3])
+                    culled[i] = body_bits(X, cam, culled[i])
+                    i += 1
+
+    return project_block_kernel
+
+
+#: CPU kernels by (point width, dtype)
+project_block_kernels = {(w, np.dtype(t)): _make_project_block_kernel(w, wt)
+                         for w in (3, 4) for t, wt in ((np.float32, wp.float32), (np.float64, wp.float64))}
 
 
 @wp.func

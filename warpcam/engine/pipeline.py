@@ -7,6 +7,8 @@ caller's array kind. See README, "Engine".
 
 from __future__ import annotations
 
+import ctypes
+import itertools
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -33,10 +35,11 @@ CULL_BITS = {
     "invalid": 32,  # NaN/inf coordinates or the all-zero homogeneous vector
 }
 CPU_BLOCK = 4096  # points per CPU task: one camera's data stays in registers over this run
+MAX_SLICE = 1 << 28  # points per CPU launch (int32 indices)
 COMPACT_BLOCK = 256  # points per compaction thread
 
 _initialised = False
-_WARMED: set = set()  # (point width, dtype) overloads of the CPU kernel already loaded
+_WARMED: set = set()  # CPU kernels already loaded
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
@@ -139,8 +142,8 @@ def _per_camera(name: str, value, m: int, default: float) -> np.ndarray:
     return arr
 
 
-def camera_data(specs: list[CameraSpec], near, far, margin_px, body: Ellipsoid | None, body_tol) -> list:
-    """Build the kernels' CameraData structs (host side, float64)."""
+def camera_data(specs: list[CameraSpec], near, far, margin_px, body: Ellipsoid | None, body_tol) -> np.ndarray:
+    """The kernels' camera table: an (M,) structured array of :data:`CAMERA_DTYPE` (host side, float64)."""
     m = len(specs)
     near = _per_camera("near", near, m, -np.inf)
     far = _per_camera("far", far, m, np.inf)
@@ -156,27 +159,39 @@ def camera_data(specs: list[CameraSpec], near, far, margin_px, body: Ellipsoid |
         if not body_tol >= 0:
             raise ValueError(f"body_tol must be non-negative, got {body_tol}")
     big = float(np.finfo(np.float32).max)
-    out = []
-    for i, s in enumerate(specs):
-        cam = _k.CameraData()
-        cam.R = wp.mat33d(*s.R.ravel())
-        cam.C = wp.vec3d(*s.C)
-        cam.fx, cam.fy, cam.skew = float(s.K[0, 0]), float(s.K[1, 1]), float(s.K[0, 1])
-        cam.cx, cam.cy = float(s.K[0, 2]), float(s.K[1, 2])
-        cam.affine = int(s.affine)
-        cam.u_lo, cam.u_hi = -margin[i], s.width + margin[i]
-        cam.v_lo, cam.v_hi = -margin[i], s.height + margin[i]
-        cam.near, cam.far = float(np.clip(near[i], -big, big)), float(np.clip(far[i], -big, big))
-        cam.has_body = 0
-        if body is not None:
-            c = body.S @ (s.C - body.center)
-            cam.has_body = 1
-            cam.body_c = wp.vec3d(*c)
-            cam.body_S = wp.mat33d(*body.S.ravel())
-            cam.body_cc1 = float(c @ c - 1.0)
-            cam.body_tol = body_tol
-        out.append(cam)
-    return out
+    t = np.zeros(m, dtype=CAMERA_DTYPE)
+    if m == 0:
+        return t
+    K = np.stack([s.K for s in specs])
+    C = np.stack([s.C for s in specs])
+    t["R"] = np.stack([s.R for s in specs])
+    t["C"] = C
+    t["fx"], t["fy"], t["skew"], t["cx"], t["cy"] = K[:, 0, 0], K[:, 1, 1], K[:, 0, 1], K[:, 0, 2], K[:, 1, 2]
+    t["affine"] = [int(s.affine) for s in specs]
+    t["u_lo"], t["v_lo"] = -margin, -margin
+    t["u_hi"] = [s.width for s in specs] + margin
+    t["v_hi"] = [s.height for s in specs] + margin
+    t["near"], t["far"] = np.clip(near, -big, big), np.clip(far, -big, big)
+    if body is not None:
+        c = (C - body.center) @ body.S.T
+        t["has_body"] = 1
+        t["body_c"] = c
+        t["body_S"] = body.S
+        t["body_cc1"] = np.einsum("ij,ij->i", c, c) - 1.0
+        t["body_tol"] = body_tol
+    return t
+
+
+#: NumPy layout of :class:`~warpcam.engine.kernels.CameraData` (``wp.array(table, dtype=CameraData)`` takes it)
+CAMERA_DTYPE = np.dtype(_k.CameraData.numpy_dtype())
+
+
+def camera_struct(row: np.ndarray):
+    """One row of a :func:`camera_data` table as a CameraData value (for kernels that take one camera by value:
+    its fields then sit in the GPU's constant bank instead of registers)."""
+    cam = _k.CameraData()
+    ctypes.memmove(ctypes.addressof(cam.__ctype__()), np.ascontiguousarray(row).ctypes.data, CAMERA_DTYPE.itemsize)
+    return cam
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -269,6 +284,8 @@ class _Buffers:
         self.streamed = device != "cpu" and not self.on_device  # host data through a CUDA device
         if pts.device_array is not None and device == "cpu":
             pts.host = pts.device_array.numpy().reshape(pts.n, pts.width)
+        if device == "cpu":
+            pts.host = np.ascontiguousarray(pts.host)  # the CPU kernel reads (N, width) rows through a pointer
         n = pts.n
         if self.on_device:
             self.uv = wp.empty((m, n), dtype=wp.vec2, device=device)
@@ -449,7 +466,10 @@ def _project(pts, specs, dev, near, far, margin_px, body, body_tol, zbuffer, ret
             raise ValueError("out is for dense results; compact=True allocates its own")
         buf.reuse(out)
     chunks = _chunks(n, chunk)
-    cams = wp.array(cams_host, dtype=_k.CameraData, device=dev) if m else None
+    # one camera on a GPU goes by value (project_camera_kernel); otherwise the table is uploaded once
+    one_gpu_camera = m == 1 and dev != "cpu"
+    cams = camera_struct(cams_host[0]) if one_gpu_camera else \
+        wp.array(cams_host, dtype=_k.CameraData, device=dev) if m else None
 
     if m and n:
         pool = _pool(threads) if dev == "cpu" and threads > 1 else None
@@ -475,26 +495,37 @@ def _project(pts, specs, dev, near, far, margin_px, body, body_tol, zbuffer, ret
 
 def _project_chunk(buf: _Buffers, cams, s: int, e: int, dev: str, pool, threads: int) -> None:
     if dev == "cpu":
-        def run(a: int, b: int) -> None:
-            uv, depth, culled = buf.outputs(a, b)
-            wp.launch(_k.project_block_kernel, dim=(b - a + CPU_BLOCK - 1) // CPU_BLOCK,
-                      inputs=[buf.points(a, b), cams, CPU_BLOCK], outputs=[uv, depth, culled], device="cpu")
+        host = buf.pts.host
+        kernel = _k.project_block_kernels[(buf.pts.width, host.dtype)]
+        n = buf.pts.n
+        bases = (buf.uv.ctypes.data, buf.depth.ctypes.data, buf.culled.ctypes.data)
 
+        def run(a: int, b: int) -> None:
+            # pointers to point a and to camera 0's output a; the kernel adds 64-bit row offsets per camera
+            wp.launch(kernel, dim=(b - a + CPU_BLOCK - 1) // CPU_BLOCK,
+                      inputs=[host.ctypes.data + a * host.strides[0], b - a, cams, CPU_BLOCK,
+                              bases[0] + 8 * a, bases[1] + 4 * a, bases[2] + a, n], device="cpu")
+
+        # slices of at most 2^28 points keep the kernel's int32 indices (4 per point) in range
+        k = max(min(2 * threads, max(1, (e - s) // CPU_BLOCK)) if pool is not None else 1, -(-(e - s) // MAX_SLICE))
+        bounds = [int(b) for b in np.linspace(s, e, k + 1).astype(np.int64)]
         if pool is None:
-            run(s, e)
+            for a, b in itertools.pairwise(bounds):
+                run(a, b)
             return
-        key = (buf.pts.width, buf.pts.dtype)
-        if key not in _WARMED:
-            # Warp resolves and loads a kernel overload on its first launch, and concurrent first loads race
-            # inside Warp 1.19: launch one point here first (its result is rewritten below)
+        if kernel not in _WARMED:
+            # Warp resolves and loads a kernel on its first launch, and concurrent first loads race inside
+            # Warp 1.19: launch one point here first (its result is rewritten below)
             run(s, s + 1)
-            _WARMED.add(key)
-        k = min(2 * threads, max(1, (e - s) // CPU_BLOCK))
-        bounds = np.linspace(s, e, k + 1).astype(np.int64)
+            _WARMED.add(kernel)
         list(pool.map(run, bounds[:-1], bounds[1:]))
         return
     outs = buf.outputs(s, e)
-    wp.launch(_k.project_kernel, dim=e - s, inputs=[buf.points(s, e), cams], outputs=list(outs), device=dev)
+    if isinstance(cams, wp.array):
+        wp.launch(_k.project_kernel, dim=e - s, inputs=[buf.points(s, e), cams], outputs=list(outs), device=dev)
+    else:
+        wp.launch(_k.project_camera_kernel, dim=e - s, inputs=[buf.points(s, e), cams],
+                  outputs=[o[0] for o in outs], device=dev)
     buf.download(s, e, outs)
 
 

@@ -1,0 +1,476 @@
+# ruff: noqa: B023, F821, N812  (closures over loop variables are called inside their own iteration)
+"""GPU experiment (device call, not part of the package): time variants of the projection kernel's memory layout
+and work per thread, with the copy bandwidth, register counts and correctness against the shipped kernel.
+
+    python benchmarks/gpu_variants.py --out $OUT [--n 10000000] [--cams 64]
+
+Variants (all project + cull with the engine's own ``project_one``):
+  base      warpcam.engine.kernels.project_kernel (one point per thread, loop over cameras)
+  lean      the same body, ``grid_stride=False``
+  x4        four points per thread (t, t + n/4, ...): four independent loads in flight, camera data read once
+  vec16     four consecutive points per thread through 16-byte loads and stores (native snippets)
+  floor1    trivial math, base layout: what the access pattern alone allows
+  floor16   trivial math, vec16 layout
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import warp as wp
+
+import warpcam as wc
+from warpcam.engine import kernels as K
+from warpcam.engine.kernels import CameraData, body_bits, homogeneous, project_one
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func_native("""
+const float4 r = __ldg(reinterpret_cast<const float4*>(ptr) + i);
+return wp::vec_t<4, float>(r.x, r.y, r.z, r.w);
+""")
+def load4(ptr: wp.uint64, i: int) -> wp.vec4: ...
+
+
+@wp.func_native("""
+reinterpret_cast<float4*>(ptr)[i] = make_float4(v[0], v[1], v[2], v[3]);
+""")
+def store4(ptr: wp.uint64, i: int, v: wp.vec4): ...
+
+
+@wp.func_native("""
+reinterpret_cast<unsigned int*>(ptr)[i] = v;
+""")
+def store_u32(ptr: wp.uint64, i: int, v: wp.uint32): ...
+
+
+@wp.kernel(grid_stride=False)
+def lean_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), uv: wp.array2d(dtype=wp.vec2),
+                depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
+    i = wp.tid()
+    X = homogeneous(points[i])
+    for m in range(cams.shape[0]):
+        cam = cams[m]
+        u, v, z, bits = project_one(X, cam)
+        uv[m, i] = wp.vec2(u, v)
+        depth[m, i] = z
+        culled[m, i] = body_bits(X, cam, bits)
+
+
+def _lean_capped(maxreg: int):
+    @wp.kernel(grid_stride=False, cuda_max_registers=maxreg, name=f"lean_r{maxreg}_kernel")
+    def lean_capped(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), uv: wp.array2d(dtype=wp.vec2),
+                    depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
+        i = wp.tid()
+        X = homogeneous(points[i])
+        for m in range(cams.shape[0]):
+            cam = cams[m]
+            u, v, z, bits = project_one(X, cam)
+            bits = body_bits(X, cam, bits)
+            uv[m, i] = wp.vec2(u, v)
+            depth[m, i] = z
+            culled[m, i] = bits
+
+    return lean_capped
+
+
+lean_r64_kernel = _lean_capped(64)
+lean_r48_kernel = _lean_capped(48)
+lean_r40_kernel = _lean_capped(40)
+
+
+@wp.kernel(grid_stride=False)
+def onecam_kernel(points: wp.array(dtype=Any), cam: CameraData, uv: wp.array2d(dtype=wp.vec2),
+                  depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
+    """One camera passed by value: its fields sit in the constant bank, not in registers."""
+    i = wp.tid()
+    X = homogeneous(points[i])
+    u, v, z, bits = project_one(X, cam)
+    uv[0, i] = wp.vec2(u, v)
+    depth[0, i] = z
+    culled[0, i] = body_bits(X, cam, bits)
+
+
+@wp.kernel(grid_stride=False)
+def prefetch_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), uv: wp.array2d(dtype=wp.vec2),
+                    depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
+    """Camera m + 1 is loaded before camera m's stores (the compiler may not move loads across stores that
+    might alias them)."""
+    i = wp.tid()
+    X = homogeneous(points[i])
+    last = cams.shape[0] - 1
+    cam = cams[0]
+    for m in range(cams.shape[0]):
+        nxt = cams[wp.min(m + 1, last)]
+        u, v, z, bits = project_one(X, cam)
+        bits = body_bits(X, cam, bits)
+        uv[m, i] = wp.vec2(u, v)
+        depth[m, i] = z
+        culled[m, i] = bits
+        cam = nxt
+
+
+@wp.kernel(grid_stride=False)
+def x2_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), h: int, uv: wp.array2d(dtype=wp.vec2),
+              depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
+    t = wp.tid()
+    X0 = homogeneous(points[t])
+    X1 = homogeneous(points[t + h])
+    for m in range(cams.shape[0]):
+        cam = cams[m]
+        u, v, z, b = project_one(X0, cam)
+        u1, v1, z1, b1 = project_one(X1, cam)
+        b = body_bits(X0, cam, b)
+        b1 = body_bits(X1, cam, b1)
+        uv[m, t] = wp.vec2(u, v)
+        depth[m, t] = z
+        culled[m, t] = b
+        uv[m, t + h] = wp.vec2(u1, v1)
+        depth[m, t + h] = z1
+        culled[m, t + h] = b1
+
+
+MAXC = 64  # cameras per shared-memory table
+NF = 26  # float64 fields per camera in the table
+
+
+@wp.kernel
+def smem_kernel(points: wp.array(dtype=Any), table: wp.array2d(dtype=wp.float64), n: int,
+                uv: wp.array2d(dtype=wp.vec2), depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
+    """The camera table (M ≤ 64 rows of 26 float64) staged once per block in shared memory."""
+    blk, lane = wp.tid()
+    tab = wp.tile_load(table, shape=(MAXC, NF), storage="shared")
+    i = blk * wp.block_dim() + lane
+    if i >= n:
+        return
+    X = homogeneous(points[i])
+    for m in range(table.shape[0]):
+        cam = CameraData()
+        cam.R = wp.mat33d(tab[m, 0], tab[m, 1], tab[m, 2], tab[m, 3], tab[m, 4], tab[m, 5], tab[m, 6], tab[m, 7],
+                          tab[m, 8])
+        cam.C = wp.vec3d(tab[m, 9], tab[m, 10], tab[m, 11])
+        cam.fx = wp.float32(tab[m, 12])
+        cam.fy = wp.float32(tab[m, 13])
+        cam.skew = wp.float32(tab[m, 14])
+        cam.cx = wp.float32(tab[m, 15])
+        cam.cy = wp.float32(tab[m, 16])
+        cam.affine = wp.int32(tab[m, 17])
+        cam.u_lo = wp.float32(tab[m, 18])
+        cam.u_hi = wp.float32(tab[m, 19])
+        cam.v_lo = wp.float32(tab[m, 20])
+        cam.v_hi = wp.float32(tab[m, 21])
+        cam.near = wp.float32(tab[m, 22])
+        cam.far = wp.float32(tab[m, 23])
+        u, v, z, bits = project_one(X, cam)
+        uv[m, i] = wp.vec2(u, v)
+        depth[m, i] = z
+        culled[m, i] = bits
+
+
+@wp.kernel
+def smem_persist_kernel(points: wp.array(dtype=Any), table: wp.array2d(dtype=wp.float64), n: int, stride: int,
+                        uv: wp.array2d(dtype=wp.vec2), depth: wp.array2d(dtype=wp.float32),
+                        culled: wp.array2d(dtype=wp.uint8)):
+    """As smem_kernel, but a persistent grid: each block loads the table once and strides over the points."""
+    blk, lane = wp.tid()
+    tab = wp.tile_load(table, shape=(MAXC, NF), storage="shared")
+    i = blk * wp.block_dim() + lane
+    while i < n:
+        X = homogeneous(points[i])
+        for m in range(table.shape[0]):
+            cam = CameraData()
+            cam.R = wp.mat33d(tab[m, 0], tab[m, 1], tab[m, 2], tab[m, 3], tab[m, 4], tab[m, 5], tab[m, 6],
+                              tab[m, 7], tab[m, 8])
+            cam.C = wp.vec3d(tab[m, 9], tab[m, 10], tab[m, 11])
+            cam.fx = wp.float32(tab[m, 12])
+            cam.fy = wp.float32(tab[m, 13])
+            cam.skew = wp.float32(tab[m, 14])
+            cam.cx = wp.float32(tab[m, 15])
+            cam.cy = wp.float32(tab[m, 16])
+            cam.affine = wp.int32(tab[m, 17])
+            cam.u_lo = wp.float32(tab[m, 18])
+            cam.u_hi = wp.float32(tab[m, 19])
+            cam.v_lo = wp.float32(tab[m, 20])
+            cam.v_hi = wp.float32(tab[m, 21])
+            cam.near = wp.float32(tab[m, 22])
+            cam.far = wp.float32(tab[m, 23])
+            u, v, z, bits = project_one(X, cam)
+            uv[m, i] = wp.vec2(u, v)
+            depth[m, i] = z
+            culled[m, i] = bits
+        i += stride
+
+
+def camera_table(t: np.ndarray) -> np.ndarray:
+    """(M, 26) float64 rows from the engine's structured camera table."""
+    cols = [t["R"].reshape(len(t), 9), t["C"]] + [t[f][:, None].astype(np.float64) for f in
+            ("fx", "fy", "skew", "cx", "cy", "affine", "u_lo", "u_hi", "v_lo", "v_hi", "near", "far")]
+    return np.hstack(cols + [np.zeros((len(t), 2))])
+
+
+@wp.kernel(grid_stride=False)
+def x4_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), q: int, uv: wp.array2d(dtype=wp.vec2),
+              depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
+    t = wp.tid()
+    X0 = homogeneous(points[t])
+    X1 = homogeneous(points[t + q])
+    X2 = homogeneous(points[t + 2 * q])
+    X3 = homogeneous(points[t + 3 * q])
+    for m in range(cams.shape[0]):
+        cam = cams[m]
+        u0, v0, z0, b0 = project_one(X0, cam)
+        u1, v1, z1, b1 = project_one(X1, cam)
+        u2, v2, z2, b2 = project_one(X2, cam)
+        u3, v3, z3, b3 = project_one(X3, cam)
+        b0 = body_bits(X0, cam, b0)
+        b1 = body_bits(X1, cam, b1)
+        b2 = body_bits(X2, cam, b2)
+        b3 = body_bits(X3, cam, b3)
+        uv[m, t] = wp.vec2(u0, v0)
+        depth[m, t] = z0
+        culled[m, t] = b0
+        uv[m, t + q] = wp.vec2(u1, v1)
+        depth[m, t + q] = z1
+        culled[m, t + q] = b1
+        uv[m, t + 2 * q] = wp.vec2(u2, v2)
+        depth[m, t + 2 * q] = z2
+        culled[m, t + 2 * q] = b2
+        uv[m, t + 3 * q] = wp.vec2(u3, v3)
+        depth[m, t + 3 * q] = z3
+        culled[m, t + 3 * q] = b3
+
+
+@wp.kernel(grid_stride=False)
+def vec16_kernel(pts: wp.uint64, cams: wp.array(dtype=CameraData), q: int, uv: wp.uint64, depth: wp.uint64,
+                 culled: wp.uint64):
+    t = wp.tid()
+    a = load4(pts, 3 * t)
+    b = load4(pts, 3 * t + 1)
+    c = load4(pts, 3 * t + 2)
+    one = wp.float64(1.0)
+    X0 = wp.vec4d(wp.float64(a[0]), wp.float64(a[1]), wp.float64(a[2]), one)
+    X1 = wp.vec4d(wp.float64(a[3]), wp.float64(b[0]), wp.float64(b[1]), one)
+    X2 = wp.vec4d(wp.float64(b[2]), wp.float64(b[3]), wp.float64(c[0]), one)
+    X3 = wp.vec4d(wp.float64(c[1]), wp.float64(c[2]), wp.float64(c[3]), one)
+    for m in range(cams.shape[0]):
+        cam = cams[m]
+        row = wp.uint64(m) * wp.uint64(q)
+        u0, v0, z0, b0 = project_one(X0, cam)
+        u1, v1, z1, b1 = project_one(X1, cam)
+        u2, v2, z2, b2 = project_one(X2, cam)
+        u3, v3, z3, b3 = project_one(X3, cam)
+        b0 = body_bits(X0, cam, b0)
+        b1 = body_bits(X1, cam, b1)
+        b2 = body_bits(X2, cam, b2)
+        b3 = body_bits(X3, cam, b3)
+        store4(uv + row * wp.uint64(32), 2 * t, wp.vec4(u0, v0, u1, v1))
+        store4(uv + row * wp.uint64(32), 2 * t + 1, wp.vec4(u2, v2, u3, v3))
+        store4(depth + row * wp.uint64(16), t, wp.vec4(z0, z1, z2, z3))
+        store_u32(culled + row * wp.uint64(4), t, wp.uint32(b0) | (wp.uint32(b1) << wp.uint32(8))
+                  | (wp.uint32(b2) << wp.uint32(16)) | (wp.uint32(b3) << wp.uint32(24)))
+
+
+@wp.kernel(grid_stride=False)
+def floor1_kernel(points: wp.array(dtype=wp.vec3), m_cams: int, uv: wp.array2d(dtype=wp.vec2),
+                  depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
+    i = wp.tid()
+    p = points[i]
+    for m in range(m_cams):
+        z = p[2] + float(m)
+        uv[m, i] = wp.vec2(p[0] / z, p[1] / z)
+        depth[m, i] = z
+        culled[m, i] = wp.where(z > 0.0, wp.uint8(0), wp.uint8(1))
+
+
+@wp.kernel(grid_stride=False)
+def floor16_kernel(pts: wp.uint64, m_cams: int, q: int, uv: wp.uint64, depth: wp.uint64, culled: wp.uint64):
+    t = wp.tid()
+    a = load4(pts, 3 * t)
+    b = load4(pts, 3 * t + 1)
+    c = load4(pts, 3 * t + 2)
+    for m in range(m_cams):
+        row = wp.uint64(m) * wp.uint64(q)
+        f = float(m)
+        z0 = a[2] + f
+        z1 = b[1] + f
+        z2 = c[0] + f
+        z3 = c[3] + f
+        store4(uv + row * wp.uint64(32), 2 * t, wp.vec4(a[0] / z0, a[1] / z0, a[3] / z1, b[0] / z1))
+        store4(uv + row * wp.uint64(32), 2 * t + 1, wp.vec4(b[2] / z2, b[3] / z2, c[1] / z3, c[2] / z3))
+        store4(depth + row * wp.uint64(16), t, wp.vec4(z0, z1, z2, z3))
+        store_u32(culled + row * wp.uint64(4), t, wp.where(z0 > 0.0, wp.uint32(0), wp.uint32(1)))
+
+
+def main() -> int:
+    import torch
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=10_000_000)
+    ap.add_argument("--cams", type=int, default=64)
+    ap.add_argument("--out", type=Path, default=Path("."))
+    ap.add_argument("--quick", action="store_true", help="one launch of each (for ncu)")
+    args = ap.parse_args()
+    wp.config.quiet = True
+    wp.init()
+    dev = "cuda:0"
+    n = args.n - args.n % 4
+    q = n // 4
+    stream = wp.stream_from_torch(torch.cuda.current_stream())
+
+    def cuda_median(fn, repeat=20, warmup=3):
+        for _ in range(warmup):
+            fn()
+        torch.cuda.synchronize()
+        if args.quick:
+            return float("nan")
+        times = []
+        for _ in range(repeat):
+            a, b = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+            a.record()
+            fn()
+            b.record()
+            torch.cuda.synchronize()
+            times.append(a.elapsed_time(b) / 1e3)
+        return statistics.median(times)
+
+    res: dict[str, Any] = {"device": torch.cuda.get_device_name(0), "n": n, "warp": wp.__version__}
+    src = torch.empty(1 << 30, dtype=torch.uint8, device="cuda").random_(0, 255)
+    dst = torch.empty_like(src)
+    res["copy_GBps"] = 2 * src.numel() / cuda_median(lambda: dst.copy_(src)) / 1e9
+    s2 = src[: 125_000_000]
+    d2 = dst[: 125_000_000]
+    res["copy_250MB_GBps"] = 2 * s2.numel() / cuda_median(lambda: d2.copy_(s2)) / 1e9
+    del src, dst
+
+    rng = np.random.default_rng(0)
+    X_np = (rng.normal(size=(n, 3)) * 4).astype(np.float32)
+    X = torch.from_numpy(X_np).cuda()
+    pts = wp.from_torch(X, dtype=wp.vec3)
+    rows = []
+    for m in (1, args.cams):
+        cams_list = [wc.Camera.look_at(rng.normal(size=3) * 3 + [0, -12, 0], [0, 0, 0], [0, 0, 1],
+                                       wc.K_from_fov(60.0, 1920, 1080), 1920, 1080) for _ in range(m)]
+        from warpcam.engine.pipeline import camera_data, camera_specs
+
+        cams = wp.array(camera_data(camera_specs(cams_list), None, None, 0.0, None, None), dtype=CameraData,
+                        device=dev)
+        from warpcam.engine.pipeline import camera_struct
+        uv = torch.empty((m, n, 2), dtype=torch.float32, device="cuda")
+        depth = torch.empty((m, n), dtype=torch.float32, device="cuda")
+        culled = torch.empty((m, n), dtype=torch.uint8, device="cuda")
+        uv_w = wp.from_torch(uv, dtype=wp.vec2)
+        depth_w = wp.from_torch(depth)
+        culled_w = wp.array(ptr=culled.data_ptr(), dtype=wp.uint8, shape=(m, n), device=dev)
+        bytes_moved = 12 * n + 13 * n * m
+
+        variants = {
+            "base": lambda: wp.launch(K.project_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
+                                      device=dev, stream=stream),
+            "base_bd128": lambda: wp.launch(K.project_kernel, dim=n, inputs=[pts, cams],
+                                            outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream,
+                                            block_dim=128),
+            "lean": lambda: wp.launch(lean_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
+                                      device=dev, stream=stream),
+            "lean_r64": lambda: wp.launch(lean_r64_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
+                                          device=dev, stream=stream),
+            "lean_r48": lambda: wp.launch(lean_r48_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
+                                          device=dev, stream=stream),
+            "lean_r40": lambda: wp.launch(lean_r40_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
+                                          device=dev, stream=stream),
+            "prefetch": lambda: wp.launch(prefetch_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
+                                          device=dev, stream=stream),
+            "x2": lambda: wp.launch(x2_kernel, dim=n // 2, inputs=[pts, cams, n // 2],
+                                    outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream),
+            "x4": lambda: wp.launch(x4_kernel, dim=q, inputs=[pts, cams, q], outputs=[uv_w, depth_w, culled_w],
+                                    device=dev, stream=stream),
+            "vec16": lambda: wp.launch(vec16_kernel, dim=q, inputs=[X.data_ptr(), cams, q, uv.data_ptr(),
+                                                                    depth.data_ptr(), culled.data_ptr()],
+                                       device=dev, stream=stream),
+            "floor1": lambda: wp.launch(floor1_kernel, dim=n, inputs=[pts, m], outputs=[uv_w, depth_w, culled_w],
+                                        device=dev, stream=stream),
+            "floor16": lambda: wp.launch(floor16_kernel, dim=q, inputs=[X.data_ptr(), m, q, uv.data_ptr(),
+                                                                        depth.data_ptr(), culled.data_ptr()],
+                                         device=dev, stream=stream),
+        }
+        table_np = camera_data(camera_specs(cams_list), None, None, 0.0, None, None)
+        table = wp.array(camera_table(table_np), dtype=wp.float64, device=dev)
+        variants["smem"] = lambda: wp.launch_tiled(smem_kernel, dim=[(n + 255) // 256], inputs=[pts, table, n],
+                                                   outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream,
+                                                   block_dim=256)
+        nb = 132 * 8
+        variants["smem_persist"] = lambda: wp.launch_tiled(smem_persist_kernel, dim=[nb],
+                                                           inputs=[pts, table, n, nb * 256],
+                                                           outputs=[uv_w, depth_w, culled_w], device=dev,
+                                                           stream=stream, block_dim=256)
+        if m == 1:
+            cam0 = camera_data(camera_specs(cams_list), None, None, 0.0, None, None)[0]
+            variants["shipped_cam"] = lambda: wp.launch(K.project_camera_kernel, dim=n,
+                                                        inputs=[pts, camera_struct(table_np[0])],
+                                                        outputs=[uv_w[0], depth_w[0], culled_w[0]], device=dev,
+                                                        stream=stream)
+            variants["onecam"] = lambda: wp.launch(onecam_kernel, dim=n, inputs=[pts, cam0],
+                                                   outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream)
+        ref = None
+        for name, fn in variants.items():
+            uv.fill_(np.nan)
+            depth.fill_(np.nan)
+            culled.fill_(255)
+            t = cuda_median(fn)
+            torch.cuda.synchronize()
+            if name == "base":
+                ref = (uv.clone(), depth.clone(), culled.clone())
+            check = ""
+            if not name.startswith("floor") and ref is not None:
+                same = (torch.equal(uv, ref[0]) and torch.equal(depth, ref[1]) and torch.equal(culled, ref[2]))
+                check = "identical" if same else (
+                    f"DIFFERS max uv {float((uv - ref[0]).abs().nan_to_num(1e30).max()):.3g}, "
+                    f"culled {int((culled != ref[2]).sum())}")
+            row = {"cams": m, "variant": name, "ms": t * 1e3, "GBps": bytes_moved / t / 1e9,
+                   "frac_copy": bytes_moved / t / 1e9 / res["copy_GBps"], "check": check}
+            rows.append(row)
+            print(f"{m:3d} {name:10s} {t * 1e3:8.3f} ms {row['GBps']:7.0f} GB/s {row['frac_copy']:.2f}  {check}",
+                  flush=True)
+        if m == 1:
+            # the shipped kernel against the float64 reference on a sample
+            idx = rng.integers(0, n, 20000)
+            P = cams_list[0].P
+            r = wc.project_points(P, X_np[idx].astype(np.float64))
+            vis = ref[2][0].cpu().numpy()[idx] == 0
+            res["base_max_uv_err_px"] = float(np.abs(ref[0][0].cpu().numpy()[idx][vis] - r[vis]).max())
+        del uv, depth, culled, uv_w, depth_w, culled_w, ref
+        torch.cuda.empty_cache()
+    res["rows"] = rows
+    # registers and stack of every compiled kernel
+    usage = []
+    for cubin in glob.glob(os.path.join(wp.config.kernel_cache_dir, "**", "*.cubin"), recursive=True):
+        try:
+            out = subprocess.run(["cuobjdump", "--dump-resource-usage", cubin], capture_output=True, text=True,
+                                 timeout=60).stdout
+        except Exception as e:
+            out = f"cuobjdump failed: {e}"
+        usage.append(out)
+    res["resource_usage"] = usage
+    (args.out / "gpu_variants.json").write_text(json.dumps(res, indent=1))
+    for u in usage:
+        for line in u.splitlines():
+            if "Function" in line or "REG" in line:
+                print(line.strip()[:160])
+    print(json.dumps({k: v for k, v in res.items() if k not in ("rows", "resource_usage")}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
