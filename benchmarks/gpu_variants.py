@@ -33,7 +33,7 @@ import warp as wp
 
 import warpcam as wc
 from warpcam.engine import kernels as K
-from warpcam.engine.kernels import CameraData, body_bits, homogeneous, project_one
+from warpcam.engine.kernels import CameraData, body_bits, flag, homogeneous, project_one
 
 wp.set_module_options({"enable_backward": False})
 
@@ -55,6 +55,92 @@ def store4(ptr: wp.uint64, i: int, v: wp.vec4): ...
 reinterpret_cast<unsigned int*>(ptr)[i] = v;
 """)
 def store_u32(ptr: wp.uint64, i: int, v: wp.uint32): ...
+
+
+@wp.func
+def project_one_f32(X: wp.vec3, cam: CameraData):
+    """Float32-only math (NOT the engine's precision: for measuring what float64 costs)."""
+    d = X - wp.vec3(float(cam.C[0]), float(cam.C[1]), float(cam.C[2]))
+    R = cam.R
+    x = wp.vec3(float(R[0, 0]) * d[0] + float(R[0, 1]) * d[1] + float(R[0, 2]) * d[2],
+                float(R[1, 0]) * d[0] + float(R[1, 1]) * d[1] + float(R[1, 2]) * d[2],
+                float(R[2, 0]) * d[0] + float(R[2, 1]) * d[1] + float(R[2, 2]) * d[2])
+    iz = 1.0 / x[2]
+    u = cam.fx * x[0] * iz + cam.skew * x[1] * iz + cam.cx
+    v = cam.fy * x[1] * iz + cam.cy
+    inside = flag(u >= cam.u_lo) & flag(u < cam.u_hi) & flag(v >= cam.v_lo) & flag(v < cam.v_hi)
+    bits = wp.where(x[2] <= 0.0, wp.uint8(1), wp.uint8(0)) | wp.where(inside == 1, wp.uint8(0), wp.uint8(2))
+    return u, v, x[2], bits
+
+
+@wp.kernel(grid_stride=False)
+def f32_cam_kernel(points: wp.array(dtype=wp.vec3), cam: CameraData, uv: wp.array(dtype=wp.vec2),
+                   depth: wp.array(dtype=wp.float32), culled: wp.array(dtype=wp.uint8)):
+    i = wp.tid()
+    u, v, z, bits = project_one_f32(points[i], cam)
+    uv[i] = wp.vec2(u, v)
+    depth[i] = z
+    culled[i] = bits
+
+
+@wp.kernel(grid_stride=False)
+def nocull_cam_kernel(points: wp.array(dtype=Any), cam: CameraData, uv: wp.array(dtype=wp.vec2),
+                      depth: wp.array(dtype=wp.float32), culled: wp.array(dtype=wp.uint8)):
+    """The engine's float64 projection, without the culling tests."""
+    i = wp.tid()
+    X = homogeneous(points[i])
+    d = wp.vec3d(X[0], X[1], X[2]) - cam.C
+    xd = cam.R * d
+    x = wp.vec3(float(xd[0]), float(xd[1]), float(xd[2]))
+    iz = 1.0 / x[2]
+    uv[i] = wp.vec2(cam.fx * x[0] * iz + cam.skew * x[1] * iz + cam.cx, cam.fy * x[1] * iz + cam.cy)
+    depth[i] = x[2]
+    culled[i] = wp.uint8(0)
+
+
+@wp.kernel(grid_stride=False)
+def cam_x2_kernel(points: wp.array(dtype=Any), cam: CameraData, h: int, uv: wp.array(dtype=wp.vec2),
+                  depth: wp.array(dtype=wp.float32), culled: wp.array(dtype=wp.uint8)):
+    t = wp.tid()
+    X0 = homogeneous(points[t])
+    X1 = homogeneous(points[t + h])
+    u0, v0, z0, b0 = project_one(X0, cam)
+    u1, v1, z1, b1 = project_one(X1, cam)
+    uv[t] = wp.vec2(u0, v0)
+    depth[t] = z0
+    culled[t] = body_bits(X0, cam, b0)
+    uv[t + h] = wp.vec2(u1, v1)
+    depth[t + h] = z1
+    culled[t + h] = body_bits(X1, cam, b1)
+
+
+@wp.kernel(grid_stride=False)
+def cam_persist_kernel(points: wp.array(dtype=Any), cam: CameraData, n: int, stride: int, uv: wp.array(dtype=wp.vec2),
+                       depth: wp.array(dtype=wp.float32), culled: wp.array(dtype=wp.uint8)):
+    i = wp.tid()
+    while i < n:
+        X = homogeneous(points[i])
+        u, v, z, bits = project_one(X, cam)
+        uv[i] = wp.vec2(u, v)
+        depth[i] = z
+        culled[i] = body_bits(X, cam, bits)
+        i += stride
+
+
+@wp.kernel(grid_stride=False)
+def global_table_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData),
+                        uv: wp.array2d(dtype=wp.vec2), depth: wp.array2d(dtype=wp.float32),
+                        culled: wp.array2d(dtype=wp.uint8)):
+    """The camera table in global memory, every field read before the first store (56 registers)."""
+    i = wp.tid()
+    X = homogeneous(points[i])
+    for m in range(cams.shape[0]):
+        cam = cams[m]
+        u, v, z, bits = project_one(X, cam)
+        bits = body_bits(X, cam, bits)
+        uv[m, i] = wp.vec2(u, v)
+        depth[m, i] = z
+        culled[m, i] = bits
 
 
 @wp.kernel(grid_stride=False)
@@ -330,7 +416,9 @@ def main() -> int:
     q = n // 4
     stream = wp.stream_from_torch(torch.cuda.current_stream())
 
-    def cuda_median(fn, repeat=20, warmup=3):
+    def cuda_median(fn, repeat=20, warmup=3, inner=10):
+        """Median seconds per call of fn, from device events around ``inner`` back-to-back calls (so the host's
+        launch overhead overlaps the device work instead of being timed as idle device time)."""
         for _ in range(warmup):
             fn()
         torch.cuda.synchronize()
@@ -340,10 +428,11 @@ def main() -> int:
         for _ in range(repeat):
             a, b = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
             a.record()
-            fn()
+            for _ in range(inner):
+                fn()
             b.record()
             torch.cuda.synchronize()
-            times.append(a.elapsed_time(b) / 1e3)
+            times.append(a.elapsed_time(b) / 1e3 / inner)
         return statistics.median(times)
 
     res: dict[str, Any] = {"device": torch.cuda.get_device_name(0), "n": n, "warp": wp.__version__}
@@ -367,7 +456,7 @@ def main() -> int:
 
         cams = wp.array(camera_data(camera_specs(cams_list), None, None, 0.0, None, None), dtype=CameraData,
                         device=dev)
-        from warpcam.engine.pipeline import camera_struct
+        from warpcam.engine.pipeline import camera_rows, camera_struct
         uv = torch.empty((m, n, 2), dtype=torch.float32, device="cuda")
         depth = torch.empty((m, n), dtype=torch.float32, device="cuda")
         culled = torch.empty((m, n), dtype=torch.uint8, device="cuda")
@@ -377,25 +466,17 @@ def main() -> int:
         bytes_moved = 12 * n + 13 * n * m
 
         variants = {
-            "base": lambda: wp.launch(K.project_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
+            "base": lambda: wp.launch(global_table_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
                                       device=dev, stream=stream),
-            "base_bd128": lambda: wp.launch(K.project_kernel, dim=n, inputs=[pts, cams],
+            "base_bd128": lambda: wp.launch(global_table_kernel, dim=n, inputs=[pts, cams],
                                             outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream,
                                             block_dim=128),
             "lean": lambda: wp.launch(lean_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
                                       device=dev, stream=stream),
             "lean_r64": lambda: wp.launch(lean_r64_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
                                           device=dev, stream=stream),
-            "lean_r48": lambda: wp.launch(lean_r48_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
-                                          device=dev, stream=stream),
-            "lean_r40": lambda: wp.launch(lean_r40_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
-                                          device=dev, stream=stream),
-            "prefetch": lambda: wp.launch(prefetch_kernel, dim=n, inputs=[pts, cams], outputs=[uv_w, depth_w, culled_w],
-                                          device=dev, stream=stream),
             "x2": lambda: wp.launch(x2_kernel, dim=n // 2, inputs=[pts, cams, n // 2],
                                     outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream),
-            "x4": lambda: wp.launch(x4_kernel, dim=q, inputs=[pts, cams, q], outputs=[uv_w, depth_w, culled_w],
-                                    device=dev, stream=stream),
             "vec16": lambda: wp.launch(vec16_kernel, dim=q, inputs=[X.data_ptr(), cams, q, uv.data_ptr(),
                                                                     depth.data_ptr(), culled.data_ptr()],
                                        device=dev, stream=stream),
@@ -410,26 +491,58 @@ def main() -> int:
         variants["smem"] = lambda: wp.launch_tiled(smem_kernel, dim=[(n + 255) // 256], inputs=[pts, table, n],
                                                    outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream,
                                                    block_dim=256)
+        for bd in (128, 512):
+            variants[f"smem_bd{bd}"] = lambda bd=bd: wp.launch_tiled(
+                smem_kernel, dim=[(n + bd - 1) // bd], inputs=[pts, table, n], outputs=[uv_w, depth_w, culled_w],
+                device=dev, stream=stream, block_dim=bd)
+        rows_w = wp.array(camera_rows(table_np), dtype=wp.float64, device=dev)
+        variants["shipped_table"] = lambda: wp.launch_tiled(
+            K.project_table_kernels[False], dim=[(n + 255) // 256], inputs=[pts, rows_w, n],
+            outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=256)
         nb = 132 * 8
         variants["smem_persist"] = lambda: wp.launch_tiled(smem_persist_kernel, dim=[nb],
                                                            inputs=[pts, table, n, nb * 256],
                                                            outputs=[uv_w, depth_w, culled_w], device=dev,
                                                            stream=stream, block_dim=256)
         if m == 1:
-            cam0 = camera_data(camera_specs(cams_list), None, None, 0.0, None, None)[0]
             variants["shipped_cam"] = lambda: wp.launch(K.project_camera_kernel, dim=n,
                                                         inputs=[pts, camera_struct(table_np[0])],
                                                         outputs=[uv_w[0], depth_w[0], culled_w[0]], device=dev,
                                                         stream=stream)
-            variants["onecam"] = lambda: wp.launch(onecam_kernel, dim=n, inputs=[pts, cam0],
+            one = [uv_w[0], depth_w[0], culled_w[0]]
+            c0 = camera_struct(table_np[0])
+            for bd in (64, 128, 512, 1024):
+                variants[f"cam_bd{bd}"] = lambda bd=bd: wp.launch(K.project_camera_kernel, dim=n, inputs=[pts, c0],
+                                                                  outputs=one, device=dev, stream=stream, block_dim=bd)
+            variants["cam_f32"] = lambda: wp.launch(f32_cam_kernel, dim=n, inputs=[pts, c0], outputs=one, device=dev,
+                                                    stream=stream)
+            variants["cam_nocull"] = lambda: wp.launch(nocull_cam_kernel, dim=n, inputs=[pts, c0], outputs=one,
+                                                       device=dev, stream=stream)
+            variants["cam_x2"] = lambda: wp.launch(cam_x2_kernel, dim=n // 2, inputs=[pts, c0, n // 2], outputs=one,
+                                                   device=dev, stream=stream)
+            variants["cam_x2_bd128"] = lambda: wp.launch(cam_x2_kernel, dim=n // 2, inputs=[pts, c0, n // 2],
+                                                         outputs=one, device=dev, stream=stream, block_dim=128)
+            for blocks_per_sm in (8, 16, 32):
+                nt = 132 * blocks_per_sm * 128
+                variants[f"cam_persist{blocks_per_sm}"] = lambda nt=nt: wp.launch(
+                    cam_persist_kernel, dim=nt, inputs=[pts, c0, n, nt], outputs=one, device=dev, stream=stream,
+                    block_dim=128)
+            variants["floor1_bd128"] = lambda: wp.launch(floor1_kernel, dim=n, inputs=[pts, m],
+                                                         outputs=[uv_w, depth_w, culled_w], device=dev,
+                                                         stream=stream, block_dim=128)
+            variants["onecam"] = lambda: wp.launch(onecam_kernel, dim=n, inputs=[pts, c0],
                                                    outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream)
         ref = None
         for name, fn in variants.items():
             uv.fill_(np.nan)
             depth.fill_(np.nan)
             culled.fill_(255)
-            t = cuda_median(fn)
-            torch.cuda.synchronize()
+            try:
+                t = cuda_median(fn)
+                torch.cuda.synchronize()
+            except Exception as e:  # one failing variant must not cost the others
+                print(f"{m:3d} {name:10s} FAILED {type(e).__name__}: {e}"[:300], flush=True)
+                continue
             if name == "base":
                 ref = (uv.clone(), depth.clone(), culled.clone())
             check = ""

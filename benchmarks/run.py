@@ -108,6 +108,10 @@ def bench_cpu(n: int, out: Path) -> dict:
     buffers = wc.project(X, cam, device="cpu")
     t_wc_out = median_time(lambda: wc.project(X, cam, device="cpu", out=buffers))
     res["warpcam_reused_out_Mpts_per_s"] = n / t_wc_out / 1e6
+    t_wc_out1 = median_time(lambda: wc.project(X, cam, device="cpu", out=buffers, threads=1))
+    res["warpcam_reused_out_1thread_Mpts_per_s"] = n / t_wc_out1 / 1e6
+    res["warpcam_reused_out_thread_speedup"] = t_wc_out1 / t_wc_out
+    res["warpcam_reused_out_fraction_of_copy_bandwidth"] = 25 * n / t_wc_out / (res["copy_bandwidth_GBps"] * 1e9)
     pre = (np.empty((n, 3), np.float32), np.empty((n, 2), np.float32), np.empty(n, bool), np.empty(n, bool))
     t_np_out = median_time(lambda: numpy_project_cull_into(X, cam, *pre))
     res["numpy_reused_out_Mpts_per_s"] = n / t_np_out / 1e6
@@ -119,9 +123,9 @@ def bench_cpu(n: int, out: Path) -> dict:
     return res
 
 
-def device_copy_bandwidth(torch, cuda_median) -> float:
-    """Device-to-device copy of 1 GiB, bytes read plus written per second."""
-    src = torch.empty(1 << 30, dtype=torch.uint8, device="cuda").random_(0, 255)
+def device_copy_bandwidth(torch, cuda_median, nbytes: int = 1 << 30) -> float:
+    """Device-to-device copy of ``nbytes`` (default 1 GiB), bytes read plus written per second."""
+    src = torch.empty(nbytes, dtype=torch.uint8, device="cuda").random_(0, 255)
     dst = torch.empty_like(src)
     return 2 * src.numel() / cuda_median(lambda: dst.copy_(src)) / 1e9
 
@@ -131,13 +135,15 @@ def bench_cuda(n: int, m_many: int, out: Path) -> dict:
     import warp as wp
 
     from warpcam.engine import kernels
-    from warpcam.engine.pipeline import camera_data, camera_specs, camera_struct
+    from warpcam.engine.pipeline import GPU_BLOCK, camera_data, camera_rows, camera_specs, camera_struct
 
     dev = "cuda:0"
     res = {"device": torch.cuda.get_device_name(0), "n_points": n, "cameras_many": m_many,
            "torch": torch.__version__, "warp": wp.__version__}
 
-    def cuda_median(fn, repeat=20, warmup=3):
+    def cuda_median(fn, repeat=20, warmup=3, inner=10):
+        """Median seconds per call of fn, from device events around ``inner`` back-to-back calls (so the host's
+        launch overhead overlaps the device work instead of being timed as idle device time)."""
         for _ in range(warmup):
             fn()
         torch.cuda.synchronize()
@@ -145,10 +151,11 @@ def bench_cuda(n: int, m_many: int, out: Path) -> dict:
         for _ in range(repeat):
             a, b = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
             a.record()
-            fn()
+            for _ in range(inner):
+                fn()
             b.record()
             torch.cuda.synchronize()
-            times.append(a.elapsed_time(b) / 1e3)
+            times.append(a.elapsed_time(b) / 1e3 / inner)
         return statistics.median(times)
 
     res["copy_bandwidth_GBps"] = device_copy_bandwidth(torch, cuda_median)
@@ -163,21 +170,27 @@ def bench_cuda(n: int, m_many: int, out: Path) -> dict:
         depth = wp.empty((m, n), dtype=wp.float32, device=dev)
         culled = wp.empty((m, n), dtype=wp.uint8, device=dev)
         stream = wp.stream_from_torch(torch.cuda.current_stream())
-        # the kernel wc.project launches: one camera by value, or the camera table
-        if m == 1:
-            args, k, outs = [pts, camera_struct(table[0])], kernels.project_camera_kernel, [uv[0], depth[0], culled[0]]
-        else:
-            args = [pts, wp.array(table, dtype=kernels.CameraData, device=dev)]
-            k, outs = kernels.project_kernel, [uv, depth, culled]
+        # the kernel wc.project launches: one camera by value, or (M <= 64) the camera rows in shared memory
+        cam0 = camera_struct(table[0])
+        rows = wp.array(camera_rows(table), dtype=wp.float64, device=dev)
+        assert m <= kernels.TABLE_CAMERAS
 
-        def kernel(k=k, args=args, outs=outs, stream=stream, n=n):
-            wp.launch(k, dim=n, inputs=args, outputs=outs, device=dev, stream=stream)
+        def kernel(m=m, cam0=cam0, rows=rows, pts=pts, uv=uv, depth=depth, culled=culled, stream=stream):
+            if m == 1:
+                wp.launch(kernels.project_camera_kernel, dim=n, inputs=[pts, cam0],
+                          outputs=[uv[0], depth[0], culled[0]], device=dev, stream=stream)
+            else:
+                wp.launch_tiled(kernels.project_table_kernels[False], dim=[-(-n // GPU_BLOCK)], inputs=[pts, rows, n],
+                                outputs=[uv, depth, culled], block_dim=GPU_BLOCK, device=dev, stream=stream)
 
         t_k = cuda_median(kernel)
         bytes_moved = 12 * n + 13 * n * m
         r = {"kernel_ms": t_k * 1e3, "kernel_Mpts_per_s": n * m / t_k / 1e6,
              "kernel_GBps": bytes_moved / t_k / 1e9,
              "fraction_of_copy_bandwidth": bytes_moved / t_k / 1e9 / res["copy_bandwidth_GBps"]}
+        # the same number of bytes through a plain copy (small transfers pay ramp-up and tail like the kernel)
+        r["copy_same_bytes_GBps"] = device_copy_bandwidth(torch, cuda_median, bytes_moved // 2)
+        r["fraction_of_copy_same_bytes"] = bytes_moved / t_k / 1e9 / r["copy_same_bytes_GBps"]
         t_api = cuda_median(lambda X=X, cams=cams: wc.project(X, cams), repeat=10)
         r["api_ms"] = t_api * 1e3
         # correctness of this very run against the float64 reference on a sample

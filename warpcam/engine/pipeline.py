@@ -36,6 +36,7 @@ CULL_BITS = {
 }
 CPU_BLOCK = 4096  # points per CPU task: one camera's data stays in registers over this run
 MAX_SLICE = 1 << 28  # points per CPU launch (int32 indices)
+GPU_BLOCK = 256  # threads per block of the table kernels
 COMPACT_BLOCK = 256  # points per compaction thread
 
 _initialised = False
@@ -184,6 +185,15 @@ def camera_data(specs: list[CameraSpec], near, far, margin_px, body: Ellipsoid |
 
 #: NumPy layout of :class:`~warpcam.engine.kernels.CameraData` (``wp.array(table, dtype=CameraData)`` takes it)
 CAMERA_DTYPE = np.dtype(_k.CameraData.numpy_dtype())
+
+
+def camera_rows(table: np.ndarray) -> np.ndarray:
+    """(M, TABLE_FIELDS) float64 rows of a :func:`camera_data` table, fields in CameraData's order, for
+    :data:`~warpcam.engine.kernels.project_table_kernels` (their shared-memory tile)."""
+    m = len(table)
+    cols = [np.asarray(table[name], np.float64).reshape(m, -1) for name in CAMERA_DTYPE.names]
+    rows = np.hstack(cols)
+    return np.hstack([rows, np.zeros((m, _k.TABLE_FIELDS - rows.shape[1]))])
 
 
 def camera_struct(row: np.ndarray):
@@ -466,10 +476,7 @@ def _project(pts, specs, dev, near, far, margin_px, body, body_tol, zbuffer, ret
             raise ValueError("out is for dense results; compact=True allocates its own")
         buf.reuse(out)
     chunks = _chunks(n, chunk)
-    # one camera on a GPU goes by value (project_camera_kernel); otherwise the table is uploaded once
-    one_gpu_camera = m == 1 and dev != "cpu"
-    cams = camera_struct(cams_host[0]) if one_gpu_camera else \
-        wp.array(cams_host, dtype=_k.CameraData, device=dev) if m else None
+    cams = _device_cameras(cams_host, dev) if m else None
 
     if m and n:
         pool = _pool(threads) if dev == "cpu" and threads > 1 else None
@@ -521,12 +528,31 @@ def _project_chunk(buf: _Buffers, cams, s: int, e: int, dev: str, pool, threads:
         list(pool.map(run, bounds[:-1], bounds[1:]))
         return
     outs = buf.outputs(s, e)
-    if isinstance(cams, wp.array):
-        wp.launch(_k.project_kernel, dim=e - s, inputs=[buf.points(s, e), cams], outputs=list(outs), device=dev)
+    points = buf.points(s, e)
+    if isinstance(cams, list):  # groups of up to TABLE_CAMERAS cameras, each table in shared memory
+        for m0, m1, rows, with_body in cams:
+            wp.launch_tiled(_k.project_table_kernels[with_body], dim=[-(-(e - s) // GPU_BLOCK)],
+                            inputs=[points, rows, e - s], outputs=[o[m0:m1] for o in outs], block_dim=GPU_BLOCK,
+                            device=dev)
     else:
-        wp.launch(_k.project_camera_kernel, dim=e - s, inputs=[buf.points(s, e), cams],
-                  outputs=[o[0] for o in outs], device=dev)
+        wp.launch(_k.project_camera_kernel, dim=e - s, inputs=[points, cams], outputs=[o[0] for o in outs],
+                  device=dev)
     buf.download(s, e, outs)
+
+
+def _device_cameras(table: np.ndarray, dev: str):
+    """The cameras as the launch device's kernel takes them. CPU: the table as a Warp array. CUDA, one camera:
+    a CameraData value (kernel parameters live in the constant bank: 32 registers, full occupancy). CUDA, M
+    cameras: [(m0, m1, rows, has_body)] groups of up to TABLE_CAMERAS float64 rows, uploaded once, that
+    project_table_kernels stage in shared memory."""
+    if dev == "cpu":
+        return wp.array(table, dtype=_k.CameraData, device=dev)
+    if len(table) == 1:
+        return camera_struct(table[0])
+    rows = camera_rows(table)
+    g = _k.TABLE_CAMERAS
+    return [(m0, min(m0 + g, len(rows)), wp.array(rows[m0:m0 + g], dtype=wp.float64, device=dev),
+             bool(table["has_body"][m0:m0 + g].any())) for m0 in range(0, len(rows), g)]
 
 
 def _zbuffer(buf: _Buffers, specs, chunks, dev, return_depth_image, progress):
