@@ -545,8 +545,10 @@ def _device_cameras(table: np.ndarray, dev: str):
     a CameraData value (kernel parameters live in the constant bank: 32 registers, full occupancy). CUDA, M
     cameras: [(m0, m1, rows, has_body)] groups of up to TABLE_CAMERAS float64 rows, uploaded once, that
     project_table_kernels stage in shared memory."""
-    if dev == "cpu":
-        return wp.array(table, dtype=_k.CameraData, device=dev)
+    if dev == "cpu":  # a zero-copy view (wp.array(table, dtype=...) converts field by field: ~80 us a call)
+        cams = wp.array(ptr=table.ctypes.data, dtype=_k.CameraData, shape=(len(table),), device="cpu")
+        cams._ref = table
+        return cams
     if len(table) == 1:
         return camera_struct(table[0])
     rows = camera_rows(table)
