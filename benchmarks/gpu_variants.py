@@ -456,7 +456,7 @@ def main() -> int:
 
         cams = wp.array(camera_data(camera_specs(cams_list), None, None, 0.0, None, None), dtype=CameraData,
                         device=dev)
-        from warpcam.engine.pipeline import camera_rows, camera_struct
+        from warpcam.engine.pipeline import GPU_BLOCK, GPU_CAMERA_BLOCK, camera_rows, camera_struct
         uv = torch.empty((m, n, 2), dtype=torch.float32, device="cuda")
         depth = torch.empty((m, n), dtype=torch.float32, device="cuda")
         culled = torch.empty((m, n), dtype=torch.uint8, device="cuda")
@@ -497,20 +497,18 @@ def main() -> int:
                 device=dev, stream=stream, block_dim=bd)
         rows_w = wp.array(camera_rows(table_np), dtype=wp.float64, device=dev)
         variants["shipped_table"] = lambda: wp.launch_tiled(
-            K.project_table_kernels[False], dim=[(n + 255) // 256], inputs=[pts, rows_w, n],
-            outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=256)
+            K.project_table_kernels[False], dim=[(n + GPU_BLOCK - 1) // GPU_BLOCK], inputs=[pts, rows_w, n],
+            outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=GPU_BLOCK)
         nb = 132 * 8
         variants["smem_persist"] = lambda: wp.launch_tiled(smem_persist_kernel, dim=[nb],
                                                            inputs=[pts, table, n, nb * 256],
                                                            outputs=[uv_w, depth_w, culled_w], device=dev,
                                                            stream=stream, block_dim=256)
         if m == 1:
-            variants["shipped_cam"] = lambda: wp.launch(K.project_camera_kernel, dim=n,
-                                                        inputs=[pts, camera_struct(table_np[0])],
-                                                        outputs=[uv_w[0], depth_w[0], culled_w[0]], device=dev,
-                                                        stream=stream)
             one = [uv_w[0], depth_w[0], culled_w[0]]
             c0 = camera_struct(table_np[0])
+            variants["shipped_cam"] = lambda: wp.launch(K.project_camera_kernel, dim=n, inputs=[pts, c0], outputs=one,
+                                                        device=dev, stream=stream, block_dim=GPU_CAMERA_BLOCK)
             for bd in (64, 128, 512, 1024):
                 variants[f"cam_bd{bd}"] = lambda bd=bd: wp.launch(K.project_camera_kernel, dim=n, inputs=[pts, c0],
                                                                   outputs=one, device=dev, stream=stream, block_dim=bd)

@@ -135,8 +135,17 @@ def bench_cuda(n: int, m_many: int, out: Path) -> dict:
     import warp as wp
 
     from warpcam.engine import kernels
-    from warpcam.engine.pipeline import GPU_BLOCK, camera_data, camera_rows, camera_specs, camera_struct
+    from warpcam.engine.pipeline import (
+        GPU_BLOCK,
+        GPU_CAMERA_BLOCK,
+        camera_data,
+        camera_rows,
+        camera_specs,
+        camera_struct,
+    )
 
+    wp.config.quiet = True
+    wp.init()
     dev = "cuda:0"
     res = {"device": torch.cuda.get_device_name(0), "n_points": n, "cameras_many": m_many,
            "torch": torch.__version__, "warp": wp.__version__}
@@ -175,10 +184,12 @@ def bench_cuda(n: int, m_many: int, out: Path) -> dict:
         rows = wp.array(camera_rows(table), dtype=wp.float64, device=dev)
         assert m <= kernels.TABLE_CAMERAS
 
-        def kernel(m=m, cam0=cam0, rows=rows, pts=pts, uv=uv, depth=depth, culled=culled, stream=stream):
+        one = [uv[0], depth[0], culled[0]]
+
+        def kernel(m=m, cam0=cam0, rows=rows, pts=pts, uv=uv, depth=depth, culled=culled, stream=stream, one=one):
             if m == 1:
-                wp.launch(kernels.project_camera_kernel, dim=n, inputs=[pts, cam0],
-                          outputs=[uv[0], depth[0], culled[0]], device=dev, stream=stream)
+                wp.launch(kernels.project_camera_kernel, dim=n, inputs=[pts, cam0], outputs=one,
+                          block_dim=GPU_CAMERA_BLOCK, device=dev, stream=stream)
             else:
                 wp.launch_tiled(kernels.project_table_kernels[False], dim=[-(-n // GPU_BLOCK)], inputs=[pts, rows, n],
                                 outputs=[uv, depth, culled], block_dim=GPU_BLOCK, device=dev, stream=stream)

@@ -185,6 +185,8 @@ def project_camera_kernel(
 TABLE_CAMERAS = 64
 #: float64 fields per camera row (:func:`warpcam.engine.pipeline.camera_rows`; 39 used, padded to 40)
 TABLE_FIELDS = 40
+#: the leading fields that project_one needs (the body fields follow): the no-body kernel stages only these
+TABLE_FIELDS_NO_BODY = 24
 
 
 @wp.func
@@ -224,48 +226,65 @@ def body_from_row(cam: CameraData, tab: Any, m: int) -> CameraData:
     return out
 
 
-def _make_project_table_kernel(with_body: bool):
-    """The table kernel with or without the body test (compiled out: the test's registers would halve the
-    occupancy of every launch)."""
+@wp.kernel
+def project_table_kernel(
+    points: wp.array(dtype=Any),
+    rows: wp.array2d(dtype=wp.float64),
+    n: int,
+    uv: wp.array2d(dtype=wp.vec2),
+    depth: wp.array2d(dtype=wp.float32),
+    culled: wp.array2d(dtype=wp.uint8),
+):
+    """GPU layout for up to :data:`TABLE_CAMERAS` cameras in one tiled launch (``wp.launch_tiled``, dim
+    ceil(N / block)): each block stages the camera rows in shared memory, then thread i reads point i once and
+    loops over the cameras, writing ``[m, i]`` (coalesced across threads).
 
-    @wp.kernel(name=f"project_table_kernel_{'body' if with_body else 'nobody'}")
-    def project_table_kernel(
-        points: wp.array(dtype=Any),
-        rows: wp.array2d(dtype=wp.float64),
-        n: int,
-        uv: wp.array2d(dtype=wp.vec2),
-        depth: wp.array2d(dtype=wp.float32),
-        culled: wp.array2d(dtype=wp.uint8),
-    ):
-        """GPU layout for up to :data:`TABLE_CAMERAS` cameras in one tiled launch (``wp.launch_tiled``, dim
-        ceil(N / block)): each block stages the camera rows (M, 40) in shared memory, then thread i reads point
-        i once and loops over the cameras, writing ``[m, i]`` (coalesced across threads).
+    Shared memory is a different address space from the outputs, so the compiler may load camera fields whenever
+    it likes: the loop needs neither a register per camera field nor a reload after every store (with the table
+    in global memory the 64-camera kernel ran at 48 % of the H100's copy bandwidth; staged in shared memory, at
+    80 %). Two kernels: without the body test the tile holds only the first 24 fields per camera (12 KiB, not 20)
+    and the kernel needs 56 registers, not 72."""
+    blk, lane = wp.tid()
+    tab = wp.tile_load(rows, shape=(TABLE_CAMERAS, TABLE_FIELDS_NO_BODY), storage="shared")
+    i = blk * wp.block_dim() + lane
+    if i >= n:
+        return
+    X = homogeneous(points[i])
+    for m in range(rows.shape[0]):
+        u, v, z, bits = project_one(X, camera_from_row(tab, m))
+        uv[m, i] = wp.vec2(u, v)
+        depth[m, i] = z
+        culled[m, i] = bits
 
-        Shared memory is a different address space from the outputs, so the compiler may load camera fields
-        whenever it likes: the loop needs neither a register per camera field nor a reload after every store
-        (with the table in global memory this kernel ran at 48 % of the H100's copy bandwidth for 64 cameras;
-        staged in shared memory, at 81 %)."""
-        blk, lane = wp.tid()
-        tab = wp.tile_load(rows, shape=(TABLE_CAMERAS, TABLE_FIELDS), storage="shared")
-        i = blk * wp.block_dim() + lane
-        if i >= n:
-            return
-        X = homogeneous(points[i])
-        for m in range(rows.shape[0]):
-            cam = camera_from_row(tab, m)
-            u, v, z, bits = project_one(X, cam)
-            if wp.static(with_body):
-                if tab[m, 24] != wp.float64(0.0) and bits == wp.uint8(0):
-                    bits = body_bits(X, body_from_row(cam, tab, m), bits)
-            uv[m, i] = wp.vec2(u, v)
-            depth[m, i] = z
-            culled[m, i] = bits
 
-    return project_table_kernel
+@wp.kernel
+def project_table_body_kernel(
+    points: wp.array(dtype=Any),
+    rows: wp.array2d(dtype=wp.float64),
+    n: int,
+    uv: wp.array2d(dtype=wp.vec2),
+    depth: wp.array2d(dtype=wp.float32),
+    culled: wp.array2d(dtype=wp.uint8),
+):
+    """:func:`project_table_kernel` with the body test (all 40 fields staged)."""
+    blk, lane = wp.tid()
+    tab = wp.tile_load(rows, shape=(TABLE_CAMERAS, TABLE_FIELDS), storage="shared")
+    i = blk * wp.block_dim() + lane
+    if i >= n:
+        return
+    X = homogeneous(points[i])
+    for m in range(rows.shape[0]):
+        cam = camera_from_row(tab, m)
+        u, v, z, bits = project_one(X, cam)
+        if tab[m, 24] != wp.float64(0.0) and bits == wp.uint8(0):
+            bits = body_bits(X, body_from_row(cam, tab, m), bits)
+        uv[m, i] = wp.vec2(u, v)
+        depth[m, i] = z
+        culled[m, i] = bits
 
 
 #: GPU kernels for M cameras, by "has a body"
-project_table_kernels = {False: _make_project_table_kernel(False), True: _make_project_table_kernel(True)}
+project_table_kernels = {False: project_table_kernel, True: project_table_body_kernel}
 
 
 def _make_project_block_kernel(width: int, dtype):

@@ -36,7 +36,8 @@ CULL_BITS = {
 }
 CPU_BLOCK = 4096  # points per CPU task: one camera's data stays in registers over this run
 MAX_SLICE = 1 << 28  # points per CPU launch (int32 indices)
-GPU_BLOCK = 256  # threads per block of the table kernels
+GPU_BLOCK = 512  # threads per block of the table kernels (fewer blocks: fewer copies of the table)
+GPU_CAMERA_BLOCK = 128  # threads per block of the one-camera kernel (H100: 0.094 ms against 0.104 at 64)
 COMPACT_BLOCK = 256  # points per compaction thread
 
 _initialised = False
@@ -536,7 +537,7 @@ def _project_chunk(buf: _Buffers, cams, s: int, e: int, dev: str, pool, threads:
                             device=dev)
     else:
         wp.launch(_k.project_camera_kernel, dim=e - s, inputs=[points, cams], outputs=[o[0] for o in outs],
-                  device=dev)
+                  block_dim=GPU_CAMERA_BLOCK, device=dev)
     buf.download(s, e, outs)
 
 
