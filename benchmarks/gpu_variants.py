@@ -4,13 +4,18 @@ and work per thread, with the copy bandwidth, register counts and correctness ag
 
     python benchmarks/gpu_variants.py --out $OUT [--n 10000000] [--cams 64]
 
-Variants (all project + cull with the engine's own ``project_one``):
-  base      warpcam.engine.kernels.project_kernel (one point per thread, loop over cameras)
-  lean      the same body, ``grid_stride=False``
-  x4        four points per thread (t, t + n/4, ...): four independent loads in flight, camera data read once
-  vec16     four consecutive points per thread through 16-byte loads and stores (native snippets)
-  floor1    trivial math, base layout: what the access pattern alone allows
-  floor16   trivial math, vec16 layout
+Variants (all project + cull with the engine's own ``project_one``; runs 1 and 2 of
+benchmarks/results/NVIDIA_H100_80GB_HBM3/variants_run*.txt had a few more, since dropped):
+  base, base_bd128  the camera table in global memory (56 registers), 256 / 128 threads per block
+  lean          the first GPU kernel's order (body test after the stores: 80 registers)
+  lean_r64      base capped at 64 registers
+  x2            two points per thread (t, t + n/2)
+  vec16         four consecutive points per thread through 16-byte loads and stores (native snippets)
+  floor1/16     trivial math with the base / vec16 memory traffic: what the access pattern alone allows
+  cam_*         one camera by value: block sizes, float32-only math, no culling, 2 points per thread,
+                persistent grids (M = 1 only)
+  table_bd*     the camera table staged in shared memory (the engine's M-camera kernel), block sizes
+  shipped_*     exactly what wc.project launches
 """
 
 from __future__ import annotations
@@ -19,7 +24,6 @@ import argparse
 import glob
 import json
 import os
-import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -127,39 +131,13 @@ def cam_persist_kernel(points: wp.array(dtype=Any), cam: CameraData, n: int, str
         i += stride
 
 
-@wp.kernel(grid_stride=False)
-def global_table_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData),
-                        uv: wp.array2d(dtype=wp.vec2), depth: wp.array2d(dtype=wp.float32),
-                        culled: wp.array2d(dtype=wp.uint8)):
-    """The camera table in global memory, every field read before the first store (56 registers)."""
-    i = wp.tid()
-    X = homogeneous(points[i])
-    for m in range(cams.shape[0]):
-        cam = cams[m]
-        u, v, z, bits = project_one(X, cam)
-        bits = body_bits(X, cam, bits)
-        uv[m, i] = wp.vec2(u, v)
-        depth[m, i] = z
-        culled[m, i] = bits
+def _global_table(maxreg: int | None):
+    """The camera table in global memory, every field read before the first store (56 registers), with an
+    optional register cap."""
 
-
-@wp.kernel(grid_stride=False)
-def lean_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), uv: wp.array2d(dtype=wp.vec2),
-                depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
-    i = wp.tid()
-    X = homogeneous(points[i])
-    for m in range(cams.shape[0]):
-        cam = cams[m]
-        u, v, z, bits = project_one(X, cam)
-        uv[m, i] = wp.vec2(u, v)
-        depth[m, i] = z
-        culled[m, i] = body_bits(X, cam, bits)
-
-
-def _lean_capped(maxreg: int):
-    @wp.kernel(grid_stride=False, cuda_max_registers=maxreg, name=f"lean_r{maxreg}_kernel")
-    def lean_capped(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), uv: wp.array2d(dtype=wp.vec2),
-                    depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
+    @wp.kernel(grid_stride=False, cuda_max_registers=maxreg, name=f"global_table_r{maxreg}_kernel")
+    def global_table(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), uv: wp.array2d(dtype=wp.vec2),
+                     depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
         i = wp.tid()
         X = homogeneous(points[i])
         for m in range(cams.shape[0]):
@@ -170,12 +148,25 @@ def _lean_capped(maxreg: int):
             depth[m, i] = z
             culled[m, i] = bits
 
-    return lean_capped
+    return global_table
 
 
-lean_r64_kernel = _lean_capped(64)
-lean_r48_kernel = _lean_capped(48)
-lean_r40_kernel = _lean_capped(40)
+global_table_kernel = _global_table(None)
+lean_r64_kernel = _global_table(64)
+
+
+@wp.kernel(grid_stride=False)
+def lean_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), uv: wp.array2d(dtype=wp.vec2),
+                depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
+    """The first GPU kernel's order: the body test after the stores pins the body fields (80 registers)."""
+    i = wp.tid()
+    X = homogeneous(points[i])
+    for m in range(cams.shape[0]):
+        cam = cams[m]
+        u, v, z, bits = project_one(X, cam)
+        uv[m, i] = wp.vec2(u, v)
+        depth[m, i] = z
+        culled[m, i] = body_bits(X, cam, bits)
 
 
 @wp.kernel(grid_stride=False)
@@ -188,25 +179,6 @@ def onecam_kernel(points: wp.array(dtype=Any), cam: CameraData, uv: wp.array2d(d
     uv[0, i] = wp.vec2(u, v)
     depth[0, i] = z
     culled[0, i] = body_bits(X, cam, bits)
-
-
-@wp.kernel(grid_stride=False)
-def prefetch_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), uv: wp.array2d(dtype=wp.vec2),
-                    depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
-    """Camera m + 1 is loaded before camera m's stores (the compiler may not move loads across stores that
-    might alias them)."""
-    i = wp.tid()
-    X = homogeneous(points[i])
-    last = cams.shape[0] - 1
-    cam = cams[0]
-    for m in range(cams.shape[0]):
-        nxt = cams[wp.min(m + 1, last)]
-        u, v, z, bits = project_one(X, cam)
-        bits = body_bits(X, cam, bits)
-        uv[m, i] = wp.vec2(u, v)
-        depth[m, i] = z
-        culled[m, i] = bits
-        cam = nxt
 
 
 @wp.kernel(grid_stride=False)
@@ -227,116 +199,6 @@ def x2_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), h: 
         uv[m, t + h] = wp.vec2(u1, v1)
         depth[m, t + h] = z1
         culled[m, t + h] = b1
-
-
-MAXC = 64  # cameras per shared-memory table
-NF = 26  # float64 fields per camera in the table
-
-
-@wp.kernel
-def smem_kernel(points: wp.array(dtype=Any), table: wp.array2d(dtype=wp.float64), n: int,
-                uv: wp.array2d(dtype=wp.vec2), depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
-    """The camera table (M ≤ 64 rows of 26 float64) staged once per block in shared memory."""
-    blk, lane = wp.tid()
-    tab = wp.tile_load(table, shape=(MAXC, NF), storage="shared")
-    i = blk * wp.block_dim() + lane
-    if i >= n:
-        return
-    X = homogeneous(points[i])
-    for m in range(table.shape[0]):
-        cam = CameraData()
-        cam.R = wp.mat33d(tab[m, 0], tab[m, 1], tab[m, 2], tab[m, 3], tab[m, 4], tab[m, 5], tab[m, 6], tab[m, 7],
-                          tab[m, 8])
-        cam.C = wp.vec3d(tab[m, 9], tab[m, 10], tab[m, 11])
-        cam.fx = wp.float32(tab[m, 12])
-        cam.fy = wp.float32(tab[m, 13])
-        cam.skew = wp.float32(tab[m, 14])
-        cam.cx = wp.float32(tab[m, 15])
-        cam.cy = wp.float32(tab[m, 16])
-        cam.affine = wp.int32(tab[m, 17])
-        cam.u_lo = wp.float32(tab[m, 18])
-        cam.u_hi = wp.float32(tab[m, 19])
-        cam.v_lo = wp.float32(tab[m, 20])
-        cam.v_hi = wp.float32(tab[m, 21])
-        cam.near = wp.float32(tab[m, 22])
-        cam.far = wp.float32(tab[m, 23])
-        u, v, z, bits = project_one(X, cam)
-        uv[m, i] = wp.vec2(u, v)
-        depth[m, i] = z
-        culled[m, i] = bits
-
-
-@wp.kernel
-def smem_persist_kernel(points: wp.array(dtype=Any), table: wp.array2d(dtype=wp.float64), n: int, stride: int,
-                        uv: wp.array2d(dtype=wp.vec2), depth: wp.array2d(dtype=wp.float32),
-                        culled: wp.array2d(dtype=wp.uint8)):
-    """As smem_kernel, but a persistent grid: each block loads the table once and strides over the points."""
-    blk, lane = wp.tid()
-    tab = wp.tile_load(table, shape=(MAXC, NF), storage="shared")
-    i = blk * wp.block_dim() + lane
-    while i < n:
-        X = homogeneous(points[i])
-        for m in range(table.shape[0]):
-            cam = CameraData()
-            cam.R = wp.mat33d(tab[m, 0], tab[m, 1], tab[m, 2], tab[m, 3], tab[m, 4], tab[m, 5], tab[m, 6],
-                              tab[m, 7], tab[m, 8])
-            cam.C = wp.vec3d(tab[m, 9], tab[m, 10], tab[m, 11])
-            cam.fx = wp.float32(tab[m, 12])
-            cam.fy = wp.float32(tab[m, 13])
-            cam.skew = wp.float32(tab[m, 14])
-            cam.cx = wp.float32(tab[m, 15])
-            cam.cy = wp.float32(tab[m, 16])
-            cam.affine = wp.int32(tab[m, 17])
-            cam.u_lo = wp.float32(tab[m, 18])
-            cam.u_hi = wp.float32(tab[m, 19])
-            cam.v_lo = wp.float32(tab[m, 20])
-            cam.v_hi = wp.float32(tab[m, 21])
-            cam.near = wp.float32(tab[m, 22])
-            cam.far = wp.float32(tab[m, 23])
-            u, v, z, bits = project_one(X, cam)
-            uv[m, i] = wp.vec2(u, v)
-            depth[m, i] = z
-            culled[m, i] = bits
-        i += stride
-
-
-def camera_table(t: np.ndarray) -> np.ndarray:
-    """(M, 26) float64 rows from the engine's structured camera table."""
-    cols = [t["R"].reshape(len(t), 9), t["C"]] + [t[f][:, None].astype(np.float64) for f in
-            ("fx", "fy", "skew", "cx", "cy", "affine", "u_lo", "u_hi", "v_lo", "v_hi", "near", "far")]
-    return np.hstack(cols + [np.zeros((len(t), 2))])
-
-
-@wp.kernel(grid_stride=False)
-def x4_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), q: int, uv: wp.array2d(dtype=wp.vec2),
-              depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
-    t = wp.tid()
-    X0 = homogeneous(points[t])
-    X1 = homogeneous(points[t + q])
-    X2 = homogeneous(points[t + 2 * q])
-    X3 = homogeneous(points[t + 3 * q])
-    for m in range(cams.shape[0]):
-        cam = cams[m]
-        u0, v0, z0, b0 = project_one(X0, cam)
-        u1, v1, z1, b1 = project_one(X1, cam)
-        u2, v2, z2, b2 = project_one(X2, cam)
-        u3, v3, z3, b3 = project_one(X3, cam)
-        b0 = body_bits(X0, cam, b0)
-        b1 = body_bits(X1, cam, b1)
-        b2 = body_bits(X2, cam, b2)
-        b3 = body_bits(X3, cam, b3)
-        uv[m, t] = wp.vec2(u0, v0)
-        depth[m, t] = z0
-        culled[m, t] = b0
-        uv[m, t + q] = wp.vec2(u1, v1)
-        depth[m, t + q] = z1
-        culled[m, t + q] = b1
-        uv[m, t + 2 * q] = wp.vec2(u2, v2)
-        depth[m, t + 2 * q] = z2
-        culled[m, t + 2 * q] = b2
-        uv[m, t + 3 * q] = wp.vec2(u3, v3)
-        depth[m, t + 3 * q] = z3
-        culled[m, t + 3 * q] = b3
 
 
 @wp.kernel(grid_stride=False)
@@ -417,23 +279,7 @@ def main() -> int:
     stream = wp.stream_from_torch(torch.cuda.current_stream())
 
     def cuda_median(fn, repeat=20, warmup=3, inner=10):
-        """Median seconds per call of fn, from device events around ``inner`` back-to-back calls (so the host's
-        launch overhead overlaps the device work instead of being timed as idle device time)."""
-        for _ in range(warmup):
-            fn()
-        torch.cuda.synchronize()
-        if args.quick:
-            return float("nan")
-        times = []
-        for _ in range(repeat):
-            a, b = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
-            a.record()
-            for _ in range(inner):
-                fn()
-            b.record()
-            torch.cuda.synchronize()
-            times.append(a.elapsed_time(b) / 1e3 / inner)
-        return statistics.median(times)
+        return float("nan") if args.quick else cuda_median_time(torch, fn, repeat, warmup, inner)
 
     res: dict[str, Any] = {"device": torch.cuda.get_device_name(0), "n": n, "warp": wp.__version__}
     src = torch.empty(1 << 30, dtype=torch.uint8, device="cuda").random_(0, 255)
@@ -487,23 +333,14 @@ def main() -> int:
                                          device=dev, stream=stream),
         }
         table_np = camera_data(camera_specs(cams_list), None, None, 0.0, None, None)
-        table = wp.array(camera_table(table_np), dtype=wp.float64, device=dev)
-        variants["smem"] = lambda: wp.launch_tiled(smem_kernel, dim=[(n + 255) // 256], inputs=[pts, table, n],
-                                                   outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream,
-                                                   block_dim=256)
-        for bd in (128, 512):
-            variants[f"smem_bd{bd}"] = lambda bd=bd: wp.launch_tiled(
-                smem_kernel, dim=[(n + bd - 1) // bd], inputs=[pts, table, n], outputs=[uv_w, depth_w, culled_w],
-                device=dev, stream=stream, block_dim=bd)
         rows_w = wp.array(camera_rows(table_np), dtype=wp.float64, device=dev)
+        for bd in (128, 256):
+            variants[f"table_bd{bd}"] = lambda bd=bd: wp.launch_tiled(
+                K.project_table_kernel, dim=[(n + bd - 1) // bd], inputs=[pts, rows_w, n],
+                outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=bd)
         variants["shipped_table"] = lambda: wp.launch_tiled(
             K.project_table_kernels[False], dim=[(n + GPU_BLOCK - 1) // GPU_BLOCK], inputs=[pts, rows_w, n],
             outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=GPU_BLOCK)
-        nb = 132 * 8
-        variants["smem_persist"] = lambda: wp.launch_tiled(smem_persist_kernel, dim=[nb],
-                                                           inputs=[pts, table, n, nb * 256],
-                                                           outputs=[uv_w, depth_w, culled_w], device=dev,
-                                                           stream=stream, block_dim=256)
         if m == 1:
             one = [uv_w[0], depth_w[0], culled_w[0]]
             c0 = camera_struct(table_np[0])

@@ -123,6 +123,25 @@ def bench_cpu(n: int, out: Path) -> dict:
     return res
 
 
+def cuda_median_time(torch, fn, repeat: int = 20, warmup: int = 3, inner: int = 10) -> float:
+    """Median seconds per call of fn on the current CUDA stream, from device events around ``inner``
+    back-to-back calls (so the host's launch overhead overlaps the device work instead of being timed as idle
+    device time)."""
+    for _ in range(warmup):
+        fn()
+    torch.cuda.synchronize()
+    times = []
+    for _ in range(repeat):
+        a, b = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+        a.record()
+        for _ in range(inner):
+            fn()
+        b.record()
+        torch.cuda.synchronize()
+        times.append(a.elapsed_time(b) / 1e3 / inner)
+    return statistics.median(times)
+
+
 def device_copy_bandwidth(torch, cuda_median, nbytes: int = 1 << 30) -> float:
     """Device-to-device copy of ``nbytes`` (default 1 GiB), bytes read plus written per second."""
     src = torch.empty(nbytes, dtype=torch.uint8, device="cuda").random_(0, 255)
@@ -151,21 +170,7 @@ def bench_cuda(n: int, m_many: int, out: Path) -> dict:
            "torch": torch.__version__, "warp": wp.__version__}
 
     def cuda_median(fn, repeat=20, warmup=3, inner=10):
-        """Median seconds per call of fn, from device events around ``inner`` back-to-back calls (so the host's
-        launch overhead overlaps the device work instead of being timed as idle device time)."""
-        for _ in range(warmup):
-            fn()
-        torch.cuda.synchronize()
-        times = []
-        for _ in range(repeat):
-            a, b = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
-            a.record()
-            for _ in range(inner):
-                fn()
-            b.record()
-            torch.cuda.synchronize()
-            times.append(a.elapsed_time(b) / 1e3 / inner)
-        return statistics.median(times)
+        return cuda_median_time(torch, fn, repeat, warmup, inner)
 
     res["copy_bandwidth_GBps"] = device_copy_bandwidth(torch, cuda_median)
 
