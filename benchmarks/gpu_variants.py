@@ -34,6 +34,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warp as wp
+from run import cuda_median_time
 
 import warpcam as wc
 from warpcam.engine import kernels as K
