@@ -199,7 +199,8 @@ def camera_rows(table: np.ndarray) -> np.ndarray:
 
 def camera_struct(row: np.ndarray):
     """One row of a :func:`camera_data` table as a CameraData value (for kernels that take one camera by value:
-    its fields then sit in the GPU's constant bank instead of registers)."""
+    its fields then sit in the GPU's constant bank instead of registers). The row's bytes are copied into the
+    struct's ctypes buffer, which is what a launch reads (the instance's Python attributes are not refreshed)."""
     cam = _k.CameraData()
     ctypes.memmove(ctypes.addressof(cam.__ctype__()), np.ascontiguousarray(row).ctypes.data, CAMERA_DTYPE.itemsize)
     return cam
@@ -514,8 +515,8 @@ def _project_chunk(buf: _Buffers, cams, s: int, e: int, dev: str, pool, threads:
                       inputs=[host.ctypes.data + a * host.strides[0], b - a, cams, CPU_BLOCK,
                               bases[0] + 8 * a, bases[1] + 4 * a, bases[2] + a, n], device="cpu")
 
-        # slices of at most 2^28 points keep the kernel's int32 indices (4 per point) in range
-        k = max(min(2 * threads, max(1, (e - s) // CPU_BLOCK)) if pool is not None else 1, -(-(e - s) // MAX_SLICE))
+        k = min(2 * threads, max(1, (e - s) // CPU_BLOCK)) if pool is not None else 1
+        k = max(k, -(-(e - s) // MAX_SLICE))  # at most 2^28 points a launch: the kernel's int32 indices stay in range
         bounds = [int(b) for b in np.linspace(s, e, k + 1).astype(np.int64)]
         if pool is None:
             for a, b in itertools.pairwise(bounds):
