@@ -41,7 +41,7 @@ GPU_CAMERA_BLOCK = 128  # threads per block of the one-camera kernel (H100: 0.09
 COMPACT_BLOCK = 256  # points per compaction thread
 
 _initialised = False
-_WARMED: set = set()  # CPU kernels already loaded
+_WARMED: set = set()  # CPU kernels (and point types) already loaded
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
@@ -487,7 +487,7 @@ def _project(pts, specs, dev, near, far, margin_px, body, body_tol, zbuffer, ret
 
     depth_images = None
     if zbuffer and m and n:
-        depth_images = _zbuffer(buf, specs, chunks, dev, return_depth_image, progress)
+        depth_images = _zbuffer(buf, specs, chunks, dev, return_depth_image, progress, threads)
     elif zbuffer and return_depth_image:
         depth_images = [np.full((s.height, s.width), np.inf, np.float32) for s in specs]
 
@@ -559,7 +559,7 @@ def _device_cameras(table: np.ndarray, dev: str):
              bool(table["has_body"][m0:m0 + g].any())) for m0 in range(0, len(rows), g)]
 
 
-def _zbuffer(buf: _Buffers, specs, chunks, dev, return_depth_image, progress):
+def _zbuffer(buf: _Buffers, specs, chunks, dev, return_depth_image, progress, threads: int = 1):
     widths = np.array([s.width for s in specs], np.int32)
     heights = np.array([s.height for s in specs], np.int32)
     offsets = np.concatenate([[0], np.cumsum(widths.astype(np.int64) * heights)]).astype(np.int64)
@@ -568,25 +568,73 @@ def _zbuffer(buf: _Buffers, specs, chunks, dev, return_depth_image, progress):
     zdepth = wp.full(int(offsets[-1]), float(np.finfo(np.float32).max), dtype=wp.float32, device=dev)
     zidx = wp.full(int(offsets[-1]), np.iinfo(np.int64).max, dtype=wp.int64, device=dev)
     m = len(specs)
-    for s, e in _progress(chunks, progress, "z-buffer depth"):
-        uv, depth, culled = buf.outputs(s, e, upload=True)
-        wp.launch(_z.zmin_kernel, dim=(m, e - s), inputs=[buf.points(s, e), uv, depth, culled, w_a, h_a, off_a],
-                  outputs=[zdepth], device=dev)
-    for s, e in _progress(chunks, progress, "z-buffer index"):
-        uv, depth, culled = buf.outputs(s, e, upload=True)
-        wp.launch(_z.zindex_kernel, dim=(m, e - s),
-                  inputs=[buf.points(s, e), uv, depth, culled, w_a, h_a, off_a, zdepth, wp.int64(s)], outputs=[zidx],
-                  device=dev)
-    for s, e in _progress(chunks, progress, "z-buffer cull"):
-        outs = buf.outputs(s, e, upload=True)
-        wp.launch(_z.zcull_kernel, dim=(m, e - s), inputs=[outs[0], w_a, h_a, off_a, zidx, wp.int64(s)],
-                  outputs=[outs[2]], device=dev)
-        buf.download(s, e, outs, which=(2,))
+    if dev == "cpu":
+        _zbuffer_cpu(buf, chunks, (w_a, h_a, off_a), int(heights.max()), zdepth, zidx, threads, progress)
+    else:
+        for s, e in _progress(chunks, progress, "z-buffer depth"):
+            uv, depth, culled = buf.outputs(s, e, upload=True)
+            wp.launch(_z.zmin_kernel, dim=(m, e - s), inputs=[buf.points(s, e), uv, depth, culled, w_a, h_a, off_a],
+                      outputs=[zdepth], device=dev)
+        for s, e in _progress(chunks, progress, "z-buffer index"):
+            uv, depth, culled = buf.outputs(s, e, upload=True)
+            wp.launch(_z.zindex_kernel, dim=(m, e - s),
+                      inputs=[buf.points(s, e), uv, depth, culled, w_a, h_a, off_a, zdepth, wp.int64(s)],
+                      outputs=[zidx], device=dev)
+        for s, e in _progress(chunks, progress, "z-buffer cull"):
+            outs = buf.outputs(s, e, upload=True)
+            wp.launch(_z.zcull_kernel, dim=(m, e - s), inputs=[outs[0], w_a, h_a, off_a, zidx, wp.int64(s)],
+                      outputs=[outs[2]], device=dev)
+            buf.download(s, e, outs, which=(2,))
     if not return_depth_image:
         return None
     flat = zdepth.numpy()
     flat = np.where(flat >= np.finfo(np.float32).max, np.float32(np.inf), flat)
     return [flat[offsets[i]:offsets[i + 1]].reshape(specs[i].height, specs[i].width) for i in range(m)]
+
+
+def _zbuffer_cpu(buf: _Buffers, chunks, sizes, max_height: int, zdepth, zidx, threads: int, progress) -> None:
+    """The CPU z-buffer (see zbuffer.py): the ordered first-nearest pass over bands of image rows, one band per
+    pool thread, then the cull pass over disjoint point slices."""
+    m = buf.m
+    bands = np.linspace(0, max_height, max(1, threads) + 1).astype(int)
+    for s, e in _progress(chunks, progress, "z-buffer depth"):
+        uv, depth, culled = buf.outputs(s, e)
+        points = buf.points(s, e)
+
+        def first(lo: int, hi: int, uv=uv, depth=depth, culled=culled, points=points, s=s, n=e - s) -> None:
+            wp.launch(_z.zfirst_kernel, dim=(m, n), inputs=[points, uv, depth, culled, *sizes, int(lo), int(hi),
+                                                            wp.int64(s)], outputs=[zdepth, zidx], device="cpu")
+
+        # one point, no rows: resolves this point type's overload and loads it, writes nothing
+        _warm((_z.zfirst_kernel, buf.pts.vec), lambda first=first: first(0, 0, n=1))
+        _on_pool(first, bands, threads)
+    for s, e in _progress(chunks, progress, "z-buffer cull"):
+        def cull(a: int, b: int) -> None:
+            uv, _, culled = buf.outputs(int(a), int(b))
+            wp.launch(_z.zcull_kernel, dim=(m, int(b - a)), inputs=[uv, *sizes, zidx, wp.int64(a)], outputs=[culled],
+                      device="cpu")
+
+        _warm(_z.zcull_kernel, lambda s=s, cull=cull: cull(s, s + 1))  # idempotent: the slice runs it again
+        _on_pool(cull, np.linspace(s, e, max(1, threads) + 1).astype(int), threads)
+
+
+def _warm(key, launch) -> None:
+    """Warp resolves a generic kernel's overload and loads its module on the first launch, and concurrent first
+    launches race inside Warp 1.19: the first launch of each CPU kernel (and point type) that the pool runs
+    happens here, once."""
+    if key not in _WARMED:
+        launch()
+        _WARMED.add(key)
+
+
+def _on_pool(fn, bounds, threads: int) -> None:
+    """fn(bounds[k], bounds[k + 1]) for every k: on the thread pool, or here with one thread."""
+    pairs = list(itertools.pairwise(int(b) for b in bounds))
+    if threads < 2 or len(pairs) < 2:
+        for a, b in pairs:
+            fn(a, b)
+        return
+    list(_pool(threads).map(fn, *zip(*pairs, strict=True)))
 
 
 def _launch_blocks(kernel, m: int, nb: int, dev: str, threads: int, before: list, after: list, outputs: list) -> None:

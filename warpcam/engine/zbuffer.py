@@ -6,6 +6,10 @@ Three deterministic passes over the projected points (no ordering-dependent atom
 2. ``zindex``: ``zidx[pixel] = min(index)`` over points whose depth equals ``zdepth[pixel]``;
 3. ``zcull``: every visible point that is not ``zidx[pixel]`` gets the ZBUFFER bit.
 
+On the CPU passes 1 and 2 are one ordered pass instead (``zfirst``): a launch visits its points in index order,
+so "strictly nearer than what the pixel holds" keeps the nearest point and, among equally near ones, the
+first; the threads of the pool take disjoint bands of image rows, so no two write one pixel.
+
 Pixel buffers of all cameras live in one flat array, camera m starting at ``offset[m]``.
 Points inside the margin but outside the sensor have no pixel and are left as they are.
 """
@@ -19,6 +23,8 @@ import warp as wp
 from .kernels import FLT_MAX, ZBUFFER, point_w
 
 wp.set_module_options({"enable_backward": False})
+
+NO_POINT = wp.constant(wp.int64(9223372036854775807))  # zidx fill: the pixel has no point yet
 
 
 @wp.func
@@ -76,6 +82,36 @@ def zindex_kernel(
         pix = pixel_of(uv[m, i], m, width, height, offset)
         if pix >= wp.int64(0) and zbuffer_depth(point_w(points[i]), depth[m, i]) == zdepth[pix]:
             wp.atomic_min(zidx, pix, base + wp.int64(i))
+
+
+@wp.kernel
+def zfirst_kernel(
+    points: wp.array(dtype=Any),
+    uv: wp.array2d(dtype=wp.vec2),
+    depth: wp.array2d(dtype=wp.float32),
+    culled: wp.array2d(dtype=wp.uint8),
+    width: wp.array(dtype=wp.int32),
+    height: wp.array(dtype=wp.int32),
+    offset: wp.array(dtype=wp.int64),
+    row_lo: int,
+    row_hi: int,
+    base: wp.int64,
+    zdepth: wp.array(dtype=wp.float32),
+    zidx: wp.array(dtype=wp.int64),
+):
+    """CPU only (a launch runs its (m, i) in order on one thread): pixels of rows [row_lo, row_hi) take the
+    first point, then any strictly nearer one."""
+    m, i = wp.tid()
+    if culled[m, i] == wp.uint8(0):
+        pix = pixel_of(uv[m, i], m, width, height, offset)
+        if pix >= wp.int64(0):
+            row = int(wp.floor(uv[m, i][1]))
+            if row >= row_lo and row < row_hi:
+                d = zbuffer_depth(point_w(points[i]), depth[m, i])
+                # an empty pixel (zidx still at its fill) goes to the first point, directions at FLT_MAX included
+                if d < zdepth[pix] or zidx[pix] == NO_POINT:
+                    zdepth[pix] = d
+                    zidx[pix] = base + wp.int64(i)
 
 
 @wp.kernel
