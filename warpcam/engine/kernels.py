@@ -171,8 +171,8 @@ def project_camera_kernel(
     culled: wp.array(dtype=wp.uint8),
 ):
     """GPU layout for one camera, passed by value: its fields are read from the constant bank, so the kernel
-    needs few registers (32 on sm_90, against ~90 with a camera table), runs at full occupancy and keeps
-    enough loads in flight to stream at memory speed. Launch dim N."""
+    needs few registers (32 on sm_90; the table kernels need 56, or 66 with the body test), runs at full
+    occupancy and keeps enough loads in flight to stream at memory speed. Launch dim N."""
     i = wp.tid()
     X = homogeneous(points[i])
     u, v, z, bits = project_one(X, cam)
@@ -226,63 +226,63 @@ def body_from_row(cam: CameraData, tab: Any, m: int) -> CameraData:
     return out
 
 
-@wp.kernel
-def project_table_kernel(
-    points: wp.array(dtype=Any),
-    rows: wp.array2d(dtype=wp.float64),
-    n: int,
-    uv: wp.array2d(dtype=wp.vec2),
-    depth: wp.array2d(dtype=wp.float32),
-    culled: wp.array2d(dtype=wp.uint8),
-):
-    """GPU layout for up to :data:`TABLE_CAMERAS` cameras in one tiled launch (``wp.launch_tiled``, dim
-    ceil(N / block)): each block stages the camera rows in shared memory, then thread i reads point i once and
-    loops over the cameras, writing ``[m, i]`` (coalesced across threads).
-
-    Shared memory is a different address space from the outputs, so the compiler may load camera fields whenever
-    it likes: the loop needs neither a register per camera field nor a reload after every store (with the table
-    in global memory the 64-camera kernel ran at 48 % of the H100's copy bandwidth; staged in shared memory, at
-    80 %). Two kernels: without the body test the tile holds only the first 24 fields per camera (12 KiB, not 20)
-    and the kernel needs 56 registers, not 72."""
-    blk, lane = wp.tid()
-    tab = wp.tile_load(rows, shape=(TABLE_CAMERAS, TABLE_FIELDS_NO_BODY), storage="shared")
-    i = blk * wp.block_dim() + lane
-    if i >= n:
-        return
-    X = homogeneous(points[i])
-    for m in range(rows.shape[0]):
-        u, v, z, bits = project_one(X, camera_from_row(tab, m))
-        uv[m, i] = wp.vec2(u, v)
-        depth[m, i] = z
-        culled[m, i] = bits
+@wp.func
+def no_body_bits(X: wp.vec4d, cam: CameraData, tab: Any, m: int, bits: wp.uint8) -> wp.uint8:
+    """The body step of a table kernel without a body: nothing (no body fields are read or staged)."""
+    return bits
 
 
-@wp.kernel
-def project_table_body_kernel(
-    points: wp.array(dtype=Any),
-    rows: wp.array2d(dtype=wp.float64),
-    n: int,
-    uv: wp.array2d(dtype=wp.vec2),
-    depth: wp.array2d(dtype=wp.float32),
-    culled: wp.array2d(dtype=wp.uint8),
-):
-    """:func:`project_table_kernel` with the body test (all 40 fields staged)."""
-    blk, lane = wp.tid()
-    tab = wp.tile_load(rows, shape=(TABLE_CAMERAS, TABLE_FIELDS), storage="shared")
-    i = blk * wp.block_dim() + lane
-    if i >= n:
-        return
-    X = homogeneous(points[i])
-    for m in range(rows.shape[0]):
-        cam = camera_from_row(tab, m)
-        u, v, z, bits = project_one(X, cam)
-        if tab[m, 24] != wp.float64(0.0) and bits == wp.uint8(0):
-            bits = body_bits(X, body_from_row(cam, tab, m), bits)
-        uv[m, i] = wp.vec2(u, v)
-        depth[m, i] = z
-        culled[m, i] = bits
+@wp.func
+def row_body_bits(X: wp.vec4d, cam: CameraData, tab: Any, m: int, bits: wp.uint8) -> wp.uint8:
+    """The body step of a table kernel with a body: :func:`body_bits` with row m's body fields, read only for
+    a camera that has a body and a point still visible."""
+    if tab[m, 24] != wp.float64(0.0) and bits == wp.uint8(0):
+        return body_bits(X, body_from_row(cam, tab, m), bits)
+    return bits
 
 
+def _make_project_table_kernel(fields: int, body_step, name: str):
+    """A table kernel staging ``fields`` per camera and applying ``body_step`` (:func:`no_body_bits` or
+    :func:`row_body_bits`): only the captured step is code-generated, so the no-body kernel carries none of the
+    body test's registers."""
+
+    @wp.kernel(name=name)  # one name per closure (Warp keys kernels by name)
+    def project_table_kernel(
+        points: wp.array(dtype=Any),
+        rows: wp.array2d(dtype=wp.float64),
+        n: int,
+        uv: wp.array2d(dtype=wp.vec2),
+        depth: wp.array2d(dtype=wp.float32),
+        culled: wp.array2d(dtype=wp.uint8),
+    ):
+        """GPU layout for up to :data:`TABLE_CAMERAS` cameras in one tiled launch (``wp.launch_tiled``, dim
+        ceil(N / block)): each block stages the camera rows in shared memory, then thread i reads point i once
+        and loops over the cameras, writing ``[m, i]`` (coalesced across threads).
+
+        Shared memory is a different address space from the outputs, so the compiler may load camera fields
+        whenever it likes: the loop needs neither a register per camera field nor a reload after every store
+        (with the table in global memory the 64-camera kernel ran at 48 % of the H100's copy bandwidth; staged
+        in shared memory, at 80 %). Without the body test the tile holds only the first 24 fields per camera
+        (12 KiB, not 20) and the kernel needs 56 registers (with it, 66)."""
+        blk, lane = wp.tid()
+        tab = wp.tile_load(rows, shape=(TABLE_CAMERAS, wp.static(fields)), storage="shared")
+        i = blk * wp.block_dim() + lane
+        if i >= n:
+            return
+        X = homogeneous(points[i])
+        for m in range(rows.shape[0]):
+            cam = camera_from_row(tab, m)
+            u, v, z, bits = project_one(X, cam)
+            bits = body_step(X, cam, tab, m, bits)
+            uv[m, i] = wp.vec2(u, v)
+            depth[m, i] = z
+            culled[m, i] = bits
+
+    return project_table_kernel
+
+
+project_table_kernel = _make_project_table_kernel(TABLE_FIELDS_NO_BODY, no_body_bits, "project_table_kernel")
+project_table_body_kernel = _make_project_table_kernel(TABLE_FIELDS, row_body_bits, "project_table_body_kernel")
 #: GPU kernels for M cameras, by "has a body"
 project_table_kernels = {False: project_table_kernel, True: project_table_body_kernel}
 

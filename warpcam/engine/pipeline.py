@@ -566,7 +566,7 @@ def _zbuffer(buf: _Buffers, specs, chunks, dev, return_depth_image, progress, th
     w_a, h_a = wp.array(widths, device=dev), wp.array(heights, device=dev)
     off_a = wp.array(offsets[:-1], device=dev)
     zdepth = wp.full(int(offsets[-1]), float(np.finfo(np.float32).max), dtype=wp.float32, device=dev)
-    zidx = wp.full(int(offsets[-1]), np.iinfo(np.int64).max, dtype=wp.int64, device=dev)
+    zidx = wp.full(int(offsets[-1]), _z.NO_POINT_INDEX, dtype=wp.int64, device=dev)
     m = len(specs)
     if dev == "cpu":
         _zbuffer_cpu(buf, chunks, (w_a, h_a, off_a), int(heights.max()), zdepth, zidx, threads, progress)

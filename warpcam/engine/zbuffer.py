@@ -18,13 +18,15 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import warp as wp
 
 from .kernels import FLT_MAX, ZBUFFER, point_w
 
 wp.set_module_options({"enable_backward": False})
 
-NO_POINT = wp.constant(wp.int64(9223372036854775807))  # zidx fill: the pixel has no point yet
+NO_POINT_INDEX = np.iinfo(np.int64).max  # zidx fill: the pixel has no point yet
+NO_POINT = wp.constant(wp.int64(NO_POINT_INDEX))
 
 
 @wp.func
