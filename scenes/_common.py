@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
+from pathlib import Path
 
 
 def script_argv(argv: list[str] | None) -> list[str]:
@@ -11,6 +13,20 @@ def script_argv(argv: list[str] | None) -> list[str]:
     if argv is not None:
         return argv
     return sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+
+
+def blend_parser(script: str, what: str) -> argparse.ArgumentParser:
+    """The scene script's parser, with ``--out`` defaulting to ``<script name>.blend`` beside the script."""
+    parser = argparse.ArgumentParser(description=f"build the {what} scene")
+    parser.add_argument("--out", type=Path, default=Path(script).with_suffix(".blend"))
+    return parser
+
+
+def save_blend(out: Path) -> None:
+    """Save the current file as ``out`` (needs bpy: inside Blender or with the bpy module)."""
+    import bpy
+
+    bpy.ops.wm.save_as_mainfile(filepath=str(Path(out).resolve()))
 
 
 def uv_sphere(radius: float, segments: int, rings: int) -> tuple[list, list]:

@@ -6,7 +6,6 @@ or ``blender -b --python-exit-code 1 -P scenes/checkerboard.py -- --out ...``.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -14,7 +13,7 @@ import bpy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
 
-from _common import script_argv
+from _common import blend_parser, save_blend, script_argv
 
 
 def build(squares: int = 8, square_m: float = 1.0):
@@ -53,11 +52,10 @@ def build(squares: int = 8, square_m: float = 1.0):
 
 def main(argv: list[str] | None = None) -> int:
     argv = script_argv(argv)
-    parser = argparse.ArgumentParser(description="build the checkerboard scene")
-    parser.add_argument("--out", type=Path, default=Path(__file__).with_name("checkerboard.blend"))
+    parser = blend_parser(__file__, "checkerboard")
     args = parser.parse_args(argv)
     build()
-    bpy.ops.wm.save_as_mainfile(filepath=str(args.out.resolve()))
+    save_blend(args.out)
     print(args.out)
     return 0
 

@@ -9,7 +9,6 @@ Usage: ``python scenes/orbit.py [--out scenes/orbit.blend]`` or
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
@@ -18,7 +17,7 @@ import bpy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
 
-from _common import script_argv
+from _common import blend_parser, save_blend, script_argv
 
 
 def build(frames: int = 120, radius: float = 10.0, height: float = 4.0):
@@ -50,11 +49,10 @@ def build(frames: int = 120, radius: float = 10.0, height: float = 4.0):
 
 def main(argv: list[str] | None = None) -> int:
     argv = script_argv(argv)
-    parser = argparse.ArgumentParser(description="build the orbit scene")
-    parser.add_argument("--out", type=Path, default=Path(__file__).with_name("orbit.blend"))
+    parser = blend_parser(__file__, "orbit")
     args = parser.parse_args(argv)
     build()
-    bpy.ops.wm.save_as_mainfile(filepath=str(args.out.resolve()))
+    save_blend(args.out)
     print(args.out)
     return 0
 

@@ -11,7 +11,6 @@ or ``blender -b --python-exit-code 1 -P scenes/render_check.py -- --out ...``.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -19,7 +18,7 @@ import bpy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
 
-from _common import script_argv, uv_sphere
+from _common import blend_parser, save_blend, script_argv, uv_sphere
 
 MARKER_RADIUS_PROP = "warpcam_marker_radius"  # blender_addon.render_check.MARKER_RADIUS_PROP
 #: Marker sphere centres and radius (world units): 0.3 units at 13–20 units is a 2–3 px radius at 160 px.
@@ -110,12 +109,11 @@ def build(markers: bool = True, resolution=(160, 120), marker_radius: float = MA
 
 def main(argv: list[str] | None = None) -> int:
     argv = script_argv(argv)
-    parser = argparse.ArgumentParser(description="build the render-check scene")
-    parser.add_argument("--out", type=Path, default=Path(__file__).with_name("render_check.blend"))
+    parser = blend_parser(__file__, "render-check")
     parser.add_argument("--no-markers", action="store_true", help="leave out the emissive marker spheres")
     args = parser.parse_args(argv)
     build(markers=not args.no_markers)
-    bpy.ops.wm.save_as_mainfile(filepath=str(args.out.resolve()))
+    save_blend(args.out)
     print(args.out)
     return 0
 

@@ -22,7 +22,6 @@ Usage: ``python scenes/star_dome.py [--out scenes/star_dome.blend] [--stars-csv 
 
 from __future__ import annotations
 
-import argparse
 import csv
 import math
 import sys
@@ -33,7 +32,7 @@ from mathutils import Matrix
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
 
-from _common import script_argv, uv_sphere
+from _common import blend_parser, save_blend, script_argv, uv_sphere
 
 MARKER_RADIUS_PROP = "warpcam_marker_radius"  # blender_addon.render_check.MARKER_RADIUS_PROP
 ORION = (83.8, -1.2)
@@ -207,8 +206,7 @@ def build(stars=None, *, ra_deg: float = ORION[0], dec_deg: float = ORION[1], ro
 
 def main(argv: list[str] | None = None) -> int:
     argv = script_argv(argv)
-    parser = argparse.ArgumentParser(description="build the star-dome scene")
-    parser.add_argument("--out", type=Path, default=Path(__file__).with_name("star_dome.blend"))
+    parser = blend_parser(__file__, "star-dome")
     parser.add_argument("--stars-csv", type=Path, default=None, help="CSV with ra_deg, dec_deg, mag (J2000)")
     parser.add_argument("--mag-limit", type=float, default=2.5, help="only stars brighter than this (default 2.5)")
     parser.add_argument("--ra", type=float, default=ORION[0], help="boresight RA, degrees (default 83.8)")
@@ -224,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     scene, _ = build(ra_deg=args.ra, dec_deg=args.dec, roll_deg=args.roll, mag_limit=args.mag_limit,
                      stars_csv=args.stars_csv, dome_radius=args.radius, lens_mm=args.lens,
                      resolution=tuple(args.resolution), marker_px=args.marker_px)
-    bpy.ops.wm.save_as_mainfile(filepath=str(args.out.resolve()))
+    save_blend(args.out)
     n = sum(1 for o in scene.objects if MARKER_RADIUS_PROP in o.keys())
     print(f"{args.out}: {n} stars ({scene['warpcam_star_source']})")
     return 0

@@ -16,7 +16,6 @@ Usage: ``python scenes/terrain.py [--out scenes/terrain.blend] [--size 128] [--s
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
@@ -27,7 +26,7 @@ from mathutils import Vector
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
 
-from _common import script_argv
+from _common import blend_parser, save_blend, script_argv
 
 
 def fractal_heightmap(size: int, seed: int = 0, beta: float = 3.2, relief: float = 0.05) -> np.ndarray:
@@ -123,8 +122,7 @@ def build(size: int = 128, seed: int = 0, spacing: float = 1.0, sun_azimuth: flo
 
 def main(argv: list[str] | None = None) -> int:
     argv = script_argv(argv)
-    parser = argparse.ArgumentParser(description="build the terrain scene")
-    parser.add_argument("--out", type=Path, default=Path(__file__).with_name("terrain.blend"))
+    parser = blend_parser(__file__, "terrain")
     parser.add_argument("--size", type=int, default=128, help="grid vertices per side (default 128)")
     parser.add_argument("--seed", type=int, default=0, help="height-map seed (default 0)")
     parser.add_argument("--spacing", type=float, default=1.0, help="grid spacing, scene units (default 1)")
@@ -134,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.size < 8:
         parser.error(f"--size must be at least 8, got {args.size}")
     scene, _, _ = build(args.size, args.seed, args.spacing, args.sun_azimuth, args.sun_elevation)
-    bpy.ops.wm.save_as_mainfile(filepath=str(args.out.resolve()))
+    save_blend(args.out)
     print(f"{args.out}: {args.size}² vertices ({scene['warpcam_heightmap_source']} height map)")
     return 0
 
