@@ -34,6 +34,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this 
 
 from _common import blend_parser, save_blend, script_argv, uv_sphere
 
+try:  # warpcam's formulas where it is importable (the bpy module); Debian's Blender runs the fallbacks below
+    from warpcam.geometry.attitude import R_from_radec_roll, radec_from_unit_vector, unit_vector_from_radec
+except ImportError:
+    R_from_radec_roll = radec_from_unit_vector = unit_vector_from_radec = None
+
 MARKER_RADIUS_PROP = "warpcam_marker_radius"  # blender_addon.render_check.MARKER_RADIUS_PROP
 ORION = (83.8, -1.2)
 #: (name, RA deg, Dec deg, V mag), J2000.0: the brightest stars, and all of Orion's brighter than 2.3.
@@ -92,9 +97,7 @@ def stars_from_hipparcos(mag_limit: float) -> list[tuple[str, float, float, floa
 
     cat = load_hipparcos()
     cat = cat.select(cat.mag < mag_limit)
-    d = cat.directions(2000.0)
-    ra = np.degrees(np.arctan2(d[:, 1], d[:, 0])) % 360.0
-    dec = np.degrees(np.arcsin(np.clip(d[:, 2], -1.0, 1.0)))
+    ra, dec = np.degrees(radec_from_unit_vector(cat.directions(2000.0)[:, :3]))
     return [(f"HIP{int(h)}", float(a), float(b), float(m)) for h, a, b, m in zip(cat.ids, ra, dec, cat.mag,
                                                                               strict=True)]
 
@@ -110,8 +113,10 @@ def load_stars(stars_csv=None, mag_limit: float = 2.5) -> tuple[list, str]:
 
 
 def unit_vector(ra_deg: float, dec_deg: float) -> tuple[float, float, float]:
-    """ICRS unit vector of (α, δ): (cos δ cos α, cos δ sin α, sin δ)."""
+    """ICRS unit vector of (α, δ): (cos δ cos α, cos δ sin α, sin δ) (warpcam's, when it is importable)."""
     a, d = math.radians(ra_deg), math.radians(dec_deg)
+    if unit_vector_from_radec is not None:
+        return tuple(float(c) for c in unit_vector_from_radec(a, d))
     return (math.cos(d) * math.cos(a), math.cos(d) * math.sin(a), math.sin(d))
 
 
@@ -119,15 +124,19 @@ def camera_matrix_world(ra_deg: float, dec_deg: float, roll_deg: float = 0.0) ->
     """Blender matrix_world of a camera at the origin looking at (RA, Dec) with warpcam's roll convention.
 
     warpcam's camera rows are x = −east, y = −north (rolled by ρ), z = boresight; Blender's camera looks
-    along its local −Z with +Y up, so its axes in the world are (x, −y, −z).
+    along its local −Z with +Y up, so its axes in the world are (x, −y, −z). With warpcam importable, R is
+    :func:`warpcam.geometry.attitude.R_from_radec_roll`; without it (Debian's Blender) the same formula here.
     """
-    a, d = math.radians(ra_deg), math.radians(dec_deg)
-    r = unit_vector(ra_deg, dec_deg)
-    e = (-math.sin(a), math.cos(a), 0.0)
-    n = (-math.sin(d) * math.cos(a), -math.sin(d) * math.sin(a), math.cos(d))
-    c, s = math.cos(math.radians(roll_deg)), math.sin(math.radians(roll_deg))
-    x = [-c * e[i] - s * n[i] for i in range(3)]
-    y = [s * e[i] - c * n[i] for i in range(3)]
+    if R_from_radec_roll is not None:
+        x, y, r = R_from_radec_roll(ra_deg, dec_deg, roll_deg).tolist()
+    else:
+        a, d = math.radians(ra_deg), math.radians(dec_deg)
+        r = unit_vector(ra_deg, dec_deg)
+        e = (-math.sin(a), math.cos(a), 0.0)
+        n = (-math.sin(d) * math.cos(a), -math.sin(d) * math.sin(a), math.cos(d))
+        c, s = math.cos(math.radians(roll_deg)), math.sin(math.radians(roll_deg))
+        x = [-c * e[i] - s * n[i] for i in range(3)]
+        y = [s * e[i] - c * n[i] for i in range(3)]
     cols = (x, [-v for v in y], [-v for v in r])
     return Matrix([[cols[0][i], cols[1][i], cols[2][i], 0.0] for i in range(3)] + [[0.0, 0.0, 0.0, 1.0]])
 

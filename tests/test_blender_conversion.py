@@ -16,8 +16,8 @@ from warpcam.geometry.blender import (
     RC_from_matrix_world,
     blender_from_camera,
     blender_params_from_dict,
-    blender_params_to_dict,
     camera_from_blender,
+    dict_from_blender_params,
     matrix_world_from_RC,
     render_size_from_blender,
     resolved_sensor_fit,
@@ -183,7 +183,7 @@ def test_params_round_trip_through_camera(params):
 
 @given(blender_params())
 def test_params_dict_round_trip(params):
-    d = blender_params_to_dict(params)
+    d = dict_from_blender_params(params)
     back = blender_params_from_dict(d)
     for f in dataclasses.fields(BlenderCameraParams):
         np.testing.assert_array_equal(getattr(back, f.name), getattr(params, f.name))
@@ -277,7 +277,7 @@ def test_params_are_frozen_and_read_only():
 
 
 def test_params_dict_hostile():
-    d = blender_params_to_dict(BlenderCameraParams())
+    d = dict_from_blender_params(BlenderCameraParams())
     with pytest.raises(ValueError, match=r"missing keys \['lens_mm'\]"):
         blender_params_from_dict({k: v for k, v in d.items() if k != "lens_mm"})
     with pytest.raises(ValueError, match=r"unknown keys \['focal'\]"):

@@ -52,8 +52,8 @@ def test_pixel_convention_corner_vs_opencv():
     np.testing.assert_allclose(K[:2, 2], [2.0, 1.0])
     K_cv = wc.K_from_fov(90, 4, 2, pixel_convention="opencv")
     np.testing.assert_allclose(K_cv[:2, 2], [1.5, 0.5])
-    np.testing.assert_allclose(wc.K_convert_pixel_convention(K, "corner", "opencv"), K_cv)
-    np.testing.assert_allclose(wc.K_convert_pixel_convention(K_cv, "opencv", "corner"), K)
+    np.testing.assert_allclose(wc.K_from_K_pixel_convention(K, "corner", "opencv"), K_cv)
+    np.testing.assert_allclose(wc.K_from_K_pixel_convention(K_cv, "opencv", "corner"), K)
     # the ray through the centre of pixel (0, 0) lands on (0.5, 0.5) in warpcam and (0, 0) in OpenCV
     ray = np.linalg.inv(K) @ [0.5, 0.5, 1.0]
     uv_cv = cv2.projectPoints(ray[None], np.zeros(3), np.zeros(3), K_cv, None)[0][0, 0]

@@ -28,8 +28,8 @@ def blocked_by_closest_approach(body, C, Xh, band=1e-9):
 
 
 def _nadir_camera(lat, lon, alt, fov, size):
-    C = wc.geodetic_to_ecef(lat, lon, alt)[0]
-    target = wc.geodetic_to_ecef(lat + 3.0, lon + 2.0, 0.0)[0]
+    C = wc.ecef_from_geodetic(lat, lon, alt)[0]
+    target = wc.ecef_from_geodetic(lat + 3.0, lon + 2.0, 0.0)[0]
     up = np.array([0.0, 0.0, 1.0])
     return wc.Camera.look_at(C, target, up, wc.K_from_fov(fov, size, size), size, size)
 
@@ -42,7 +42,7 @@ def test_ecef_camera_500km_above_wgs84(device, dtype):
     lat = 47.6 + rng.uniform(-25, 25, n)
     lon = -122.3 + rng.uniform(-35, 35, n)
     h = rng.uniform(0, 8000, n)
-    X = wc.geodetic_to_ecef(lat, lon, h).astype(dtype)
+    X = wc.ecef_from_geodetic(lat, lon, h).astype(dtype)
     Xd = X.astype(np.float64)
     r = wc.project(X, cam, device=device)
     uv, _depth, bits, edge = reference(Xd, cam)
@@ -58,7 +58,7 @@ def test_ecef_limb_hides_the_far_side(device):
     cam = _nadir_camera(10.0, 20.0, 500e3, 150.0, 1024)
     lat = rng.uniform(-90, 90, 100_000)
     lon = rng.uniform(-180, 180, 100_000)
-    X = wc.geodetic_to_ecef(lat, lon, rng.uniform(0, 9000, 100_000))
+    X = wc.ecef_from_geodetic(lat, lon, rng.uniform(0, 9000, 100_000))
     Xh = np.hstack([X, np.ones((len(X), 1))])
     r = wc.project(X, cam, device=device, body=wc.WGS84)
     plain = wc.project(X, cam, device=device)
@@ -72,7 +72,7 @@ def test_ecef_limb_hides_the_far_side(device):
 
 def test_star_tracker_in_orbit_sees_stars_not_behind_earth(device):
     rng = np.random.default_rng(12)
-    C = wc.geodetic_to_ecef(0.0, 0.0, 500e3)[0]
+    C = wc.ecef_from_geodetic(0.0, 0.0, 500e3)[0]
     # boresight 65° from zenith: the Earth's limb (68° from nadir) crosses the 20° field
     zenith = C / np.linalg.norm(C)
     east = np.array([0.0, 1.0, 0.0])

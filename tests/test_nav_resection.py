@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from warpcam.geometry import K_convert_pixel_convention, K_from_params, P_from_KRC
+from warpcam.geometry import K_from_K_pixel_convention, K_from_params, P_from_KRC
 from warpcam.nav.resection import (
     KRC_from_correspondences,
     P_from_correspondences,
@@ -78,7 +78,7 @@ def test_pose_under_noise_matches_cv2_solvepnp():
         K, R, C, X = _scene(rng, 12)
         x = _project(K, R, C, X) + rng.normal(scale=1.0, size=(12, 2))
         sol = pose_from_correspondences(K, x, X, sigma_px=1.0)
-        Kcv = K_convert_pixel_convention(K, "corner", "opencv")
+        Kcv = K_from_K_pixel_convention(K, "corner", "opencv")
         ok, rvec, tvec = cv2.solvePnP(X, x - 0.5, Kcv, None, flags=cv2.SOLVEPNP_ITERATIVE)
         assert ok
         Rcv = cv2.Rodrigues(rvec)[0]

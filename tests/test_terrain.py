@@ -113,7 +113,7 @@ def test_terrain_on_wgs84_matches_geodetic_and_ellipsoid_normals():
     t = terrain_on_body(h, wc.WGS84, lat_deg=(40, 50), lon_deg=(-125, -115), height_scale_m=3000.0)
     lat = np.repeat(np.linspace(50, 40, 21), 31)
     lon = np.tile(np.linspace(-125, -115, 31), 21)
-    np.testing.assert_allclose(t.points, wc.geodetic_to_ecef(lat, lon, 3000.0 * h.ravel()), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(t.points, wc.ecef_from_geodetic(lat, lon, 3000.0 * h.ravel()), rtol=0, atol=1e-6)
     flat = terrain_on_body(np.zeros((21, 31)), wc.WGS84, lat_deg=(40, 50), lon_deg=(-125, -115))
     a, b = wc.WGS84.radii[0], wc.WGS84.radii[2]
     q = flat.points / [a, a, b]

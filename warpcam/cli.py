@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from . import geometry as g
+from .demo import render_moon, render_stars
+from .demo import timed as _timed
 
 WILIBUS_P = np.array([[3, 2, 4, -2], [3, 4, -1, 3], [-1 / 3, 2 / 3, 2 / 3, 1]])
 
@@ -112,56 +113,10 @@ def cmd_decompose(args) -> int:
     return 0
 
 
-def _timed(fn, *args, **kwargs):
-    t = time.perf_counter()
-    out = fn(*args, **kwargs)
-    return out, time.perf_counter() - t
-
-
 def _device_name(device: str | None) -> str:
     from .engine import resolve_device
 
     return resolve_device(device)
-
-
-def _catalog(args):
-    from . import data
-
-    if args.catalog == "hipparcos":
-        return data.load_hipparcos()
-    if args.catalog == "synthetic":
-        return data.synthetic_catalog(args.synthetic_n, seed=args.seed, center_radec_deg=(args.ra, args.dec),
-                                      radius_deg=args.synthetic_radius_deg)
-    if args.catalog.endswith(".csv"):
-        return data.catalog_from_csv(args.catalog)
-    if args.catalog.endswith(".npz"):
-        return data.catalog_from_tetra3(args.catalog)
-    raise ValueError(f"--catalog must be hipparcos, synthetic, a .csv or a tetra3 .npz, got {args.catalog!r}")
-
-
-def render_stars(args, out_path: Path, truth_path: Path | None = None) -> dict:
-    """Render a star field as the ``stars`` command describes; returns counts and timings."""
-    from .io.images import write_image
-    from .render import Sensor, render_starfield
-
-    catalog, t_cat = _timed(_catalog, args)
-    cam = g.star_tracker_camera(args.fov, args.width, args.height, args.pixel_pitch_um, args.ra, args.dec, args.roll)
-    sensor = Sensor(shot_noise=not args.no_shot_noise, read_noise_e=args.read_noise_e,
-                    dark_current_e_s=args.dark_current_e_s, full_well_e=args.full_well_e, bit_depth=args.bit_depth)
-    sf, t_render = _timed(render_starfield, catalog, cam, epoch_jyear=args.epoch, exposure_s=args.exposure_s,
-                          psf_sigma_px=args.psf_sigma_px, mag_limit=args.mag_limit, sensor=sensor, seed=args.seed,
-                          device=args.device)
-    image = sf.adu if out_path.suffix.lower() == ".png" else sf.electrons
-    write_image(out_path, image, attributes={"Software": "warpcam", "ImageDescription":
-                                             f"stars RA {args.ra} Dec {args.dec} roll {args.roll} FOV {args.fov}"})
-    if truth_path is not None:
-        from .io.atomic import atomic_write
-
-        rows = np.column_stack([sf.x_px, sf.y_px, sf.mag, sf.ids, sf.flux_e])
-        atomic_write(truth_path, lambda f: np.savetxt(f, rows, delimiter=",", header="x_px,y_px,mag,id,flux_e",
-                                                      comments="", fmt=["%.6f", "%.6f", "%.4f", "%d", "%.3f"]))
-    return {"catalog stars": len(catalog), "stars on the image": len(sf.x_px), "catalog load s": t_cat,
-            "render s": t_render, "image": str(out_path)}
 
 
 def cmd_stars(args) -> int:
@@ -170,51 +125,6 @@ def cmd_stars(args) -> int:
     info["device"] = _device_name(args.device)
     _print_table("stars", info)
     return 0
-
-
-def _moon_scene(size: int, seed: int, altitude_m: float, width: int, height: int, fov_deg: float,
-                progress: bool = False, heightmap: str | None = None, height_scale_m: float | None = None):
-    """A lunar patch north of (0°, 0°) — procedural, or ``heightmap`` (any image OIIO reads, heights × scale)
-    — and a camera at ``altitude_m`` looking north at the limb."""
-    from .terrain import heightmap_from_image, lunar_heightmap, terrain_on_sphere
-
-    R = float(g.MOON.radii[0])
-    lat_span = 22.0
-    if heightmap is not None:
-        h = heightmap_from_image(heightmap)
-        scale = 5000.0 if height_scale_m is None else height_scale_m  # metres for the image's full range
-    else:
-        h = lunar_heightmap(size, seed=seed, craters=int(3000 * (size / 2048) ** 2) + 50, min_radius_px=1.5,
-                            max_radius_px=size / 17, progress=progress)
-        scale = np.radians(lat_span) * R / size if height_scale_m is None else height_scale_m  # pixel units
-    terrain = terrain_on_sphere(h, R, lat_deg=(0.5, 0.5 + lat_span), lon_deg=(-11.0, 11.0), height_scale_m=scale)
-    C = np.array([R + altitude_m, 0.0, 0.0])
-    up = C / np.linalg.norm(C)
-    pitch = np.radians(22.0)  # below the local horizontal; the horizon dips 19° from 100 km
-    look = np.cos(pitch) * np.array([0.0, 0.0, 1.0]) - np.sin(pitch) * up
-    cam = g.Camera.look_at(C, C + look, up, g.K_from_fov(fov_deg, width, height), width, height, name="orbiter")
-    return terrain, cam, g.Ellipsoid.sphere([0.0, 0.0, 0.0], R - 15e3, name="Moon occluder")
-
-
-def render_moon(args, out_dir: Path) -> dict:
-    """Render the lunar terrain scene; writes ``moon.png`` (shaded, 8-bit) and ``moon_depth.exr``."""
-    from .io.images import write_image
-    from .terrain import render_terrain
-
-    (terrain, cam, body), t_make = _timed(_moon_scene, args.size, args.seed, args.altitude_km * 1e3,
-                                          args.width, args.height, args.fov, args.progress, args.heightmap,
-                                          args.height_scale_m)
-    sun = np.array([0.25, -1.0, 0.1])  # low sun from the west: long shading across the craters
-    img, t_render = _timed(render_terrain, terrain, cam, sun, body=body, device=args.device, fill_holes=3)
-    lit = img.shaded[img.point_index >= 0]
-    scale = 2.5 * float(np.median(lit)) if lit.size else 1.0
-    png = (255 * np.clip(img.shaded / scale, 0, 1) ** (1 / 2.2) + 0.5).astype(np.uint8)
-    out_dir.mkdir(parents=True, exist_ok=True)  # only once there is something to write
-    write_image(out_dir / "moon.png", png, attributes={"Software": "warpcam"})
-    write_image(out_dir / "moon_depth.exr", img.depth.astype(np.float32), attributes={"Software": "warpcam"})
-    return {"terrain points": len(terrain.points), "visible points (z-buffer winners)": img.visible_points,
-            "coverage": float(np.isfinite(img.depth).mean()), "terrain build s": t_make, "render s": t_render,
-            "images": f"{out_dir / 'moon.png'}, {out_dir / 'moon_depth.exr'}"}
 
 
 def cmd_terrain(args) -> int:

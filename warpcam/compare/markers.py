@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry._checks import as_float_array
 from ..geometry.anatomy import project_points
 from ..geometry.camera import Camera, OrthographicCamera
+from ..geometry.checks import as_float_array
 
 _NEIGHBOURS = [(dj, di) for dj in (-1, 0, 1) for di in (-1, 0, 1) if (dj, di) != (0, 0)]
 

@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry._checks import readonly
+from ..geometry.attitude import radec_from_unit_vector, tangent_frame_from_radec, unit_vector_from_radec
+from ..geometry.checks import readonly
 
 #: Records in ESA I/311 ``hip2.dat`` (van Leeuwen 2007, corrected version of 16 Sep 2008).
 HIP2_RECORDS = 117_955
@@ -161,17 +162,15 @@ class StarCatalog:
         if not math.isfinite(t):
             raise ValueError(f"epoch_jyear must be finite, got {epoch_jyear}")
         tau = t - self.epoch_jyear
-        ca, sa = np.cos(self.ra_rad), np.sin(self.ra_rad)
-        cd, sd = np.cos(self.dec_rad), np.sin(self.dec_rad)
         out = np.zeros((len(self), 4))
-        out[:, 0], out[:, 1], out[:, 2] = cd * ca, cd * sa, sd
-        if tau != 0.0:
-            mu_a = self.pm_ra_mas_yr * (MAS_RAD * tau)
-            mu_d = self.pm_dec_mas_yr * (MAS_RAD * tau)
-            out[:, 0] += -sa * mu_a - sd * ca * mu_d
-            out[:, 1] += ca * mu_a - sd * sa * mu_d
-            out[:, 2] += cd * mu_d
-            out[:, :3] /= np.linalg.norm(out[:, :3], axis=1, keepdims=True)
+        if tau == 0.0:
+            out[:, :3] = unit_vector_from_radec(self.ra_rad, self.dec_rad)
+            return out
+        r0, p, q = tangent_frame_from_radec(self.ra_rad, self.dec_rad)
+        mu_a = self.pm_ra_mas_yr * (MAS_RAD * tau)
+        mu_d = self.pm_dec_mas_yr * (MAS_RAD * tau)
+        u = r0 + (p * mu_a[:, None] + q * mu_d[:, None])
+        out[:, :3] = u / np.linalg.norm(u, axis=1, keepdims=True)
         return out
 
 
@@ -493,15 +492,15 @@ def synthetic_catalog(
     v = np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t], axis=1)
     if center_radec_deg is not None:
         ra0, dec0 = np.radians(np.asarray(center_radec_deg, dtype=np.float64).reshape(2))
-        r0 = np.array([math.cos(dec0) * math.cos(ra0), math.cos(dec0) * math.sin(ra0), math.sin(dec0)])
-        e0 = np.array([-math.sin(ra0), math.cos(ra0), 0.0])
-        v = v @ np.stack([e0, np.cross(r0, e0), r0])  # cap axis +z → r0
+        r0, e0, n0 = tangent_frame_from_radec(ra0, dec0)
+        v = v @ np.stack([e0, n0, r0])  # cap axis +z → r0
     a_lo, a_hi = 10.0 ** (slope * mag_min), 10.0 ** (slope * mag_max)
     mag = np.log10(a_lo + rng.uniform(0.0, 1.0, n) * (a_hi - a_lo)) / slope
+    ra, dec = radec_from_unit_vector(v)
     return StarCatalog(
         ids=np.arange(n, dtype=np.int64),
-        ra_rad=np.mod(np.arctan2(v[:, 1], v[:, 0]), 2 * math.pi),
-        dec_rad=np.arcsin(np.clip(v[:, 2], -1.0, 1.0)),
+        ra_rad=ra,
+        dec_rad=dec,
         pm_ra_mas_yr=np.zeros(n),
         pm_dec_mas_yr=np.zeros(n),
         parallax_mas=np.full(n, math.nan),

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import as_P, as_points
+from .checks import as_P, as_points
 from .decompose import AFFINE_RTOL
 
 

@@ -29,16 +29,58 @@ import math
 
 import numpy as np
 
-from ._checks import as_float_array, as_rotation
 from .camera import Camera, K_from_fov, K_from_pixel_pitch
+from .checks import as_float_array, as_rotation
 
 
-def _triad(ra_rad: float, dec_rad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    ca, sa, cd, sd = math.cos(ra_rad), math.sin(ra_rad), math.cos(dec_rad), math.sin(dec_rad)
-    r = np.array([cd * ca, cd * sa, sd])
-    e = np.array([-sa, ca, 0.0])
-    n = np.array([-sd * ca, -sd * sa, cd])
-    return r, e, n
+def unit_vector_from_radec(ra_rad, dec_rad) -> np.ndarray:
+    """(..., 3) ICRS unit vectors ``r = (cos δ cos α, cos δ sin α, sin δ)`` of right ascension α, declination δ.
+
+    Parameters
+    ----------
+    ra_rad, dec_rad : float or array_like
+        Radians, broadcast against each other.
+
+    Examples
+    --------
+    >>> unit_vector_from_radec(np.pi / 2, 0.0).round(12) + 0.0
+    array([0., 1., 0.])
+    """
+    ra, dec = np.asarray(ra_rad, dtype=np.float64), np.asarray(dec_rad, dtype=np.float64)
+    cd = np.cos(dec)
+    return np.stack(np.broadcast_arrays(cd * np.cos(ra), cd * np.sin(ra), np.sin(dec)), axis=-1)
+
+
+def tangent_frame_from_radec(ra_rad, dec_rad) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The unit vector ``r`` of (α, δ) and the local east ``e`` and celestial north ``n`` there, each (..., 3).
+
+    ``e = (−sin α, cos α, 0)``, ``n = (−sin δ cos α, −sin δ sin α, cos δ)``: with ``r`` a right-handed
+    orthonormal triad (``e × n = r``), the frame proper motions and attitudes are written in.
+
+    Parameters
+    ----------
+    ra_rad, dec_rad : float or array_like
+        Radians, broadcast against each other.
+    """
+    ra, dec = np.broadcast_arrays(np.asarray(ra_rad, dtype=np.float64), np.asarray(dec_rad, dtype=np.float64))
+    ca, sa, cd, sd = np.cos(ra), np.sin(ra), np.cos(dec), np.sin(dec)
+    e = np.stack([-sa, ca, np.zeros_like(ra)], axis=-1)
+    n = np.stack([-sd * ca, -sd * sa, cd], axis=-1)
+    return unit_vector_from_radec(ra, dec), e, n
+
+
+def radec_from_unit_vector(v) -> tuple[np.ndarray, np.ndarray]:
+    """(ra_rad, dec_rad) of (..., 3) direction vectors (any length > 0): RA in [0, 2π), Dec in [−π/2, π/2].
+
+    ``α = atan2(y, x) mod 2π``, ``δ = atan2(z, √(x² + y²))`` (accurate at the poles, unlike ``asin z``); the
+    inverse of :func:`unit_vector_from_radec`.
+    """
+    v = as_float_array("v", v)
+    if v.shape[-1:] != (3,):
+        raise ValueError(f"v must have shape (..., 3), got {v.shape}")
+    ra = np.mod(np.arctan2(v[..., 1], v[..., 0]), 2 * np.pi)
+    ra = np.where(ra == 2 * np.pi, 0.0, ra)
+    return ra, np.arctan2(v[..., 2], np.hypot(v[..., 0], v[..., 1]))
 
 
 def R_from_radec_roll(ra_deg, dec_deg, roll_deg) -> np.ndarray:
@@ -63,7 +105,7 @@ def R_from_radec_roll(ra_deg, dec_deg, roll_deg) -> np.ndarray:
     ra, dec, roll = as_float_array("(ra_deg, dec_deg, roll_deg)", [ra_deg, dec_deg, roll_deg], (3,))
     if not -90.0 <= dec <= 90.0:
         raise ValueError(f"dec_deg must lie in [−90, 90], got {dec}")
-    r, e, n = _triad(math.radians(ra), math.radians(dec))
+    r, e, n = tangent_frame_from_radec(math.radians(ra), math.radians(dec))
     c, s = math.cos(math.radians(roll)), math.sin(math.radians(roll))
     x0, y0 = -e, -n
     return np.stack([c * x0 + s * y0, -s * x0 + c * y0, r])
@@ -75,10 +117,8 @@ def radec_roll_from_R(R) -> tuple[float, float, float]:
     RA in [0, 360), Dec in [−90, 90], roll in (−180, 180].
     """
     R = as_rotation("R", R)
-    z = R[2]
-    ra = math.atan2(z[1], z[0]) % (2 * math.pi)
-    dec = math.atan2(z[2], math.hypot(z[0], z[1]))
-    _, e, n = _triad(ra, dec)
+    ra, dec = (float(a) for a in radec_from_unit_vector(R[2]))
+    _, e, n = tangent_frame_from_radec(ra, dec)
     x = R[0]
     # x = −cos ρ e − sin ρ n
     roll = math.degrees(math.atan2(-(x @ n), -(x @ e)))

@@ -29,8 +29,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from ._checks import as_float_array, as_rotation
 from .camera import Camera, OrthographicCamera
+from .checks import as_float_array, as_rotation
 
 SENSOR_FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
 CAMERA_TYPES = ("PERSP", "ORTHO")
@@ -399,7 +399,7 @@ def blender_from_camera(
 _FIELDS = tuple(f.name for f in fields(BlenderCameraParams))
 
 
-def blender_params_to_dict(params: BlenderCameraParams) -> dict:
+def dict_from_blender_params(params: BlenderCameraParams) -> dict:
     """JSON-ready dict of plain Python numbers and strings (``matrix_world`` as 4 row lists)."""
     if not isinstance(params, BlenderCameraParams):
         raise TypeError(f"params must be BlenderCameraParams, got {type(params).__name__}")
@@ -409,7 +409,7 @@ def blender_params_to_dict(params: BlenderCameraParams) -> dict:
 
 
 def blender_params_from_dict(data: dict) -> BlenderCameraParams:
-    """Inverse of :func:`blender_params_to_dict`; every field is required and unknown keys are refused."""
+    """Inverse of :func:`dict_from_blender_params`; every field is required and unknown keys are refused."""
     if not isinstance(data, dict):
         raise TypeError(f"blender parameters must be a dict, got {type(data).__name__}")
     missing = [name for name in _FIELDS if name not in data]

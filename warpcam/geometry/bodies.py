@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import as_float_array, as_points, as_rotation
+from .attitude import unit_vector_from_radec
+from .checks import as_float_array, as_points, as_rotation
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,18 +59,63 @@ WGS84 = Ellipsoid([0.0, 0.0, 0.0], [6378137.0, 6378137.0, 6378137.0 * (1 - 1 / 2
 MOON = Ellipsoid.sphere([0.0, 0.0, 0.0], 1737400.0, name="Moon")
 
 
-def geodetic_to_ecef(lat_deg, lon_deg, h_m, body: Ellipsoid = WGS84) -> np.ndarray:
-    """(N, 3) ECEF points from geodetic latitude, longitude (degrees) and height (metres) on an
-    oblate spheroid (radii a, a, b)."""
-    lat, lon = np.radians(np.asarray(lat_deg, float)), np.radians(np.asarray(lon_deg, float))
-    h = np.asarray(h_m, float)
-    a, b = body.radii[0], body.radii[2]
-    e2 = 1 - (b / a) ** 2
-    N = a / np.sqrt(1 - e2 * np.sin(lat) ** 2)
-    x = (N + h) * np.cos(lat) * np.cos(lon)
-    y = (N + h) * np.cos(lat) * np.sin(lon)
-    z = (N * (1 - e2) + h) * np.sin(lat)
-    return np.stack(np.broadcast_arrays(x, y, z), axis=-1).reshape(-1, 3) + body.center
+def _revolution_axes(body: Ellipsoid) -> tuple[float, float]:
+    """(a, b) of an ellipsoid of revolution (radii a, a, b); ValueError for a triaxial one."""
+    if not isinstance(body, Ellipsoid):
+        raise TypeError(f"body must be an Ellipsoid, got {type(body).__name__}")
+    a, b = float(body.radii[0]), float(body.radii[2])
+    if not np.isclose(body.radii[1], a, rtol=1e-12):
+        raise ValueError(f"geodetic coordinates need an ellipsoid of revolution (radii a, a, b), got {body.radii}")
+    return a, b
+
+
+def radii_of_curvature(lat_rad, body: Ellipsoid = WGS84) -> tuple[np.ndarray, np.ndarray]:
+    """Meridian and prime-vertical radii of curvature ``(M, N)`` at geodetic latitude ``lat_rad``.
+
+    .. math::
+        N = \\frac{a}{\\sqrt{1 - e^2 \\sin^2\\varphi}},\\qquad
+        M = \\frac{a (1 - e^2)}{(1 - e^2 \\sin^2\\varphi)^{3/2}},\\qquad e^2 = 1 - b^2/a^2
+
+    Parameters
+    ----------
+    lat_rad : float or array_like
+        Geodetic latitude, radians.
+    body : Ellipsoid
+        An ellipsoid of revolution (radii a, a, b), in its own length unit.
+    """
+    a, b = _revolution_axes(body)
+    e2 = 1.0 - (b / a) ** 2
+    w = np.sqrt(1.0 - e2 * np.sin(np.asarray(lat_rad, dtype=np.float64)) ** 2)
+    return a * (1.0 - e2) / w**3, a / w
+
+
+def ecef_from_geodetic(lat_deg, lon_deg, h_m, body: Ellipsoid = WGS84) -> np.ndarray:
+    """(N, 3) points from geodetic latitude, longitude (degrees) and height along the normal (metres).
+
+    In the body frame (ECEF for the Earth) ``x = ((N + h) cos φ cos λ, (N + h) cos φ sin λ, (N (1 − e²) + h) sin φ)``
+    with the prime-vertical radius N (:func:`radii_of_curvature`); returned in world coordinates,
+    ``X = center + R_bodyᵀ x`` (for :data:`WGS84`, centred and unrotated, X = x).
+
+    Parameters
+    ----------
+    lat_deg, lon_deg, h_m : float or array_like
+        Broadcast against each other; the result is flattened to (N, 3).
+    body : Ellipsoid
+        An ellipsoid of revolution (radii a, a, b).
+
+    Examples
+    --------
+    >>> ecef_from_geodetic(0.0, 90.0, 0.0).round(6) + 0.0
+    array([[      0., 6378137.,       0.]])
+    """
+    lat, lon = np.radians(as_float_array("lat_deg", lat_deg)), np.radians(as_float_array("lon_deg", lon_deg))
+    h = as_float_array("h_m", h_m)
+    a, b = _revolution_axes(body)
+    _, N = radii_of_curvature(lat, body)
+    up = unit_vector_from_radec(lon, lat)  # the geodetic normal: the same formula as (RA, Dec) → unit vector
+    x = np.array((N + h)[..., None] * up)
+    x[..., 2] = (N * (b / a) ** 2 + h) * up[..., 2]  # (1 − e²) = b²/a²
+    return x.reshape(-1, 3) @ body.R_body + body.center
 
 
 def line_of_sight_blocked(body: Ellipsoid, C, X, tol: float = 0.0) -> np.ndarray:

@@ -15,13 +15,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._checks import as_float_array, as_rotation, as_size, readonly
 from .anatomy import (
     axis_planes_from_P,
     origin_image_from_P,
     principal_plane_from_P,
     vanishing_points_from_P,
 )
+from .checks import as_float_array, as_rotation, as_size, readonly
 from .decompose import KRC_from_P, P_from_KRC
 
 PIXEL_CONVENTIONS = ("corner", "opencv")
@@ -147,7 +147,7 @@ def K_from_fov(
     return K_from_params(fx, fx / aspect, width / 2 + off, height / 2 + off)
 
 
-def K_convert_pixel_convention(K, src: str, dst: str) -> np.ndarray:
+def K_from_K_pixel_convention(K, src: str, dst: str) -> np.ndarray:
     """Move K between pixel conventions: ``"corner"`` (warpcam) ↔ ``"opencv"`` (integer centres)."""
     K = as_K(K)
     shift = _check_convention(dst) - _check_convention(src)

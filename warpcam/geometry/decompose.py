@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import as_float_array, as_P, as_rotation
+from .checks import as_float_array, as_P, as_rotation
 
 #: Relative size of M's smallest singular value below which a camera counts as "at infinity".
 AFFINE_RTOL = 1e-12

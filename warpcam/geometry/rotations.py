@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import as_float_array, as_rotation
+from .checks import as_float_array, as_rotation
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 #: |cos(middle angle)| below which the decomposition treats the rotation as gimbal-locked.

@@ -23,14 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry._checks import as_float_array, as_P, as_rotation
 from ..geometry.blender import (
     BlenderCameraParams,
     blender_params_from_dict,
-    blender_params_to_dict,
     camera_from_blender,
+    dict_from_blender_params,
 )
 from ..geometry.camera import Camera, OrthographicCamera
+from ..geometry.checks import as_float_array, as_P, as_rotation
 from .atomic import atomic_write
 
 CAMERAS_FORMAT = "warpcam.cameras/1"
@@ -87,7 +87,7 @@ def cameras_to_dict(records) -> dict:
             "R": cam.R.tolist(),
             "C": cam.C.tolist(),
             "P": cam.P.tolist(),
-            "blender": None if rec.blender is None else blender_params_to_dict(rec.blender),
+            "blender": None if rec.blender is None else dict_from_blender_params(rec.blender),
         })
     return {"format": CAMERAS_FORMAT, "pixel_convention": PIXEL_CONVENTION, "cameras": cameras}
 

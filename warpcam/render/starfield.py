@@ -21,8 +21,8 @@ import numpy as np
 import warp as wp
 
 from ..data.catalogs import StarCatalog
-from ..geometry._checks import as_float_array, as_size
 from ..geometry.camera import Camera
+from ..geometry.checks import as_float_array, as_size
 from . import splat_kernels as _k
 
 #: Electrons per second from a magnitude-0 star: ~8.8e9 photons s⁻¹ m⁻² in V through a 25 mm aperture

@@ -6,7 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry._checks import as_float_array
+from ..geometry.attitude import tangent_frame_from_radec
+from ..geometry.bodies import Ellipsoid, ecef_from_geodetic, radii_of_curvature
+from ..geometry.checks import as_float_array
 
 
 @dataclass(frozen=True)
@@ -48,7 +50,7 @@ def terrain_on_body(height, body, *, lat_deg=(-1.0, 1.0), lon_deg=(-1.0, 1.0),
     """Height map draped on a sphere or an ellipsoid of revolution (WGS-84, the Moon) in geodetic coordinates.
 
     Row 0 is the northern edge, column 0 the western edge; heights are along the geodetic normal (the
-    ellipsoid's normal), ``X = center + R_body_ᵀ · geodetic_to_ecef(lat, lon, h)``. Normals come from the
+    ellipsoid's normal), ``X = ecef_from_geodetic(lat, lon, h, body)``. Normals come from the
     tangents ∂X/∂lat = (M + h) ê_lat + ∂h/∂lat n̂ and ∂X/∂lon = (N + h) cos(lat) ê_lon + ∂h/∂lon n̂, with the
     meridian and prime-vertical radii M and N: exact for constant h, finite differences only in h.
 
@@ -58,27 +60,14 @@ def terrain_on_body(height, body, *, lat_deg=(-1.0, 1.0), lon_deg=(-1.0, 1.0),
     body : Ellipsoid
         With equal x and y radii (a, a, b).
     """
-    from ..geometry.bodies import Ellipsoid
-
-    if not isinstance(body, Ellipsoid):
-        raise TypeError(f"body must be an Ellipsoid, got {type(body).__name__}")
-    a, b = float(body.radii[0]), float(body.radii[2])
-    if not np.isclose(body.radii[1], a, rtol=1e-12):
-        raise ValueError(f"terrain_on_body needs an ellipsoid of revolution (radii a, a, b), got {body.radii}")
     h = _check_height(height) * float(height_scale_m)
     rows, cols = h.shape
-    lat = np.radians(np.linspace(lat_deg[1], lat_deg[0], rows))[:, None]
-    lon = np.radians(np.linspace(lon_deg[0], lon_deg[1], cols))[None, :]
-    e2 = 1.0 - (b / a) ** 2
-    w = np.sqrt(1.0 - e2 * np.sin(lat) ** 2)
-    N = a / w  # prime-vertical radius
-    M = a * (1.0 - e2) / w**3  # meridian radius
-    up = np.stack(np.broadcast_arrays(np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)), axis=-1)
-    e_lat = np.stack(np.broadcast_arrays(-np.sin(lat) * np.cos(lon), -np.sin(lat) * np.sin(lon), np.cos(lat)),
-                     axis=-1)
-    e_lon = np.stack(np.broadcast_arrays(-np.sin(lon), np.cos(lon), 0.0 * lat), axis=-1)
-    x = np.stack(np.broadcast_arrays((N + h) * np.cos(lat) * np.cos(lon), (N + h) * np.cos(lat) * np.sin(lon),
-                                     (N * (1.0 - e2) + h) * np.sin(lat)), axis=-1)
+    lat_grid_deg = np.linspace(lat_deg[1], lat_deg[0], rows)[:, None]
+    lon_grid_deg = np.linspace(lon_deg[0], lon_deg[1], cols)[None, :]
+    pts = ecef_from_geodetic(lat_grid_deg, lon_grid_deg, h, body)  # checks body (a, a, b)
+    lat, lon = np.radians(lat_grid_deg), np.radians(lon_grid_deg)
+    M, N = radii_of_curvature(lat, body)
+    up, e_lon, e_lat = tangent_frame_from_radec(lon, lat)  # normal, east, north: (RA, Dec) ↔ (lon, lat)
     dlat = np.gradient(lat[:, 0]) if rows > 1 else np.ones(1)
     dlon = np.gradient(lon[0]) if cols > 1 else np.ones(1)
     dh_dlat = np.gradient(h, axis=0) / dlat[:, None]
@@ -87,16 +76,13 @@ def terrain_on_body(height, body, *, lat_deg=(-1.0, 1.0), lon_deg=(-1.0, 1.0),
     t_lon = ((N + h) * np.cos(lat))[..., None] * e_lon + dh_dlon[..., None] * up
     n = np.cross(t_lon, t_lat)  # east × north = up
     n /= np.linalg.norm(n, axis=-1, keepdims=True)
-    # body frame → world: X_world = center + R_bodyᵀ x_body
-    pts = x.reshape(-1, 3) @ body.R_body + body.center
+    # body frame → world: normals turn with R_bodyᵀ (the points come back in world coordinates already)
     return TerrainPoints(pts, n.reshape(-1, 3) @ body.R_body, h.shape)
 
 
 def terrain_on_sphere(height, radius_m: float, *, center=(0.0, 0.0, 0.0), lat_deg=(-1.0, 1.0),
                       lon_deg=(-1.0, 1.0), height_scale_m: float = 1.0) -> TerrainPoints:
     """Height map draped on a sphere of ``radius_m`` (see :func:`terrain_on_body`)."""
-    from ..geometry.bodies import Ellipsoid
-
     R = float(radius_m)
     if not R > 0:
         raise ValueError(f"radius_m must be positive, got {radius_m}")

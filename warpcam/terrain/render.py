@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry._checks import as_float_array
+from ..geometry.checks import as_float_array
 from .placement import TerrainPoints
 
 
