@@ -75,9 +75,9 @@ def test_many_stars_sum_and_threads_are_bitwise_equal():
     rng = np.random.default_rng(5)
     uv = rng.uniform(-5, 261, (20_000, 2))
     flux = rng.uniform(0, 100, 20_000)
-    one = splat_gaussians(uv, flux, 256, 256, sigma_px=1.2, threads=1)
+    one = splat_gaussians(uv, flux, 256, 256, sigma_px=1.2, threads=1, device="cpu")
     for threads in (2, 3, 8):
-        assert np.array_equal(splat_gaussians(uv, flux, 256, 256, sigma_px=1.2, threads=threads), one)
+        assert np.array_equal(splat_gaussians(uv, flux, 256, 256, sigma_px=1.2, threads=threads, device="cpu"), one)
     subset = np.flatnonzero(rng.random(20_000) < 0.002)
     ref = sum(reference_psf(*uv[k], flux[k], 256, 256, 1.2) for k in subset)
     part = splat_gaussians(uv[subset], flux[subset], 256, 256, sigma_px=1.2)

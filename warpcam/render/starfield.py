@@ -84,7 +84,7 @@ def _positive(name: str, value, allow_zero: bool = False, allow_inf: bool = Fals
 
 
 def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.0, radius_sigma: float = 4.0,
-                    device: str | None = "cpu", threads: int | None = None) -> np.ndarray:
+                    device: str | None = None, threads: int | None = None) -> np.ndarray:
     """Sum of pixel-integrated Gaussian PSFs, one per star, as an (H, W) float32 image.
 
     Pixel (i, j) of a star at (u, v) with flux F receives
@@ -108,6 +108,7 @@ def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.
     radius_sigma : float
         Truncation radius in σ; ``radius_sigma · sigma_px`` ≤ 15 px.
     device : {"cpu", "cuda", "cuda:N", None}
+        None: CUDA when present, else CPU (the rule of :func:`warpcam.project` for host arrays).
     threads : int, optional
         CPU threads (default all cores).
 
@@ -225,12 +226,13 @@ class Sensor:
         return 1.0
 
 
-def apply_sensor(electrons, sensor: Sensor, *, exposure_s: float, seed: int = 0, device: str | None = "cpu",
+def apply_sensor(electrons, sensor: Sensor, *, exposure_s: float, seed: int = 0, device: str | None = None,
                  threads: int | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """Apply :class:`Sensor` to an ideal (H, W) electron image.
 
     Random numbers come from Warp's per-pixel generator seeded with ``(seed, pixel index)``, so the noise
-    depends on the seed and the pixel only (not on threads or device).
+    depends on the seed and the pixel only (not on threads or device). ``device`` None: CUDA when present,
+    else CPU (as :func:`warpcam.project` for host arrays).
 
     Returns
     -------
@@ -332,7 +334,7 @@ def render_starfield(
     mag_limit: float | None = None,
     sensor: Sensor | None = None,
     seed: int = 0,
-    device: str | None = "cpu",
+    device: str | None = None,
     threads: int | None = None,
 ) -> StarField:
     """Render ``catalog`` as seen by ``camera``: Gaussian PSFs of ``psf_sigma_px`` and a sensor model.
@@ -355,7 +357,7 @@ def render_starfield(
     seed : int
         Noise seed.
     device, threads
-        As in :func:`warpcam.project`.
+        As in :func:`warpcam.project` (None: CUDA when present, else CPU).
     """
     from ..engine import project
 
