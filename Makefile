@@ -1,14 +1,19 @@
 # warpcam: two commands on a fresh machine. Both create .venv and install everything in ONE pip resolve
-# (bpy on Python 3.11 pins numpy<2; a later separate install of OpenImageIO/OpenCV would upgrade NumPy).
-PYTHON ?= python3.11
+# (bpy on Python 3.11 pins numpy<2, on 3.13 needs numpy>=2.2; a later separate install could change NumPy
+# under bpy). The venv's Python: 3.13 when this machine has it, else 3.11 (the two Pythons bpy has wheels
+# for; tools/find_python.sh looks on PATH, in pyenv and in uv); `make test PYTHON=python3.11` to choose.
+PYTHON ?= $(shell bash tools/find_python.sh 3.13 3.11)
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint install clean bench addon
+.PHONY: demo test lint install clean bench addon blender-matrix
 
-$(STAMP): pyproject.toml
-	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (bpy wheels exist for Python 3.11 only)"; exit 1; }
+$(STAMP): pyproject.toml setup.py
+	@test -n "$(PYTHON)" || { echo "need Python 3.13 or 3.11 (the Pythons bpy has wheels for); none found: pass PYTHON=/path/to/python"; exit 1; }
+ifeq ($(origin PYTHON),command line)
+	@if [ -x $(PY) ] && [ "$$($(PY) -c 'import sys; print(sys.version_info[:2])')" != "$$($(PYTHON) -c 'import sys; print(sys.version_info[:2])')" ]; then echo "$(VENV) is another Python than $(PYTHON): recreating it"; rm -rf $(VENV); fi
+endif
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[all]"
@@ -20,7 +25,7 @@ demo: $(STAMP)
 	$(VENV)/bin/warpcam demo
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check warpcam tests benchmarks blender_addon scenes
+	$(VENV)/bin/ruff check warpcam tests benchmarks blender_addon scenes tools
 
 test: $(STAMP) lint
 	$(PY) -m pytest -q --doctest-modules warpcam tests
@@ -28,9 +33,15 @@ test: $(STAMP) lint
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 
-addon: $(STAMP)
-	$(PY) blender_addon/build_zip.py
-	$(PY) blender_addon/build_zip.py --legacy
+# The add-on zips need only a Python ≥ 3.8 (standard library), not the development venv.
+addon:
+	$(or $(PYTHON),python3) blender_addon/build_zip.py
+	$(or $(PYTHON),python3) blender_addon/build_zip.py --legacy
+
+# Not part of `make test`: the Blender tests against bpy 4.2 LTS, 4.5, 5.0, 5.2 and 5.3, each in its own cached
+# venv under .blender-matrix/ (several GB of downloads the first time); prints the table the README shows.
+blender-matrix:
+	$(or $(PYTHON),python3) tools/blender_matrix.py
 
 clean:
 	rm -rf $(VENV) out dist .pytest_cache .hypothesis

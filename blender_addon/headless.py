@@ -27,18 +27,37 @@ which otherwise exits 0 after a Python error).
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import sys
 from pathlib import Path
 
 
 def _addon():
-    """The add-on package: relative when loaded as one, else the checkout's ``blender_addon``."""
+    """The add-on's ``operators``, wherever this script is: inside the add-on package, in an installed extension
+    or legacy add-on (run by path with ``-P``), in a checkout's ``blender_addon/`` or a wheel's
+    ``warpcam/blender_addon/``."""
     if __package__:
         from . import operators
-    else:
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-        from blender_addon import operators
-    return operators
+        return operators
+    here = Path(__file__).resolve().parent
+    for module in list(sys.modules.values()):          # this Blender already has the add-on enabled
+        init = getattr(module, "__file__", None)
+        if init and Path(init).resolve() == here / "__init__.py":
+            return importlib.import_module(module.__name__ + ".operators")
+    # Load the folder as a package of its own name; never as ``warpcam``, which would shadow the package.
+    name = here.name if here.name.isidentifier() and here.name != "warpcam" else "warpcam_addon"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, here / "__init__.py",
+                                                      submodule_search_locations=[str(here)])
+        package = importlib.util.module_from_spec(spec)
+        sys.modules[name] = package
+        try:
+            spec.loader.exec_module(package)
+        except BaseException:
+            del sys.modules[name]
+            raise
+    return importlib.import_module(name + ".operators")
 
 
 def parse_frames(text: str | None) -> range | None:
@@ -124,7 +143,7 @@ def _compare(bpy, operators, args) -> tuple[str, int]:
     if args.render_only:
         render_check.render_check_dir(bpy.context, obj, args.out, args.frame, markers=not args.no_markers)
         return f"wrote the renders of {obj.name!r} and inputs.json to {args.out}", 0
-    compare = render_check.compare_module()
+    compare, _ = render_check.preflight(args.out)
     render_check.render_check_dir(bpy.context, obj, args.out, args.frame, markers=not args.no_markers)
     report = compare.compare_render_dir(args.out)
     return f"{obj.name} frame {report['frame']}: {compare.summary_line(report)}", 0 if report["passed"] else 3

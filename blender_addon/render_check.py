@@ -9,13 +9,15 @@ property :data:`MARKER_RADIUS_PROP`, the sphere radius in object units) get a se
 many samples and a 1 px box filter, i.e. each pixel integrates its own square.
 
 Every setting touched is restored afterwards, so the operator leaves the user's scene as it was. Works in
-Blender 3.4 (one EXR part, no ``media_type``) to 5.0; the render stage needs only NumPy and warpcam's
-geometry, the comparison needs the full ``warpcam`` (Warp, OpenImageIO, matplotlib).
+Blender 3.4 (one EXR part, no ``media_type``) to 5.3. Render and comparison need only what Blender ships
+(NumPy): with a full ``warpcam`` in Blender's Python the comparison uses its Warp engine, OpenImageIO and
+matplotlib, without one the vendored copy's NumPy paths (:func:`compare_module`).
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -37,18 +39,33 @@ LAST_SUMMARY: dict[str, str] = {}
 
 
 def compare_module():
-    """``warpcam.compare`` with its engine (the extension zip vendors the bpy-free core, not the Warp engine)."""
-    for package in dict.fromkeys((warpcam.__name__, "warpcam")):
+    """``warpcam.compare``: a full warpcam's (Warp engine) when one imports here, else the vendored copy's.
+
+    The vendored copy (the extension zip) needs only what Blender ships: NumPy for the projection (the float64
+    geometry core), :mod:`warpcam.io.openexr` for the EXR and :mod:`warpcam.compare.raster` for the pictures.
+    """
+    if warpcam.__name__ != "warpcam":
         try:
-            importlib.import_module(package + ".engine")
-            return importlib.import_module(package + ".compare")
+            importlib.import_module("warpcam.engine")
+            return importlib.import_module("warpcam.compare")
         except ImportError:
-            continue
-    raise ModuleNotFoundError(
-        "the render comparison needs the full warpcam package (with warp-lang, OpenImageIO, matplotlib) in "
-        "Blender's Python; or render here with `headless.py -- compare --render-only` and compare with "
-        "`warpcam compare scene.blend --blender BLENDER`"
-    )
+            pass
+    return importlib.import_module(warpcam.__name__ + ".compare")
+
+
+def preflight(directory) -> tuple[object, str]:
+    """Everything the check needs, tested before the render starts: the compare module, its projection
+    backend, and a writable report directory. Returns ``(compare module, backend)``; raises with the reason.
+    """
+    compare = compare_module()
+    backend = compare.dense.resolve_backend("auto")
+    directory = Path(directory).resolve()
+    parent = directory
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise PermissionError(f"cannot write the report into {directory}: {parent} is not a writable directory")
+    return compare, backend
 
 
 class _Settings:
@@ -197,7 +214,7 @@ def render_check_dir(context, cam_obj, directory, frame: int | None = None, *, m
 
 def compare_camera(context, cam_obj, directory, frame: int | None = None, **options) -> dict:
     """Render stage + :func:`warpcam.compare.compare_render_dir`; returns the report (also written)."""
-    compare = compare_module()
+    compare, _ = preflight(directory)
     render_check_dir(context, cam_obj, directory, frame)
     report = compare.compare_render_dir(directory, **options)
     LAST_SUMMARY[cam_obj.name] = compare.summary_line(report)

@@ -338,6 +338,8 @@ import bpy
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
+import warpcam.geometry as pip_warpcam_geometry    # the venv's warpcam, imported before the extension
+
 zip_path, out_json, out_oracle = sys.argv[1:4]
 bpy.ops.wm.read_factory_settings(use_empty=True)
 assert bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
@@ -353,6 +355,7 @@ bpy.context.view_layer.update()
 assert bpy.ops.warpcam.export_cameras(filepath=out_json, cameras="ALL") == {"FINISHED"}
 X = [[2.0 + 0.3 * i, 0.0 + 0.2 * i, 1.0 - 0.1 * i] for i in range(10)]
 ndc = [list(world_to_camera_view(scene, obj, Vector(x))) for x in X]
+assert sys.modules["warpcam.geometry"] is pip_warpcam_geometry
 mods = sorted(m for m in sys.modules if "warpcam" in m and "finder" not in m)
 json.dump({"X": X, "ndc": ndc, "modules": mods}, open(out_oracle, "w"))
 """
@@ -371,7 +374,7 @@ def test_extension_zip_installs_and_exports(tmp_path):
     assert run.returncode == 0, run.stderr
     oracle_doc = json.loads((tmp_path / "oracle.json").read_text())
     assert "bl_ext.user_default.warpcam.vendor.warpcam.geometry.blender" in oracle_doc["modules"]
-    assert "warpcam" not in oracle_doc["modules"]                         # the vendored copy, not the venv's
+    assert "warpcam.geometry.blender" not in oracle_doc["modules"]       # the vendored copy, not the venv's
     assert (tmp_path / "user" / "extensions" / "user_default" / "warpcam" / "blender_manifest.toml").is_file()
     (rec,) = read_cameras_json(tmp_path / "z.json")
     ndc = np.array(oracle_doc["ndc"])

@@ -16,6 +16,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
+from blender_exe import blender
 from blender_setup import configure_camera
 
 import warpcam as wc
@@ -234,11 +235,11 @@ def test_blender_binary_export_and_compare(tmp_path):
     the bpy module reads from the same file, and its render must pass the check run here.
     """
     blend = tmp_path / "scene34.blend"
-    build = subprocess.run(["blender", "-b", "--python-exit-code", "1", "-P", str(REPO / "scenes" / "render_check.py"),
+    build = subprocess.run([blender(), "-b", "--python-exit-code", "1", "-P", str(REPO / "scenes" / "render_check.py"),
                             "--", "--out", str(blend)], capture_output=True, text=True, check=False)
     assert build.returncode == 0, build.stdout + build.stderr
     headless = str(REPO / "blender_addon" / "headless.py")
-    base = ["blender", "-b", str(blend), "--python-exit-code", "1", "-P", headless, "--"]
+    base = [blender(), "-b", str(blend), "--python-exit-code", "1", "-P", headless, "--"]
     exp = subprocess.run([*base, "export", "--out", str(tmp_path / "cams.json"), "--cameras", "all"],
                          capture_output=True, text=True, check=False)
     assert exp.returncode == 0, exp.stdout + exp.stderr

@@ -18,6 +18,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
+from blender_exe import blender
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
@@ -32,7 +33,6 @@ sys.path.insert(0, str(REPO))
 
 from blender_addon import render_check, scene_io  # noqa: E402
 
-BLENDER = "/usr/bin/blender"
 MARKER = "warpcam_marker_radius"
 MAS_RAD = math.radians(1.0 / 3.6e6)
 
@@ -57,7 +57,7 @@ def markers(scene):
 
 
 def blender_binary(*args, env=None, cwd=None):
-    run = subprocess.run([BLENDER, "-b", *args], capture_output=True, text=True, env=env, cwd=cwd, check=False)
+    run = subprocess.run([blender(), "-b", *args], capture_output=True, text=True, env=env, cwd=cwd, check=False)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     return run
 
@@ -152,12 +152,16 @@ import json, sys
 import addon_utils
 import bpy
 
-zip_path, out_json, out_info = sys.argv[sys.argv.index("--") + 1:]
+zip_path, out_json, out_info, checkout = sys.argv[sys.argv.index("--") + 1:]
+sys.path.insert(0, checkout)            # a warpcam package in Blender's Python, as a pip install would put it
+import warpcam.geometry as pip_warpcam_geometry
 assert bpy.ops.preferences.addon_install(filepath=zip_path) == {"FINISHED"}
-assert bpy.ops.preferences.addon_enable(module="warpcam") == {"FINISHED"}
+assert bpy.ops.preferences.addon_enable(module="warpcam_blender") == {"FINISHED"}
 assert bpy.ops.warpcam.export_cameras(filepath=out_json) == {"FINISHED"}
-mod = sys.modules["warpcam"]
-json.dump({"version": bpy.app.version_string, "addon_file": mod.__file__, "enabled": addon_utils.check("warpcam"),
+mod = sys.modules["warpcam_blender"]
+assert sys.modules["warpcam.geometry"] is pip_warpcam_geometry and not hasattr(sys.modules["warpcam"], "register")
+json.dump({"version": bpy.app.version_string, "addon_file": mod.__file__,
+           "enabled": addon_utils.check("warpcam_blender"),
            "modules": sorted(m for m in sys.modules if "warpcam" in m),
            "ops": [hasattr(bpy.ops.warpcam, o) for o in ("export_cameras", "import_cameras", "compare_render")],
            "panel": hasattr(bpy.types, "WARPCAM_PT_camera_matrices")}, open(out_info, "w"))
@@ -185,12 +189,13 @@ def test_legacy_zip_installs_and_exports_factory_camera(tmp_path):
     env = {**os.environ, "BLENDER_USER_CONFIG": str(tmp_path / "config"),
            "BLENDER_USER_SCRIPTS": str(tmp_path / "scripts")}
     blender_binary("--factory-startup", "--python-exit-code", "1", "-P", str(script), "--", str(zip_path),
-                   str(tmp_path / "default.json"), str(tmp_path / "info.json"), env=env, cwd=tmp_path)
+                   str(tmp_path / "default.json"), str(tmp_path / "info.json"), str(REPO), env=env, cwd=tmp_path)
     info = json.loads((tmp_path / "info.json").read_text())
     assert info["version"].startswith("3.4")
-    assert Path(info["addon_file"]) == tmp_path / "scripts" / "addons" / "warpcam" / "__init__.py"
+    assert Path(info["addon_file"]) == tmp_path / "scripts" / "addons" / "warpcam_blender" / "__init__.py"
     assert info["enabled"] == [True, True] and info["ops"] == [True, True, True] and info["panel"]
-    assert "warpcam.vendor.warpcam.geometry.blender" in info["modules"]  # the vendored core
+    assert "warpcam_blender.vendor.warpcam.geometry.blender" in info["modules"]  # the vendored core
+    assert "warpcam.geometry.blender" not in info["modules"]                   # not the other warpcam
 
     (rec,) = read_cameras_json(tmp_path / "default.json")
     cam = rec.camera

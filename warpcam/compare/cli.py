@@ -15,14 +15,28 @@ here. Exit status: 0 passed, 3 failed, 1 error.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
 
 from .run import compare_render_dir, summary_line
 
-#: ``blender_addon/headless.py`` of the checkout this package lives in.
-HEADLESS = Path(__file__).resolve().parents[2] / "blender_addon" / "headless.py"
+
+def headless_script() -> Path:
+    """The add-on's ``headless.py``: in the wheel ``warpcam/blender_addon/``, in a checkout ``blender_addon/``.
+
+    Found without importing the add-on (its modules import ``bpy``).
+    """
+    spec = importlib.util.find_spec("warpcam.blender_addon")
+    if spec is not None and spec.submodule_search_locations:
+        for folder in spec.submodule_search_locations:
+            if (Path(folder) / "headless.py").is_file():
+                return Path(folder) / "headless.py"
+    return Path(__file__).resolve().parents[2] / "blender_addon" / "headless.py"
+
+
+HEADLESS = headless_script()
 EXIT_FAILED = 3
 
 
@@ -87,8 +101,8 @@ def main_compare(argv: list[str] | None = None) -> int:
         if not blend.is_file():
             raise SystemExit(f"warpcam compare failed: {blend} does not exist")
         if not HEADLESS.is_file():
-            raise SystemExit(f"warpcam compare needs blender_addon/headless.py of a warpcam checkout, not found at "
-                             f"{HEADLESS}")
+            raise SystemExit(f"warpcam compare needs the add-on's headless.py (shipped in the wheel as "
+                             f"warpcam/blender_addon/headless.py), not found at {HEADLESS}")
         # Blender (the binary, or the bpy module in a child process) only renders; the comparison runs here
         if args.blender is not None:
             cmd = [args.blender, "-b", str(blend.resolve()), "--python-exit-code", "1", "-P", str(HEADLESS), "--",

@@ -1,4 +1,4 @@
-"""Read Cycles' multilayer OpenEXR render passes with OpenImageIO (``warpcam[io]``).
+"""Read Cycles' multilayer OpenEXR render passes with OpenImageIO (``warpcam[io]``) or, without it, NumPy.
 
 Blender names multilayer channels ``<view layer>.<pass>.<channel>``: ``ViewLayer.Position.X/Y/Z`` (world
 position of the surface seen through the pixel), ``ViewLayer.Depth.Z`` (planar depth along the camera's
@@ -73,8 +73,49 @@ def _oiio():
     return OpenImageIO
 
 
-def _read_channels(path: Path) -> dict[str, np.ndarray]:
-    """Every channel of every subimage as (H, W) float32, by full channel name; checks one common size."""
+def _have_oiio() -> bool:
+    try:
+        import OpenImageIO  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _read_channels_numpy(path: Path) -> dict[str, np.ndarray]:
+    """:func:`_read_channels` through the pure-NumPy :mod:`warpcam.io.openexr` (Blender's Python, no OIIO)."""
+    from ..io.openexr import read_exr_channels
+
+    channels: dict[str, np.ndarray] = {}
+    size = None
+    for sub, (header, part) in enumerate(read_exr_channels(path)):
+        data, display = header["dataWindow"], header.get("displayWindow", header["dataWindow"])
+        if data != display:
+            raise ValueError(f"{path} part {sub}: data window {data} differs from the display window {display} "
+                             "(border/crop render): pixel indices would not be image coordinates")
+        shape = (data[3] - data[1] + 1, data[2] - data[0] + 1)
+        if size is None:
+            size = shape
+        elif size != shape:
+            raise ValueError(f"{path}: part {sub} is {shape[1]}×{shape[0]}, part 0 is {size[1]}×{size[0]}")
+        for name, values in part.items():
+            channels.setdefault(name, values.astype(np.float32))
+    return channels
+
+
+#: EXR readers of :func:`read_render_passes`: "auto" is OpenImageIO when installed, else NumPy.
+READERS = ("auto", "oiio", "numpy")
+
+
+def _read_channels(path: Path, reader: str = "auto") -> dict[str, np.ndarray]:
+    """Every channel of every subimage as (H, W) float32, by full channel name; checks one common size.
+
+    Through OpenImageIO (``reader="oiio"``, or "auto" when it is installed), else through
+    :mod:`warpcam.io.openexr` (NumPy only).
+    """
+    if reader not in READERS:
+        raise ValueError(f"reader must be one of {READERS}, got {reader!r}")
+    if reader == "numpy" or (reader == "auto" and not _have_oiio()):
+        return _read_channels_numpy(path)
     oiio = _oiio()
     if not path.is_file():
         raise FileNotFoundError(f"render file {path} does not exist")
@@ -117,7 +158,8 @@ def _layers(channels, suffix: str) -> list[str]:
     return sorted(name[: -len(suffix) - 1] for name in channels if name.endswith("." + suffix))
 
 
-def read_render_passes(path, passes=("position", "depth"), *, layer: str | None = None) -> RenderPasses:
+def read_render_passes(path, passes=("position", "depth"), *, layer: str | None = None,
+                       reader: str = "auto") -> RenderPasses:
     """Read passes of one view layer from a Blender multilayer EXR.
 
     Parameters
@@ -128,6 +170,9 @@ def read_render_passes(path, passes=("position", "depth"), *, layer: str | None 
         Passes that must be present; the others are read when present.
     layer : str, optional
         View layer name (default: the only layer holding the first requested pass).
+    reader : {'auto', 'oiio', 'numpy'}
+        OpenImageIO, or the NumPy-only :mod:`warpcam.io.openexr` (scanline NONE/ZIPS/ZIP files, what the
+        render check asks Blender for); "auto" takes OpenImageIO when it is installed.
 
     Returns
     -------
@@ -146,7 +191,7 @@ def read_render_passes(path, passes=("position", "depth"), *, layer: str | None 
     unknown = [p for p in passes if p not in PASS_CHANNELS]
     if unknown or not passes:
         raise ValueError(f"passes must be a non-empty subset of {sorted(PASS_CHANNELS)}, got {list(passes)}")
-    channels = _read_channels(path)
+    channels = _read_channels(path, reader)
     if layer is None:
         layers = _layers(channels, PASS_CHANNELS[passes[0]][0])
         if len(layers) != 1:

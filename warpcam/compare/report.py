@@ -1,7 +1,8 @@
 """Report files of a render check: JSON summary, error heat map and marker overlay (PNG), written atomically.
 
-Pictures are drawn with matplotlib's object API (``Figure`` + Agg canvas, no pyplot state) and saved to a
-temporary file in the destination directory that is then ``os.replace``-d onto the target.
+Pictures are drawn with matplotlib's object API (``Figure`` + Agg canvas, no pyplot state), or without
+matplotlib by :mod:`.raster` in NumPy (a stock Blender's Python), and saved to a temporary file in the
+destination directory that is then ``os.replace``-d onto the target.
 """
 
 from __future__ import annotations
@@ -12,6 +13,9 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from ..io.png import write_png
+from .raster import heatmap_rgb, overlay_rgb
 
 REPORT_FORMAT = "warpcam.render_check_report/1"
 
@@ -47,6 +51,15 @@ def write_json(path, doc: dict) -> Path:
     return _atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
+def have_matplotlib() -> bool:
+    """Whether matplotlib imports; without it the pictures are drawn by :mod:`.raster` (NumPy only)."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def _figure(width_px: int, height_px: int, dpi: int = 100):
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -80,6 +93,8 @@ def write_error_heatmap(path, error_px, *, title: str = "reprojection error", vm
     err = np.asarray(error_px, dtype=np.float64)
     if err.ndim != 2:
         raise ValueError(f"error_px must be 2-D (H, W), got shape {err.shape}")
+    if not have_matplotlib():
+        return write_png(path, heatmap_rgb(err, vmax))
     H, W = err.shape
     finite = err[np.isfinite(err)]
     top = vmax if vmax is not None else (float(finite.max()) if finite.size else 1.0)
@@ -117,6 +132,8 @@ def write_marker_overlay(path, image, expected_px, detected_px=None, *, title: s
         a = a[:, :, :3]
     elif a.ndim != 2:
         raise ValueError(f"image must be (H, W) or (H, W, 3|4), got shape {a.shape}")
+    if not have_matplotlib():
+        return write_png(path, overlay_rgb(a, expected_px, detected_px))
     H, W = a.shape[:2]
     shown = (np.clip(a, 0, None) / (1 + np.clip(a, 0, None))) ** (1 / 2.2)
     fig = _figure(*_figure_size(W, H))

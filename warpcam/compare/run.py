@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..geometry.camera import Camera, OrthographicCamera
 from ..io.cameras_json import CameraRecord, cameras_from_dict, cameras_to_dict
-from .dense import TOL_DEPTH_REL, TOL_PX, reprojection_check
+from .dense import TOL_DEPTH_REL, TOL_PX, reprojection_check, resolve_backend
 from .exr import read_render_passes
 from .markers import intensity_from_rgba, marker_check
 from .report import REPORT_FORMAT, write_error_heatmap, write_json, write_marker_overlay
@@ -69,7 +69,8 @@ def read_inputs(directory) -> tuple[dict, CameraRecord]:
 
 def compare_render_dir(directory, out_dir=None, *, camera: Camera | OrthographicCamera | None = None,
                        device: str = "cpu", tol_px: float = TOL_PX, tol_depth_rel: float = TOL_DEPTH_REL,
-                       marker_threshold: float | None = None, pictures: bool = True) -> dict:
+                       marker_threshold: float | None = None, pictures: bool = True, backend: str = "auto",
+                       reader: str = "auto") -> dict:
     """Check the renders of a render-check directory against its camera; write the report.
 
     Parameters
@@ -88,7 +89,11 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
         Blob threshold on the Combined intensity (:func:`~warpcam.compare.markers.detect_blobs`); default
         a quarter of the brightest pixel (markers should be the brightest things in view).
     pictures : bool
-        Also write ``error_heatmap.png`` (and ``markers.png``).
+        Also write ``error_heatmap.png`` (and ``markers.png``; drawn with matplotlib, or NumPy without it).
+    backend : {'auto', 'warp', 'numpy'}
+        Projection (:func:`~warpcam.compare.dense.reprojection_check`); "auto": Warp when installed.
+    reader : {'auto', 'oiio', 'numpy'}
+        EXR reader (:func:`~warpcam.compare.exr.read_render_passes`); "auto": OpenImageIO when installed.
 
     Returns
     -------
@@ -100,8 +105,10 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
     out_dir.mkdir(parents=True, exist_ok=True)
     doc, record = read_inputs(directory)
     cam = record.camera if camera is None else camera
-    passes = read_render_passes(directory / doc["dense_exr"], ("position", "depth"))
-    dense = reprojection_check(passes, cam, device=device, tol_px=tol_px, tol_depth_rel=tol_depth_rel)
+    backend = resolve_backend(backend)
+    passes = read_render_passes(directory / doc["dense_exr"], ("position", "depth"), reader=reader)
+    dense = reprojection_check(passes, cam, device=device, tol_px=tol_px, tol_depth_rel=tol_depth_rel,
+                               backend=backend)
     files = {"report": REPORT_NAME}
     if pictures:
         write_error_heatmap(out_dir / HEATMAP_NAME, dense.error_px,
@@ -110,7 +117,7 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
     markers = None
     if doc["markers"] is not None:
         m = doc["markers"]
-        combined = read_render_passes(directory / m["exr"], ("combined",)).combined
+        combined = read_render_passes(directory / m["exr"], ("combined",), reader=reader).combined
         threshold = marker_threshold
         if threshold is None:
             threshold = 0.25 * float(intensity_from_rgba(combined).max()) or 1.0
