@@ -13,14 +13,13 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 import warp as wp
 
 from ..data.catalogs import StarCatalog
+from ..engine.pool import cpu_threads, run_tasks
 from ..geometry.camera import Camera
 from ..geometry.checks import as_float_array, as_size
 from . import splat_kernels as _k
@@ -30,41 +29,10 @@ from . import splat_kernels as _k
 ZERO_MAG_FLUX_E_S = 2.0e6
 BANDS_PER_THREAD = 4
 
-_POOLS: dict[int, ThreadPoolExecutor] = {}
-_WARMED: set[str] = set()  # kernels already launched once (Warp 1.19 races on concurrent first loads)
-
-
-def _pool(threads: int) -> ThreadPoolExecutor:
-    """One long-lived pool per thread count: Warp CPU launches release the GIL, so bands run in parallel."""
-    if threads not in _POOLS:
-        _POOLS[threads] = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="warpcam-render")
-    return _POOLS[threads]
-
-
-def _run_tasks(name: str, tasks: list, threads: int) -> None:
-    """Run callables, the first one alone the first time a kernel is used, the rest on the pool."""
-    if name not in _WARMED and tasks:
-        tasks[0]()
-        _WARMED.add(name)
-        tasks = tasks[1:]
-    if threads > 1 and len(tasks) > 1:
-        list(_pool(threads).map(lambda f: f(), tasks))
-    else:
-        for f in tasks:
-            f()
-
-
 def _device(device: str | None) -> str:
     from ..engine import resolve_device
 
     return resolve_device(device)
-
-
-def _threads(threads) -> int:
-    threads = (os.cpu_count() or 1) if threads is None else threads
-    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
-        raise ValueError(f"threads must be a positive integer, got {threads!r}")
-    return int(threads)
 
 
 def _positive(name: str, value, allow_zero: bool = False, allow_inf: bool = False) -> float:
@@ -128,7 +96,7 @@ def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.
         raise ValueError(f"radius_sigma · sigma_px = {half:g} px exceeds the kernel window "
                          f"({(_k.MAX_WINDOW - 2) // 2} px); lower radius_sigma or sigma_px")
     dev = _device(device)
-    threads = _threads(threads)
+    threads = cpu_threads(threads)
     image = np.zeros((height, width), np.float32)
     # stars whose window misses the image contribute nothing
     keep = (uv[:, 0] + half >= 0) & (uv[:, 0] - half < width) & (uv[:, 1] + half >= 0) & (uv[:, 1] - half < height)
@@ -166,7 +134,7 @@ def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.
         return lambda: wp.launch(_k.splat_rows_kernel, dim=1, inputs=[uv_w, flux_w, bands_w, b, sigma, half],
                                  outputs=[img_w], device="cpu")
 
-    _run_tasks("splat", [task(b) for b in range(nb) if bands[b, 1] > bands[b, 0]], threads)
+    run_tasks(_k.splat_rows_kernel, [task(b) for b in range(nb) if bands[b, 1] > bands[b, 0]], threads)
     return image
 
 
@@ -250,7 +218,7 @@ def apply_sensor(electrons, sensor: Sensor, *, exposure_s: float, seed: int = 0,
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**31:
         raise ValueError(f"seed must be an integer in [0, 2³¹), got {seed!r}")
     dev = _device(device)
-    threads = _threads(threads)
+    threads = cpu_threads(threads)
     H, W = img.shape
     if H * W >= 2**31:
         raise ValueError(f"images of {H}×{W} ≥ 2³¹ pixels are not supported (per-pixel seeds are int32)")
@@ -275,7 +243,7 @@ def apply_sensor(electrons, sensor: Sensor, *, exposure_s: float, seed: int = 0,
             return lambda: wp.launch(_k.sensor_kernel, dim=r1 - r0, inputs=[src, r0, *args], outputs=[e_w, a_w],
                                      device="cpu")
 
-        _run_tasks("sensor", [task(a, b) for a, b in itertools.pairwise(rows) if b > a], threads)
+        run_tasks(_k.sensor_kernel, [task(a, b) for a, b in itertools.pairwise(rows) if b > a], threads)
     if sensor.bit_depth is None:
         return out_e, None
     return out_e, out_adu.astype(np.uint8) if sensor.bit_depth <= 8 else out_adu
@@ -336,6 +304,8 @@ def render_starfield(
     seed: int = 0,
     device: str | None = None,
     threads: int | None = None,
+    observer_velocity_m_s=None,
+    observer_position_au=None,
 ) -> StarField:
     """Render ``catalog`` as seen by ``camera``: Gaussian PSFs of ``psf_sigma_px`` and a sensor model.
 
@@ -358,6 +328,9 @@ def render_starfield(
         Noise seed.
     device, threads
         As in :func:`warpcam.project` (None: CUDA when present, else CPU).
+    observer_velocity_m_s, observer_position_au : (3,) array_like, optional
+        Apparent places: aberration for the observer's barycentric velocity (m/s) and parallax for its
+        barycentric position (au), through :func:`warpcam.nav.aberration.apparent_directions`; default none.
     """
     from ..engine import project
 
@@ -373,7 +346,13 @@ def render_starfield(
     if mag_limit is not None:
         index = np.flatnonzero(catalog.mag <= float(mag_limit))
         catalog = catalog.select(index)
-    d = catalog.directions(epoch_jyear)
+    if observer_velocity_m_s is None and observer_position_au is None:
+        d = catalog.directions(epoch_jyear)
+    else:
+        from ..nav.aberration import apparent_directions
+
+        d = apparent_directions(catalog, epoch_jyear=epoch_jyear, velocity_m_s=observer_velocity_m_s,
+                                position_au=observer_position_au)
     res = project(d, camera, device=device, compact=True, margin_px=half + 1.0, threads=threads)
     pi = np.asarray(res.point_index, dtype=np.int64)
     x = d[pi, :3] @ camera.M.T  # float64 positions of the survivors
