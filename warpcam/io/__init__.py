@@ -1,5 +1,7 @@
-"""Readers and writers: camera files. No math is hidden here; no bpy, no Warp."""
+"""Readers and writers: camera files (warpcam, COLMAP, NeRF, OpenCV, BOP). No math is hidden here; no bpy, no Warp."""
 
+from .bop import read_bop, write_bop
+from .camera_formats import FORMATS, guess_format, read_cameras, write_cameras
 from .cameras_json import (
     CAMERAS_FORMAT,
     PIXEL_CONVENTION,
@@ -9,13 +11,28 @@ from .cameras_json import (
     write_cameras_json,
     write_cameras_npz,
 )
+from .colmap import read_colmap, write_colmap
+from .nerf import read_nerf, write_nerf
+from .opencv_calib import read_opencv, write_opencv
 
 __all__ = [
     "CAMERAS_FORMAT",
+    "FORMATS",
     "PIXEL_CONVENTION",
     "CameraRecord",
     "P_from_file",
+    "guess_format",
+    "read_bop",
+    "read_cameras",
     "read_cameras_json",
+    "read_colmap",
+    "read_nerf",
+    "read_opencv",
+    "write_bop",
+    "write_cameras",
     "write_cameras_json",
     "write_cameras_npz",
+    "write_colmap",
+    "write_nerf",
+    "write_opencv",
 ]

@@ -1,0 +1,48 @@
+"""Cameras and points shared by the camera-format tests (COLMAP, NeRF, OpenCV, BOP, convert)."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import strategies as st
+from strategies import rotations
+
+import warpcam as wc
+
+
+def random_camera(rng, name="cam", square=False, width=None, height=None) -> wc.Camera:
+    """A skew-free camera with random K (fx ≠ fy unless ``square``), R, C and size."""
+    W = int(rng.integers(64, 4096)) if width is None else width
+    H = int(rng.integers(64, 4096)) if height is None else height
+    fx = rng.uniform(100.0, 8000.0)
+    fy = fx if square else fx * rng.uniform(0.6, 1.6)
+    K = wc.K_from_params(fx, fy, rng.uniform(-0.2, 1.2) * W, rng.uniform(-0.2, 1.2) * H)
+    return wc.Camera(K, wc.R_from_euler(rng.uniform(-np.pi, np.pi, 3), "xyz"), rng.normal(0, 20, 3), W, H, name)
+
+
+def points_in_front(cam, n=50, rng=None) -> np.ndarray:
+    """(n, 3) world points over and beyond the image, 0.5–200 units in front of the camera."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    uv = rng.uniform(-0.3, 1.3, (n, 2)) * [cam.width, cam.height]
+    rays = np.linalg.solve(cam.K, np.column_stack([uv, np.ones(n)]).T).T
+    return (rays * rng.uniform(0.5, 200.0, n)[:, None]) @ cam.R + cam.C
+
+
+@st.composite
+def pinhole_cameras(draw, square=None) -> wc.Camera:
+    """Hypothesis: a skew-free pinhole camera (``square``: fx == fy; None: either)."""
+    W, H = draw(st.integers(1, 20000)), draw(st.integers(1, 20000))
+    fx = draw(st.floats(1.0, 1e5))
+    sq = draw(st.booleans()) if square is None else square
+    fy = fx if sq else fx * draw(st.floats(0.2, 5.0))
+    cx, cy = draw(st.floats(-2.0, 3.0)) * W, draw(st.floats(-2.0, 3.0)) * H
+    C = [draw(st.floats(-1e4, 1e4)) for _ in range(3)]
+    name = draw(st.from_regex(r"[A-Za-z0-9_.-]{1,20}", fullmatch=True))
+    return wc.Camera(wc.K_from_params(fx, fy, cx, cy), draw(rotations()), C, W, H, name)
+
+
+def assert_same_P(a, b, rtol=1e-12):
+    """Two cameras' P agree to ``rtol`` relative to the largest entry (both are K R [I | −C], K[2,2] = 1)."""
+    err = np.abs(a.P - b.P).max() / np.abs(a.P).max()
+    assert err <= rtol, f"P differs by {err:.3g} relative"
+    assert (a.width, a.height) == (b.width, b.height)
+    return err

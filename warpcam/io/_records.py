@@ -1,0 +1,192 @@
+"""Helpers shared by the camera-format readers and writers (COLMAP, NeRF, OpenCV, BOP).
+
+No conversion formula lives here: only argument checks, refusals of cameras a format cannot hold,
+strict JSON/number parsing with located error messages, and the all-or-nothing write of a file set.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from ..geometry.blender import skew_residual_px
+from ..geometry.camera import Camera, OrthographicCamera
+from .cameras_json import CameraRecord
+
+#: Largest pixel error accepted from dropping K's skew where a format has none (effectively: no skew).
+SKEW_TOL_PX = 1e-9
+
+
+def as_records(cameras) -> list[CameraRecord]:
+    """A list of :class:`CameraRecord` from records or bare ``Camera`` / ``OrthographicCamera`` objects."""
+    if isinstance(cameras, (CameraRecord, Camera, OrthographicCamera)):
+        cameras = [cameras]
+    out = []
+    for i, item in enumerate(cameras):
+        if isinstance(item, CameraRecord):
+            out.append(item)
+        elif isinstance(item, (Camera, OrthographicCamera)):
+            out.append(CameraRecord(item))
+        else:
+            raise TypeError(f"cameras[{i}] must be a CameraRecord or a warpcam camera, got {type(item).__name__}")
+    if not out:
+        raise ValueError("no cameras to write")
+    return out
+
+
+def require_pinhole(records, fmt: str, skew: bool = False) -> None:
+    """Refuse what ``fmt`` cannot hold: orthographic cameras, and (unless ``skew``) a skewed K.
+
+    Raises
+    ------
+    ValueError
+        Naming the camera (index and name) and what the format lacks.
+    """
+    for i, rec in enumerate(records):
+        cam = rec.camera
+        label = f"camera {i} ({cam.name!r})"
+        if isinstance(cam, OrthographicCamera):
+            raise ValueError(f"{fmt} holds only perspective (pinhole) cameras; {label} is orthographic")
+        if not skew:
+            residual = skew_residual_px(cam.K, cam.height)
+            if residual > SKEW_TOL_PX:
+                raise ValueError(f"{fmt} has no skew; {label} has K[0, 1] = {cam.K[0, 1]:.6g}, which moves pixels "
+                                 f"by up to {residual:.3g} px if dropped")
+
+
+def image_names(records, suffix: str = "") -> list[str]:
+    """One distinct image name per record: the camera name, with ``_<frame>`` where names repeat.
+
+    Unnamed cameras are ``camera``; ``suffix`` (``".png"``) is appended to names without one. Names that
+    still collide get ``_<index>``.
+    """
+    base = [rec.camera.name or "camera" for rec in records]
+    repeated = {n for n in base if base.count(n) > 1}
+    names = []
+    for i, (rec, name) in enumerate(zip(records, base, strict=True)):
+        if name in repeated:
+            name = f"{name}_{rec.frame:04d}" if rec.frame is not None else f"{name}_{i:04d}"
+        if suffix and not Path(name).suffix:
+            name += suffix
+        names.append(name)
+    seen: set[str] = set()
+    for i, name in enumerate(names):
+        if name in seen:
+            stem, ext = os.path.splitext(name)
+            names[i] = f"{stem}_{i:04d}{ext}"
+        seen.add(names[i])
+    return names
+
+
+def _refuse_constant(token: str):
+    raise ValueError(f"{token} is not a number JSON allows")
+
+
+def load_json(path):
+    """Parse a JSON file strictly (NaN / Infinity refused); ``ValueError`` names the file, line and column."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path} is not UTF-8 text: {exc}") from exc
+    try:
+        return json.loads(text, parse_constant=_refuse_constant)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: line {exc.lineno} column {exc.colno}: not valid JSON: {exc.msg}") from exc
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from exc
+
+
+def dump_json(document) -> bytes:
+    """UTF-8 JSON (indented, NaN refused) ending in a newline."""
+    return (json.dumps(document, indent=1, allow_nan=False) + "\n").encode("utf-8")
+
+
+def number(where: str, value) -> float:
+    """A finite real from a parsed document (bools and strings refused); ``where`` names the key."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{where} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{where} must be finite, got {value!r}")
+    return value
+
+
+def integer(where: str, value, lo: int = 1) -> int:
+    """An integer ≥ ``lo`` from a parsed document (``640.0`` accepted, ``640.5`` and bools refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{where} must be an integer, got {value!r}")
+    if isinstance(value, float) and not value.is_integer():
+        raise ValueError(f"{where} must be an integer, got {value!r}")
+    value = int(value)
+    if value < lo:
+        raise ValueError(f"{where} must be ≥ {lo}, got {value}")
+    return value
+
+
+def numbers(where: str, value, count: int) -> list[float]:
+    """A flat list of ``count`` finite reals (nested lists are flattened row by row)."""
+    flat = []
+
+    def walk(v):
+        if isinstance(v, list):
+            for item in v:
+                walk(item)
+        else:
+            flat.append(v)
+
+    if not isinstance(value, list):
+        raise ValueError(f"{where} must be a list of {count} numbers, got {value!r}")
+    walk(value)
+    if len(flat) != count:
+        raise ValueError(f"{where} must hold {count} numbers, got {len(flat)}")
+    return [number(f"{where}[{i}]", v) for i, v in enumerate(flat)]
+
+
+def write_file_set(directory, files: dict[str, bytes], stale: tuple[str, ...] = ()) -> list[Path]:
+    """Write several files into ``directory`` all-or-nothing.
+
+    Everything is first written and fsynced in a temporary directory beside ``directory``; only when every
+    file is complete are they renamed into place (a new ``directory`` is one rename). Files named in
+    ``stale`` that exist in ``directory`` and are not in ``files`` are removed after the renames (a COLMAP
+    model directory must not keep another model's ``rigs.bin``). On any error before the renames nothing in
+    ``directory`` has changed.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The written files, in the order of ``files``.
+    """
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise NotADirectoryError(f"{directory} exists and is not a directory")
+    parent = directory.parent
+    if not parent.is_dir():
+        raise FileNotFoundError(f"{directory}: directory {parent} does not exist")
+    tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{directory.name}."))
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        for name, data in files.items():
+            with open(tmp / name, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+            os.chmod(tmp / name, 0o666 & ~umask)
+        if not directory.exists():
+            os.chmod(tmp, 0o777 & ~umask)
+            os.rename(tmp, directory)
+        else:
+            for name in files:
+                os.replace(tmp / name, directory / name)
+            for name in stale:
+                if name not in files:
+                    (directory / name).unlink(missing_ok=True)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return [directory / name for name in files]

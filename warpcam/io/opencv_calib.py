@@ -1,0 +1,369 @@
+"""OpenCV calibration files in ``cv2.FileStorage``'s YAML and JSON (read and written without OpenCV).
+
+Keys (those of OpenCV's ``calibration.cpp`` sample and ROS ``camera_info`` files): ``image_width``,
+``image_height``, ``camera_matrix`` (3×3), ``distortion_coefficients`` (1×N, all zero: warpcam has no
+distortion) and the pose, world → camera, as ``R`` (3×3) and ``t`` (3×1) or ``rvec`` / ``tvec``
+(``x_cam = R X + t``). Matrices are ``!!opencv-matrix`` (YAML) / ``"type_id": "opencv-matrix"`` (JSON)
+maps of ``rows, cols, dt, data`` (row-major); a plain ``{rows, cols, data}`` map or a nested list is read too.
+
+Conversion (``docs/formats.md``, *OpenCV*): OpenCV puts integer coordinates at pixel centres, so
+``cx_opencv = cx − 0.5``, ``cy_opencv = cy − 0.5`` (:func:`~warpcam.geometry.camera.K_from_K_pixel_convention`);
+``t = −R C``; the camera axes are warpcam's. A file without a pose is a camera at the world origin
+(``R = I``, ``C = 0``: the world frame is the camera frame). One camera per file; skew is kept
+(``camera_matrix[0, 1]``); orthographic cameras are refused.
+
+Only the subset of YAML that FileStorage writes is parsed: ``%YAML:1.0`` / ``---`` headers, block maps
+by indentation, ``- `` sequences, flow ``[...]`` / ``{...}`` (over several lines) and plain or quoted scalars.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..geometry.camera import Camera, K_from_K_pixel_convention
+from ..geometry.rotation_formats import C_from_Rt, R_from_rotvec, R_from_rounded
+from ._records import as_records, integer, load_json, number, require_pinhole
+from .atomic import atomic_write
+from .cameras_json import CameraRecord
+
+YAML_HEADER = "%YAML:1.0\n---\n"
+_DT = {"d": "float64", "f": "float32", "i": "int32", "s": "int16", "w": "uint16", "u": "uint8", "c": "int8"}
+#: Rotation accuracy accepted from a file (``%.8g`` files); R is then made orthonormal.
+ROTATION_ATOL = 1e-6
+
+
+# -- writing ----------------------------------------------------------------------------------------------------
+
+def _fmt(x: float) -> str:
+    """Shortest float64 repr, always with a '.' or exponent so FileStorage reads a real."""
+    s = repr(float(x))
+    return s if any(c in s for c in ".en") else s + "."
+
+
+def calibration_from_record(rec: CameraRecord) -> dict:
+    """The file's fields: ``image_width``, ``image_height``, ``camera_matrix`` (OpenCV pixel convention),
+    ``distortion_coefficients`` (five zeros), ``R``, ``t`` (3×1), plus ``camera_name`` when named."""
+    cam = rec.camera
+    out = {"image_width": cam.width, "image_height": cam.height,
+           "camera_matrix": K_from_K_pixel_convention(cam.K, "corner", "opencv"),
+           "distortion_coefficients": np.zeros((1, 5)), "R": cam.R.copy(), "t": cam.t.reshape(3, 1)}
+    if cam.name is not None:
+        out["camera_name"] = cam.name
+    return out
+
+
+def yaml_text(fields: dict) -> str:
+    """``cv2.FileStorage`` YAML of scalar, string and 2-D float64 matrix fields."""
+    lines = [YAML_HEADER.rstrip("\n")]
+    for key, value in fields.items():
+        if isinstance(value, np.ndarray):
+            lines += [f"{key}: !!opencv-matrix", f"   rows: {value.shape[0]}", f"   cols: {value.shape[1]}",
+                      "   dt: d", f"   data: [ {', '.join(_fmt(v) for v in value.ravel())} ]"]
+        elif isinstance(value, str):
+            lines.append(f"{key}: {json.dumps(value)}")
+        else:
+            lines.append(f"{key}: {int(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def json_document(fields: dict) -> dict:
+    """``cv2.FileStorage`` JSON document of the same fields."""
+    doc = {}
+    for key, value in fields.items():
+        if isinstance(value, np.ndarray):
+            doc[key] = {"type_id": "opencv-matrix", "rows": value.shape[0], "cols": value.shape[1], "dt": "d",
+                        "data": [float(v) for v in value.ravel()]}
+        else:
+            doc[key] = value
+    return doc
+
+
+def write_opencv(path, records, fmt: str | None = None) -> Path:
+    """Write one camera as an OpenCV calibration file, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``.yml`` / ``.yaml`` (YAML) or ``.json``.
+    records : CameraRecord, Camera, or a sequence holding exactly one
+    fmt : {"yaml", "json"}, optional
+        Overrides the suffix.
+    """
+    records = as_records(records)
+    if len(records) != 1:
+        raise ValueError(f"an OpenCV calibration file holds one camera, got {len(records)} "
+                         "(choose one, e.g. warpcam convert --camera NAME)")
+    require_pinhole(records, "an OpenCV calibration file", skew=True)
+    fmt = fmt or ("json" if Path(path).suffix.lower() == ".json" else "yaml")
+    if fmt not in ("yaml", "json"):
+        raise ValueError(f"fmt must be 'yaml' or 'json', got {fmt!r}")
+    fields = calibration_from_record(records[0])
+    text = yaml_text(fields) if fmt == "yaml" else json.dumps(json_document(fields), indent=4, allow_nan=False) + "\n"
+    data = text.encode("utf-8")
+    return atomic_write(path, lambda f: f.write(data))
+
+
+# -- the FileStorage YAML subset --------------------------------------------------------------------------------
+
+class _Lines:
+    def __init__(self, path: Path, text: str):
+        self.path = path
+        self.items = []
+        for n, raw in enumerate(text.splitlines(), start=1):
+            body = raw.rstrip()
+            stripped = body.lstrip()
+            if not stripped or stripped.startswith("#") or (n <= 2 and stripped.startswith(("%YAML", "---"))):
+                continue
+            if "\t" in body[: len(body) - len(stripped)]:
+                raise ValueError(f"{path}:{n}: tabs are not allowed in YAML indentation")
+            self.items.append((n, len(body) - len(stripped), stripped))
+        self.i = 0
+
+    def peek(self):
+        return self.items[self.i] if self.i < len(self.items) else None
+
+    def error(self, n, msg):
+        return ValueError(f"{self.path}:{n}: {msg}")
+
+
+_NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
+def _scalar(text: str, lines: _Lines, n: int):
+    text = text.strip()
+    if text[:1] in "\"'":
+        if len(text) < 2 or text[-1] != text[0]:
+            raise lines.error(n, f"unterminated string {text!r}")
+        return json.loads(text) if text[0] == '"' else text[1:-1]
+    if re.fullmatch(r"[-+]?\d+", text):
+        return int(text)
+    if _NUMBER.match(text):
+        return float(text)
+    if text.lower() in (".nan", "nan", ".inf", "-.inf", "+.inf", "inf", "-inf"):
+        return float(text.lower().replace(".", ""))
+    return text
+
+
+def _flow(text: str, lines: _Lines, n: int):
+    """Parse a flow value ``[...]`` / ``{...}`` (already joined over lines)."""
+    pos = 0
+
+    def skip():
+        nonlocal pos
+        while pos < len(text) and text[pos] in " \t\n":
+            pos += 1
+
+    def value():
+        nonlocal pos
+        skip()
+        if pos >= len(text):
+            raise lines.error(n, "unexpected end of a [ ] / { } value")
+        ch = text[pos]
+        if ch in "[{":
+            close = "]" if ch == "[" else "}"
+            pos += 1
+            out = [] if ch == "[" else {}
+            skip()
+            if pos < len(text) and text[pos] == close:
+                pos += 1
+                return out
+            while True:
+                if ch == "[":
+                    out.append(value())
+                else:
+                    skip()
+                    colon = text.find(":", pos)
+                    if colon < 0:
+                        raise lines.error(n, f"expected 'key: value' in {{...}} at {text[pos:pos + 20]!r}")
+                    key = text[pos:colon].strip()
+                    pos = colon + 1
+                    out[key] = value()
+                skip()
+                if pos < len(text) and text[pos] == ",":
+                    pos += 1
+                    continue
+                if pos < len(text) and text[pos] == close:
+                    pos += 1
+                    return out
+                raise lines.error(n, f"expected ',' or '{close}' at {text[pos:pos + 20]!r}")
+        end = pos
+        while end < len(text) and text[end] not in ",]}":
+            end += 1
+        token, pos = text[pos:end], end
+        return _scalar(token, lines, n)
+
+    out = value()
+    skip()
+    if pos != len(text):
+        raise lines.error(n, f"unexpected text after a [ ] / {{ }} value: {text[pos:pos + 20]!r}")
+    return out
+
+
+def _join_flow(first: str, lines: _Lines, n: int) -> str:
+    """Collect a flow value that may continue on the following lines until its brackets balance."""
+    text = first
+    while text.count("[") + text.count("{") > text.count("]") + text.count("}"):
+        nxt = lines.peek()
+        if nxt is None:
+            raise lines.error(n, "unterminated [ ] / { } value (file truncated?)")
+        lines.i += 1
+        text += " " + nxt[2]
+    return text
+
+
+def _value(rest: str, lines: _Lines, n: int, indent: int):
+    tag = None
+    if rest.startswith("!!"):
+        tag, _, rest = rest.partition(" ")
+        rest = rest.strip()
+    if rest.startswith(("[", "{")):
+        value = _flow(_join_flow(rest, lines, n), lines, n)
+    elif rest:
+        value = _scalar(rest, lines, n)
+    else:
+        nxt = lines.peek()
+        value = _block(lines, nxt[1]) if nxt is not None and nxt[1] > indent else None
+    if tag == "!!opencv-matrix" and isinstance(value, dict):
+        value = {"type_id": "opencv-matrix", **value}
+    return value
+
+
+def _block(lines: _Lines, indent: int):
+    first = lines.peek()
+    if first[2].startswith("-"):
+        seq = []
+        while (item := lines.peek()) is not None and item[1] == indent and item[2].startswith("-"):
+            n, _, text = item
+            lines.i += 1
+            seq.append(_value(text[1:].strip(), lines, n, indent))
+        return seq
+    out = {}
+    while (item := lines.peek()) is not None and item[1] >= indent:
+        n, ind, text = item
+        if ind != indent:
+            raise lines.error(n, f"unexpected indentation ({ind} spaces, expected {indent})")
+        key, colon, rest = text.partition(":")
+        if not colon or not key.strip():
+            raise lines.error(n, f"expected 'key: value', got {text!r}")
+        lines.i += 1
+        key = key.strip().strip("\"'")
+        if key in out:
+            raise lines.error(n, f"key {key!r} appears twice")
+        out[key] = _value(rest.strip(), lines, n, indent)
+    return out
+
+
+def parse_filestorage_yaml(path, text: str) -> dict:
+    """The top-level map of a ``cv2.FileStorage`` YAML text; ``ValueError`` names ``file:line``."""
+    path = Path(path)
+    if not text.lstrip().startswith("%YAML"):
+        raise ValueError(f"{path}:1: an OpenCV FileStorage YAML file starts with '%YAML:1.0'")
+    lines = _Lines(path, text)
+    if lines.peek() is None:
+        raise ValueError(f"{path}: the file holds no keys")
+    doc = _block(lines, lines.peek()[1])
+    if lines.peek() is not None:
+        n = lines.peek()[0]
+        raise lines.error(n, "unexpected indentation")
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: the top level must be a map of keys")
+    return doc
+
+
+# -- reading ----------------------------------------------------------------------------------------------------
+
+def _flat(key: str, value) -> tuple[np.ndarray, tuple[int, int] | None]:
+    """Numbers of an opencv-matrix map or ``{rows, cols, data}`` map (with its shape), or of a (nested) list."""
+    if isinstance(value, dict):
+        for k in ("rows", "cols", "data"):
+            if k not in value:
+                raise ValueError(f"{key} is missing key {k!r}")
+        rows, cols = integer(f"{key}.rows", value["rows"]), integer(f"{key}.cols", value["cols"])
+        if "dt" in value and value["dt"] not in _DT:
+            raise ValueError(f"{key}.dt must be one of {sorted(_DT)}, got {value['dt']!r}")
+        data = value["data"]
+        if not isinstance(data, list) or len(data) != rows * cols:
+            count = len(data) if isinstance(data, list) else type(data).__name__
+            raise ValueError(f"{key}.data must hold rows × cols = {rows * cols} numbers, got {count}")
+        return np.array([number(f"{key}.data[{i}]", v) for i, v in enumerate(data)]), (rows, cols)
+    if isinstance(value, list):
+        flat = []
+        stack = [value]
+        while stack:
+            item = stack.pop()
+            if isinstance(item, list):
+                stack.extend(reversed(item))
+            else:
+                flat.append(item)
+        return np.array([number(f"{key}[{i}]", v) for i, v in enumerate(flat)]), None
+    raise ValueError(f"{key} must be a matrix (opencv-matrix map or list), got {value!r:.60}")
+
+
+def _matrix(key: str, value, shape: tuple[int, int]) -> np.ndarray:
+    """A float64 matrix of ``shape`` (a vector may be stored as a row or a column)."""
+    arr, stored = _flat(key, value)
+    vector = 1 in shape
+    ok = arr.size == shape[0] * shape[1] and (stored is None or stored == shape or (vector and 1 in stored))
+    if not ok:
+        got = f"{stored[0]}×{stored[1]}" if stored else f"{arr.size} numbers"
+        raise ValueError(f"{key} must be {shape[0]}×{shape[1]}, got {got}")
+    return arr.reshape(shape)
+
+
+def record_from_calibration(doc: dict) -> CameraRecord:
+    """The camera of a parsed calibration file (see the module docstring for keys and conventions)."""
+    for key in ("image_width", "image_height", "camera_matrix"):
+        if key not in doc:
+            raise ValueError(f"missing key {key!r} (an OpenCV calibration file needs image_width, image_height, "
+                             "camera_matrix)")
+    w, h = integer("image_width", doc["image_width"]), integer("image_height", doc["image_height"])
+    K_cv = _matrix("camera_matrix", doc["camera_matrix"], (3, 3))
+    if "distortion_coefficients" in doc:
+        d, _ = _flat("distortion_coefficients", doc["distortion_coefficients"])
+        if np.any(d != 0.0):
+            raise ValueError(f"distortion_coefficients {d.ravel().tolist()} are not zero: warpcam cameras have no "
+                             "distortion (undistort first, cv2.undistort / getOptimalNewCameraMatrix)")
+    have_R, have_rvec = "R" in doc, "rvec" in doc
+    if have_R and have_rvec:
+        raise ValueError("give the pose as R, t or as rvec, tvec, not both")
+    if have_R or have_rvec:
+        t_key = "t" if have_R else "tvec"
+        if t_key not in doc:
+            raise ValueError(f"missing key {t_key!r} (the translation that goes with {'R' if have_R else 'rvec'})")
+        if have_R:
+            R = R_from_rounded("R", _matrix("R", doc["R"], (3, 3)), ROTATION_ATOL)
+        else:
+            R = R_from_rotvec(_matrix("rvec", doc["rvec"], (3, 1)).ravel())
+        C = C_from_Rt(R, _matrix(t_key, doc[t_key], (3, 1)).ravel())
+    else:
+        if "t" in doc or "tvec" in doc:
+            raise ValueError("a translation t / tvec needs its rotation R / rvec")
+        R, C = np.eye(3), np.zeros(3)
+    name = doc.get("camera_name")
+    if name is not None and not isinstance(name, str):
+        raise ValueError(f"camera_name must be a string, got {name!r}")
+    try:
+        K = K_from_K_pixel_convention(K_cv, "opencv", "corner")
+        return CameraRecord(Camera(K, R, C, w, h, name))
+    except ValueError as exc:
+        raise ValueError(f"camera_matrix: {exc}") from exc
+
+
+def read_opencv(path) -> list[CameraRecord]:
+    """Read an OpenCV calibration file (YAML or JSON by content); ``ValueError`` names file and line or key."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path} is not UTF-8 text: {exc}") from exc
+    doc = load_json(path) if text.lstrip().startswith("{") else parse_filestorage_yaml(path, text)
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: the top level must be a map of keys")
+    try:
+        return [record_from_calibration(doc)]
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from exc
