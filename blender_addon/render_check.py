@@ -1,6 +1,6 @@
 """Render a camera with Cycles for the render check, and hand the files to the pure ``warpcam.compare``.
 
-Settings follow ``shared/reference/blender-camera.md`` ("Dense render check"): Cycles on the CPU, 1 sample,
+Settings (docs/compare.md): Cycles on the CPU, 1 sample,
 box filter of width 0.01 px (one ray per pixel, through its centre), no denoising, adaptive sampling,
 motion blur or depth of field, Position and Depth passes, 32-bit multilayer EXR (Blender 5.0: set
 ``media_type = 'MULTI_LAYER_IMAGE'`` before the format; ``use_exr_interleave`` when the pixel aspect is

@@ -235,3 +235,12 @@ def test_bad_P_files(tmp_path, name, content, match):
 
 def test_pixel_convention_string_is_the_readme_one():
     assert PIXEL_CONVENTION == "top-left corner origin, pixel centres at +0.5"
+
+
+def test_blender_enum_type_values_are_read_as_their_classes():
+    # the format's documentation once showed Blender's "PERSP" / "ORTHO" for "type": such files still read
+    doc = cameras_to_dict(records())
+    doc["cameras"][0]["type"], doc["cameras"][1]["type"] = "PERSP", "ORTHO"
+    got = cameras_from_dict(doc)
+    assert [type(r.camera) for r in got] == [wc.Camera, wc.OrthographicCamera, wc.Camera]
+    assert_same_records(records(), got)

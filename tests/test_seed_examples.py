@@ -1,4 +1,4 @@
-"""The seed paper's worked examples (shared/seed), with the corrections of ERRATA.md."""
+"""The seed paper's worked examples, with the corrections listed in docs/seed-paper.md."""
 
 import numpy as np
 import pytest

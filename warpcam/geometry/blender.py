@@ -1,7 +1,7 @@
 """Blender camera parameters ↔ warpcam cameras (K, R, C), in float64 NumPy. Imports no ``bpy``.
 
 The formulas are Blender's own viewplane (``BKE_camera_params_compute_viewplane`` in blenkernel
-``camera.cc``), checked against renders (``shared/reference/blender-camera.md``):
+``camera.cc``), checked against Blender itself (``tests/test_blender_bpy.py``, ``tests/test_render_check.py``):
 
 .. math::
 

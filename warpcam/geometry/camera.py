@@ -1,6 +1,6 @@
 """The finite pinhole camera ``P = K R [I | −C]`` and the builders of its intrinsics K.
 
-Conventions (stated once, tested in ``tests/test_conventions.py``):
+Conventions (stated once, in docs/conventions.md; tested in ``tests/test_camera.py`` and ``tests/test_anatomy.py``):
 
 - world → camera: ``x_cam = R (X − C)``; camera frame +z forward (optical axis), +x right, +y down.
 - pixels: origin at the top-left corner of the top-left pixel, +u right, +v down, pixel centres at
@@ -203,6 +203,8 @@ class _CameraFields:
 class Camera(_CameraFields):
     """A finite pinhole camera ``P = K R [I | −C]`` with an image size.
 
+    All arrays are stored read-only float64; the object is immutable.
+
     Parameters
     ----------
     K : (3, 3) array_like
@@ -214,8 +216,6 @@ class Camera(_CameraFields):
     width, height : int
         Image size in pixels.
     name : str, optional
-
-    All arrays are stored read-only float64; the object is immutable.
     """
 
     _P_from_KRC = staticmethod(P_from_KRC)

@@ -37,6 +37,8 @@ CAMERAS_FORMAT = "warpcam.cameras/1"
 PIXEL_CONVENTION = "top-left corner origin, pixel centres at +0.5"
 _TYPES = {Camera: "perspective", OrthographicCamera: "orthographic"}
 _CLASSES = {v: k for k, v in _TYPES.items()}
+#: Also read: Blender's enum values, which this format's documentation once showed for ``type``.
+_LEGACY_TYPES = {"PERSP": Camera, "ORTHO": OrthographicCamera}
 _REQUIRED = ("name", "frame", "width", "height", "type", "K", "R", "C", "P")
 
 
@@ -104,14 +106,15 @@ def _record_from_dict(i: int, entry) -> CameraRecord:
         raise ValueError(f"{where}.name must be a string or null, got {name!r}")
     if frame is not None and (isinstance(frame, bool) or not isinstance(frame, int)):
         raise ValueError(f"{where}.frame must be an integer or null, got {frame!r}")
-    if entry["type"] not in _CLASSES:
+    cls = _CLASSES.get(entry["type"]) or _LEGACY_TYPES.get(entry["type"])
+    if cls is None:
         raise ValueError(f"{where}.type must be one of {sorted(_CLASSES)}, got {entry['type']!r}")
     try:
         K = as_float_array(f"{where}.K", entry["K"], (3, 3))
         R = as_rotation(f"{where}.R", entry["R"])
         C = as_float_array(f"{where}.C", entry["C"], (3,))
         P = as_float_array(f"{where}.P", entry["P"], (3, 4))
-        cam = _CLASSES[entry["type"]](K, R, C, entry["width"], entry["height"], name)
+        cam = cls(K, R, C, entry["width"], entry["height"], name)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{where}: {exc}") from exc
     scale = float(np.vdot(P, cam.P) / np.vdot(cam.P, cam.P))
