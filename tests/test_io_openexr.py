@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from warpcam.compare.exr import read_render_passes
+from warpcam.io.exr import read_render_passes
 from warpcam.io.openexr import read_exr_channels
 from warpcam.io.png import png_bytes, write_png
 

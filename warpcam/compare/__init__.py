@@ -11,8 +11,8 @@
 OpenImageIO, Warp and matplotlib are imported only when a function needs them.
 """
 
+from ..io.exr import BACKGROUND_DEPTH, RenderPasses, read_render_passes, write_render_passes
 from .dense import TOL_DEPTH_REL, TOL_PX, ReprojectionReport, pixel_centres, reprojection_check
-from .exr import BACKGROUND_DEPTH, RenderPasses, read_render_passes, write_render_passes
 from .markers import MarkerReport, detect_blobs, label_components, marker_check, sphere_image_centre
 from .report import write_error_heatmap, write_json, write_marker_overlay
 from .run import compare_render_dir, inputs_document, read_inputs, summary_line

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..geometry.anatomy import depth_from_P, project_points
 from ..geometry.camera import Camera, OrthographicCamera
-from .exr import RenderPasses
+from ..io.exr import RenderPasses
 
 #: Projection backends of :func:`reprojection_check`: "auto" is Warp when it is installed, else NumPy.
 BACKENDS = ("auto", "warp", "numpy")
@@ -142,7 +142,7 @@ def reprojection_check(passes: RenderPasses, camera: Camera | OrthographicCamera
     Parameters
     ----------
     passes : RenderPasses
-        With ``position`` (H, W, 3) and ``depth`` (H, W) (:func:`~warpcam.compare.exr.read_render_passes`).
+        With ``position`` (H, W, 3) and ``depth`` (H, W) (:func:`~warpcam.io.exr.read_render_passes`).
     camera : Camera or OrthographicCamera
         The camera the render is checked against; its ``(width, height)`` must be the render's.
     device : str

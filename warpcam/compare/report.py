@@ -2,46 +2,30 @@
 
 Pictures are drawn with matplotlib's object API (``Figure`` + Agg canvas, no pyplot state), or without
 matplotlib by :mod:`.raster` in NumPy (a stock Blender's Python), and saved to a temporary file in the
-destination directory that is then ``os.replace``-d onto the target.
+destination directory that is then ``os.replace``-d onto the target (:mod:`warpcam.io.atomic`).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ..io.atomic import atomic_path
 from ..io.png import write_png
 from .raster import heatmap_rgb, overlay_rgb
 
 REPORT_FORMAT = "warpcam.render_check_report/1"
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def _atomic(path, write) -> Path:
-    """``write(tmp_path)`` then ``os.replace(tmp_path, path)``; the temporary file is removed on error.
-
-    The file gets the mode a plain ``open`` would give (``mkstemp`` makes it 0600).
-    """
+    """``write(tmp_path)`` on a temporary file that :func:`warpcam.io.atomic.atomic_path` moves onto ``path``
+    (whose directory is created first)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp:
+        write(str(tmp))
     return path
 
 

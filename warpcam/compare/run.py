@@ -21,8 +21,8 @@ from pathlib import Path
 
 from ..geometry.camera import Camera, OrthographicCamera
 from ..io.cameras_json import CameraRecord, cameras_from_dict, cameras_to_dict
+from ..io.exr import read_render_passes
 from .dense import TOL_DEPTH_REL, TOL_PX, reprojection_check, resolve_backend
-from .exr import read_render_passes
 from .markers import intensity_from_rgba, marker_check
 from .report import REPORT_FORMAT, write_error_heatmap, write_json, write_marker_overlay
 
@@ -93,7 +93,7 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
     backend : {'auto', 'warp', 'numpy'}
         Projection (:func:`~warpcam.compare.dense.reprojection_check`); "auto": Warp when installed.
     reader : {'auto', 'oiio', 'numpy'}
-        EXR reader (:func:`~warpcam.compare.exr.read_render_passes`); "auto": OpenImageIO when installed.
+        EXR reader (:func:`~warpcam.io.exr.read_render_passes`); "auto": OpenImageIO when installed.
 
     Returns
     -------

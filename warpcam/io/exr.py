@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_path
+
 #: Depth Cycles writes where a pixel sees no geometry (1e10); anything at or beyond this is background.
 BACKGROUND_DEPTH = 1e9
 
@@ -83,7 +85,7 @@ def _have_oiio() -> bool:
 
 def _read_channels_numpy(path: Path) -> dict[str, np.ndarray]:
     """:func:`_read_channels` through the pure-NumPy :mod:`warpcam.io.openexr` (Blender's Python, no OIIO)."""
-    from ..io.openexr import read_exr_channels
+    from .openexr import read_exr_channels
 
     channels: dict[str, np.ndarray] = {}
     size = None
@@ -230,8 +232,6 @@ def write_render_passes(path, *, position=None, depth=None, combined=None, layer
     -------
     pathlib.Path
     """
-    from .report import _atomic
-
     oiio = _oiio()
     arrays, names = [], []
     for key, value in (("position", position), ("depth", depth), ("combined", combined)):
@@ -259,4 +259,8 @@ def write_render_passes(path, *, position=None, depth=None, combined=None, layer
         if out is None or not out.open(tmp, spec) or not out.write_image(pixels) or not out.close():
             raise OSError(f"could not write {path}: {oiio.geterror() or (out.geterror() if out else '')}")
 
-    return _atomic(path, write)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        write(str(tmp))
+    return path
