@@ -45,10 +45,20 @@ def catalog_from_options(opt):
 
 
 def render_stars(opt, out_path: Path, truth_path: Path | None = None) -> dict:
-    """Render a star field as the ``stars`` command describes; returns counts and timings."""
-    from .io.images import write_image
+    """Render a star field as the ``stars`` command describes; returns counts and timings.
+
+    The outputs are checked before the work (extensions, directories, no clash with the catalog file or each
+    other) and written as one set (:class:`~warpcam.io.atomic.AtomicFileSet`): both files are new, or neither.
+    """
+    from .io.atomic import AtomicFileSet
+    from .io.images import check_image_path, write_image
     from .render import Sensor, render_starfield
 
+    out_path = check_image_path(out_path)
+    if truth_path is not None and Path(truth_path).suffix.lower() != ".csv":
+        raise ValueError(f"--truth must be a .csv file, got {Path(truth_path).name!r}")
+    files = AtomicFileSet([out_path, *([truth_path] if truth_path is not None else [])],
+                          inputs=[opt.catalog if opt.catalog not in ("hipparcos", "synthetic") else None])
     catalog, t_cat = timed(catalog_from_options, opt)
     cam = g.star_tracker_camera(opt.fov, opt.width, opt.height, opt.pixel_pitch_um, opt.ra, opt.dec, opt.roll)
     sensor = Sensor(shot_noise=not opt.no_shot_noise, read_noise_e=opt.read_noise_e,
@@ -57,14 +67,13 @@ def render_stars(opt, out_path: Path, truth_path: Path | None = None) -> dict:
                          psf_sigma_px=opt.psf_sigma_px, mag_limit=opt.mag_limit, sensor=sensor, seed=opt.seed,
                          device=opt.device)
     image = sf.adu if out_path.suffix.lower() == ".png" else sf.electrons
-    write_image(out_path, image, attributes={"Software": "warpcam", "ImageDescription":
-                                             f"stars RA {opt.ra} Dec {opt.dec} roll {opt.roll} FOV {opt.fov}"})
-    if truth_path is not None:
-        from .io.atomic import atomic_write
-
-        rows = np.column_stack([sf.x_px, sf.y_px, sf.mag, sf.ids, sf.flux_e])
-        atomic_write(truth_path, lambda f: np.savetxt(f, rows, delimiter=",", header="x_px,y_px,mag,id,flux_e",
-                                                      comments="", fmt=["%.6f", "%.6f", "%.4f", "%d", "%.3f"]))
+    with files:
+        description = f"stars RA {opt.ra} Dec {opt.dec} roll {opt.roll} FOV {opt.fov}"
+        write_image(files.path(out_path), image, attributes={"Software": "warpcam", "ImageDescription": description})
+        if truth_path is not None:
+            rows = np.column_stack([sf.x_px, sf.y_px, sf.mag, sf.ids, sf.flux_e])
+            np.savetxt(files.path(truth_path), rows, delimiter=",", header="x_px,y_px,mag,id,flux_e", comments="",
+                       fmt=["%.6f", "%.6f", "%.4f", "%d", "%.3f"])
     return {"catalog stars": len(catalog), "stars on the image": len(sf.x_px), "catalog load s": t_cat,
             "render s": t_render, "image": str(out_path)}
 
@@ -73,7 +82,8 @@ def moon_scene(size: int, seed: int, altitude_m: float, width: int, height: int,
                progress: bool = False, heightmap: str | None = None, height_scale_m: float | None = None):
     """A lunar patch north of (0°, 0°) — procedural, or ``heightmap`` (any image OIIO reads, heights × scale)
     — and a camera at ``altitude_m`` looking north at the limb."""
-    from .terrain import heightmap_from_image, lunar_heightmap, terrain_on_sphere
+    from .io.heightmaps import heightmap_from_image
+    from .terrain import lunar_heightmap, terrain_on_sphere
 
     R = float(g.MOON.radii[0])
     lat_span = 22.0
@@ -94,20 +104,42 @@ def moon_scene(size: int, seed: int, altitude_m: float, width: int, height: int,
 
 
 def render_moon(opt, out_dir: Path) -> dict:
-    """Render the lunar terrain scene; writes ``moon.png`` (shaded, 8-bit) and ``moon_depth.exr``."""
+    """Render the lunar terrain scene; writes ``moon.png`` (shaded, 8-bit) and ``moon_depth.exr``.
+
+    Both files are checked before the work and written as one set (:class:`~warpcam.io.atomic.AtomicFileSet`;
+    ``out_dir`` is created only then). With ``opt.progress`` one bar follows the stages (height map, surface,
+    render, files) and a second one the craters.
+    """
+    from tqdm.auto import tqdm
+
+    from .io.atomic import AtomicFileSet
     from .io.images import write_image
     from .terrain import render_terrain
 
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise NotADirectoryError(f"--out {out_dir} is a file; it must be a directory for moon.png and moon_depth.exr")
+    files = AtomicFileSet([out_dir / "moon.png", out_dir / "moon_depth.exr"], inputs=[opt.heightmap],
+                          make_parents=True)
+    stages = tqdm(total=3, desc="terrain", unit="stage", position=0, disable=not opt.progress)
     (terrain, cam, body), t_make = timed(moon_scene, opt.size, opt.seed, opt.altitude_km * 1e3, opt.width,
                                          opt.height, opt.fov, opt.progress, opt.heightmap, opt.height_scale_m)
+    stages.set_description("render")
+    stages.update()
     sun = np.array([0.25, -1.0, 0.1])  # low sun from the west: long shading across the craters
     img, t_render = timed(render_terrain, terrain, cam, sun, body=body, device=opt.device, fill_holes=3)
+    stages.set_description("write images")
+    stages.update()
     lit = img.shaded[img.point_index >= 0]
     scale = 2.5 * float(np.median(lit)) if lit.size else 1.0
     png = (255 * np.clip(img.shaded / scale, 0, 1) ** (1 / 2.2) + 0.5).astype(np.uint8)
-    out_dir.mkdir(parents=True, exist_ok=True)  # only once there is something to write
-    write_image(out_dir / "moon.png", png, attributes={"Software": "warpcam"})
-    write_image(out_dir / "moon_depth.exr", img.depth.astype(np.float32), attributes={"Software": "warpcam"})
+    with files:
+        write_image(files.path(out_dir / "moon.png"), png, attributes={"Software": "warpcam"})
+        write_image(files.path(out_dir / "moon_depth.exr"), img.depth.astype(np.float32),
+                    attributes={"Software": "warpcam"})
+    stages.set_description("done")
+    stages.update()
+    stages.close()
     return {"terrain points": len(terrain.points), "visible points (z-buffer winners)": img.visible_points,
             "coverage": float(np.isfinite(img.depth).mean()), "terrain build s": t_make, "render s": t_render,
             "images": f"{out_dir / 'moon.png'}, {out_dir / 'moon_depth.exr'}"}

@@ -104,6 +104,28 @@ def rq3(M, *, method: str = "givens") -> tuple[np.ndarray, np.ndarray]:
     return K @ D, D @ R
 
 
+def unit_scale_P(P) -> np.ndarray:
+    """P divided by a power of two so that its largest entry lies in [0.5, 1): an exact rescaling.
+
+    P is homogeneous, so this changes no camera; it keeps determinants and singular values of a P given at
+    any finite non-zero scale (1e-300 to 1e300) away from overflow and underflow.
+
+    Parameters
+    ----------
+    P : (3, 4) array_like
+        Finite entries, not all zero.
+
+    Returns
+    -------
+    P : (3, 4) float64 ndarray
+    """
+    P = as_float_array("P", P, (3, 4))
+    top = float(np.abs(P).max())
+    if top == 0.0:
+        raise ValueError("P must have rank 3, got all zeros")
+    return np.ldexp(P, -np.frexp(top)[1])
+
+
 def KRC_from_P(P) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Decompose a finite camera matrix given at any scale into K, R, C.
 
@@ -131,7 +153,7 @@ def KRC_from_P(P) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     >>> np.round(C * 60, 9).tolist()
     [62.0, -85.0, 26.0]
     """
-    P = as_P("P", P)
+    P = as_P("P", unit_scale_P(P))
     M = P[:, :3]
     if abs(np.linalg.det(M)) <= AFFINE_RTOL * np.linalg.norm(M, 2) ** 3:
         raise ValueError(
@@ -167,7 +189,7 @@ def center_from_P(P, *, rtol: float = AFFINE_RTOL) -> np.ndarray:
     ValueError
         If P is not (3, 4), not finite, or of rank < 3.
     """
-    P = as_P("P", P)
+    P = as_P("P", unit_scale_P(P))
     M = P[:, :3]
     _, s, Vt = np.linalg.svd(M)
     if s[2] > rtol * s[0]:

@@ -31,7 +31,10 @@ from ..geometry.blender import (
 )
 from ..geometry.camera import Camera, OrthographicCamera
 from ..geometry.checks import as_float_array, as_P, as_rotation
+from ..geometry.decompose import unit_scale_P
 from .atomic import atomic_write
+from .jsonfile import read_json
+from .points import P_from_text, load_npy
 
 CAMERAS_FORMAT = "warpcam.cameras/1"
 PIXEL_CONVENTION = "top-left corner origin, pixel centres at +0.5"
@@ -117,8 +120,9 @@ def _record_from_dict(i: int, entry) -> CameraRecord:
         cam = cls(K, R, C, entry["width"], entry["height"], name)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{where}: {exc}") from exc
-    scale = float(np.vdot(P, cam.P) / np.vdot(cam.P, cam.P))
-    err = np.abs(P - scale * cam.P).max() / np.abs(cam.P).max()
+    P, P_cam = unit_scale_P(P), unit_scale_P(cam.P)  # P at any scale; no overflow in the products
+    scale = float(np.vdot(P, P_cam) / np.vdot(P_cam, P_cam))
+    err = np.abs(P - scale * P_cam).max() / np.abs(P_cam).max()
     if scale == 0 or err > 1e-9:
         raise ValueError(f"{where}.P disagrees with K, R, C (relative error {err:.3g} at the best scale)")
     blender = entry.get("blender")
@@ -185,16 +189,14 @@ def read_cameras_json(path) -> list[CameraRecord]:
     Raises
     ------
     ValueError
-        Not JSON, wrong format tag, missing keys, NaN, a non-rotation R, a P or ``blender`` block
-        inconsistent with K, R, C; the message names the entry.
+        Not JSON, wrong format tag, missing or duplicate keys, NaN/Infinity (which Python's ``json``
+        writes) or overflowing numbers, a non-rotation R, a P or ``blender`` block inconsistent with K, R, C;
+        the message names the entry.
     OSError
         The file cannot be read.
     """
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path} is not a JSON file: {exc}") from exc
+    data = read_json(path, "camera file")
     try:
         return cameras_from_dict(data)
     except ValueError as exc:
@@ -225,7 +227,8 @@ def write_cameras_npz(path, records) -> Path:
 
 
 def P_from_file(path) -> np.ndarray:
-    """(3, 4) float64 camera matrix from a bare ``.npy`` or whitespace/comma separated ``.txt`` file.
+    """(3, 4) float64 camera matrix from a bare ``.npy`` or a ``.txt`` file (12 numbers, JSON or a Python list:
+    :func:`warpcam.io.points.P_from_text`).
 
     Raises
     ------
@@ -234,15 +237,19 @@ def P_from_file(path) -> np.ndarray:
     """
     path = Path(path)
     suffix = path.suffix.lower()
-    try:
-        if suffix == ".npy":
-            P = np.load(path, allow_pickle=False)
-        elif suffix == ".txt":
-            P = np.loadtxt(path, delimiter="," if "," in path.read_text(encoding="utf-8") else None, ndmin=2)
-        else:
-            raise ValueError(f"a bare P must be a .npy or .txt file, got {path.name!r}")
-    except (UnicodeDecodeError, EOFError) as exc:
-        raise ValueError(f"{path}: cannot read a 3×4 P: {exc}") from exc
-    except ValueError as exc:
-        raise ValueError(f"{path}: cannot read a 3×4 P: {exc}") from exc
+    if suffix == ".npy":
+        try:
+            P = load_npy(path, "P", (4,))
+        except ValueError as exc:
+            raise ValueError(f"{path}: cannot read a 3×4 P: {str(exc).removeprefix(f'{path}: ')}") from None
+    elif suffix == ".txt":
+        if path.stat().st_size > 100_000:
+            raise ValueError(f"{path}: {path.stat().st_size} bytes is not a 3×4 P")
+        try:
+            text = path.read_bytes().decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+        P = P_from_text(text, f"{path}: cannot read a 3×4 P")
+    else:
+        raise ValueError(f"a bare P must be a .npy or .txt file, got {path.name!r}")
     return as_P(f"P in {path.name}", P)

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_path
+from .oiio import import_oiio
 
 _FORMATS = {".png": "PNG", ".tif": "TIFF", ".tiff": "TIFF", ".exr": "OpenEXR"}
 _DTYPES = {
@@ -32,12 +33,16 @@ _OIIO_TYPE = {np.dtype(np.uint8): "uint8", np.dtype(np.uint16): "uint16", np.dty
               np.dtype(np.float32): "float"}
 
 
-def _oiio():
-    try:
-        import OpenImageIO
-    except ImportError as exc:
-        raise ModuleNotFoundError("writing images needs OpenImageIO: pip install 'warpcam[io]'") from exc
-    return OpenImageIO
+def check_image_path(path) -> Path:
+    """``path`` as a Path if its extension is one :func:`write_image` writes; ValueError otherwise.
+
+    For checking an output name before the work that makes the image starts.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in _FORMATS:
+        raise ValueError(f"{path}: unsupported image extension {path.suffix!r}; use one of "
+                         f"{', '.join(sorted(_FORMATS))}")
+    return path
 
 
 def write_image(path, array, *, attributes: dict | None = None) -> Path:
@@ -70,11 +75,8 @@ def write_image(path, array, *, attributes: dict | None = None) -> Path:
     OSError
         OpenImageIO failed to write; its message is included.
     """
-    path = Path(path)
+    path = check_image_path(path)
     ext = path.suffix.lower()
-    if ext not in _FORMATS:
-        raise ValueError(f"{path}: unsupported image extension {path.suffix!r}; use one of "
-                         f"{', '.join(sorted(_FORMATS))}")
     fmt = _FORMATS[ext]
     a = np.asarray(array)
     if a.dtype not in _DTYPES[fmt]:
@@ -91,7 +93,7 @@ def write_image(path, array, *, attributes: dict | None = None) -> Path:
             raise ValueError(f"attributes must map str to str, int or float, got {key!r}: {value!r}")
     if not path.parent.is_dir():
         raise FileNotFoundError(f"{path}: directory {path.parent} does not exist")
-    oiio = _oiio()
+    oiio = import_oiio("writing images")
     a = np.ascontiguousarray(a)
     H, W, C = a.shape
     spec = oiio.ImageSpec(W, H, C, _OIIO_TYPE[a.dtype])
