@@ -5,7 +5,8 @@ import OpenImageIO as oiio
 import pytest
 
 import warpcam as wc
-from warpcam.terrain import heightmap_from_image, lunar_heightmap, render_terrain, terrain_on_plane, terrain_on_sphere
+from warpcam.io.heightmaps import heightmap_from_image
+from warpcam.terrain import lunar_heightmap, render_terrain, terrain_on_plane, terrain_on_sphere
 
 
 def test_plane_points_and_normals_of_a_tilted_plane():

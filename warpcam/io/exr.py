@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_path
+from .oiio import have_oiio, import_oiio
 
 #: Depth Cycles writes where a pixel sees no geometry (1e10); anything at or beyond this is background.
 BACKGROUND_DEPTH = 1e9
@@ -67,22 +68,6 @@ class RenderPasses:
         return np.isfinite(self.depth) & (self.depth < BACKGROUND_DEPTH)
 
 
-def _oiio():
-    try:
-        import OpenImageIO
-    except ImportError as exc:
-        raise ModuleNotFoundError("reading EXR render passes needs OpenImageIO: pip install 'warpcam[io]'") from exc
-    return OpenImageIO
-
-
-def _have_oiio() -> bool:
-    try:
-        import OpenImageIO  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 def _read_channels_numpy(path: Path) -> dict[str, np.ndarray]:
     """:func:`_read_channels` through the pure-NumPy :mod:`warpcam.io.openexr` (Blender's Python, no OIIO)."""
     from .openexr import read_exr_channels
@@ -116,9 +101,9 @@ def _read_channels(path: Path, reader: str = "auto") -> dict[str, np.ndarray]:
     """
     if reader not in READERS:
         raise ValueError(f"reader must be one of {READERS}, got {reader!r}")
-    if reader == "numpy" or (reader == "auto" and not _have_oiio()):
+    if reader == "numpy" or (reader == "auto" and not have_oiio()):
         return _read_channels_numpy(path)
-    oiio = _oiio()
+    oiio = import_oiio("reading and writing EXR render passes")
     if not path.is_file():
         raise FileNotFoundError(f"render file {path} does not exist")
     inp = oiio.ImageInput.open(str(path))
@@ -232,7 +217,7 @@ def write_render_passes(path, *, position=None, depth=None, combined=None, layer
     -------
     pathlib.Path
     """
-    oiio = _oiio()
+    oiio = import_oiio("reading and writing EXR render passes")
     arrays, names = [], []
     for key, value in (("position", position), ("depth", depth), ("combined", combined)):
         if value is None:
