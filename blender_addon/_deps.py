@@ -1,15 +1,44 @@
 """Where the add-on finds the bpy-free ``warpcam`` package.
 
 The installable zip vendors it as ``vendor/warpcam`` inside the add-on (only NumPy is needed, which
-Blender bundles); from a development checkout or a venv with ``pip install -e .`` it is the installed one.
+Blender bundles); from a development checkout or a venv with ``pip install -e .`` it is the installed one; run
+from a wheel's ``warpcam/blender_addon/`` by a Blender whose Python lacks warpcam, the package around it.
 """
 
 import importlib
+import importlib.util
+import sys
+from pathlib import Path
+
+
+def _warpcam_beside():
+    """The package this folder ships in (a wheel's ``warpcam/blender_addon/``), imported by path.
+
+    Only that package goes onto the import system, not the site-packages it sits in, whose other packages
+    (its NumPy) may not suit this Blender's Python.
+    """
+    package = Path(__file__).resolve().parents[1]
+    if package.name != "warpcam" or not (package / "geometry").is_dir():
+        raise ImportError("no warpcam package: neither vendored in this add-on nor importable in Blender's Python")
+    spec = importlib.util.spec_from_file_location("warpcam", package / "__init__.py",
+                                                  submodule_search_locations=[str(package)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["warpcam"] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules["warpcam"]
+        raise
+    return module
+
 
 try:
     from .vendor import warpcam
 except ImportError:
-    import warpcam
+    try:
+        import warpcam
+    except ImportError:
+        warpcam = _warpcam_beside()
 
 blender = importlib.import_module(warpcam.__name__ + ".geometry.blender")
 cameras_json = importlib.import_module(warpcam.__name__ + ".io.cameras_json")

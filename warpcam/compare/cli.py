@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -46,7 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", help="report directory (created; default with --from-render: that directory)")
     parser.add_argument("--camera", default=None, help="camera object name (default: the scene camera)")
     parser.add_argument("--frame", type=int, default=None, help="frame to render (default: the file's current frame)")
-    parser.add_argument("--blender", default=None, help="render with this Blender executable instead of bpy")
+    parser.add_argument("--blender", default=None,
+                        help="render with this Blender executable (default: the bpy module if installed, else "
+                        "WARPCAM_BLENDER or blender on PATH)")
     parser.add_argument("--from-render", default=None, metavar="DIR",
                         help="compare an existing render-check directory (inputs.json + EXRs); renders nothing")
     parser.add_argument("--no-markers", action="store_true", help="skip the marker render")
@@ -67,6 +71,23 @@ def _headless_args(args) -> list[str]:
     if args.no_markers:
         extra.append("--no-markers")
     return extra
+
+
+def renderer(blender: str | None) -> str | None:
+    """The Blender executable to render with, or None for the bpy module in a child process of this Python.
+
+    ``--blender`` first; else the bpy module when it is installed here; else ``WARPCAM_BLENDER`` or ``blender``
+    on PATH. Without any of them, exits with a message naming the three ways.
+    """
+    if blender is not None:
+        return blender
+    if importlib.util.find_spec("bpy") is not None:
+        return None
+    found = os.environ.get("WARPCAM_BLENDER") or shutil.which("blender")
+    if found:
+        return found
+    raise SystemExit("warpcam compare needs Blender to render: the bpy module (pip install 'warpcam[blender]'), "
+                     "or a Blender executable (--blender BIN, WARPCAM_BLENDER, or `blender` on PATH)")
 
 
 def _run(cmd: list[str], timeout: float) -> subprocess.CompletedProcess:
@@ -104,8 +125,9 @@ def main_compare(argv: list[str] | None = None) -> int:
             raise SystemExit(f"warpcam compare needs the add-on's headless.py (shipped in the wheel as "
                              f"warpcam/blender_addon/headless.py), not found at {HEADLESS}")
         # Blender (the binary, or the bpy module in a child process) only renders; the comparison runs here
-        if args.blender is not None:
-            cmd = [args.blender, "-b", str(blend.resolve()), "--python-exit-code", "1", "-P", str(HEADLESS), "--",
+        blender = renderer(args.blender)
+        if blender is not None:
+            cmd = [blender, "-b", str(blend.resolve()), "--python-exit-code", "1", "-P", str(HEADLESS), "--",
                    "compare", "--render-only", *_headless_args(args)]
         else:
             cmd = [sys.executable, str(HEADLESS), "compare", str(blend.resolve()), "--render-only",
