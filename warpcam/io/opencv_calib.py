@@ -9,8 +9,9 @@ maps of ``rows, cols, dt, data`` (row-major); a plain ``{rows, cols, data}`` map
 Conversion (``docs/formats.md``, *OpenCV*): OpenCV puts integer coordinates at pixel centres, so
 ``cx_opencv = cx − 0.5``, ``cy_opencv = cy − 0.5`` (:func:`~warpcam.geometry.camera.K_from_K_pixel_convention`);
 ``t = −R C``; the camera axes are warpcam's. A file without a pose is a camera at the world origin
-(``R = I``, ``C = 0``: the world frame is the camera frame). One camera per file; skew is kept
-(``camera_matrix[0, 1]``); orthographic cameras are refused.
+(``R = I``, ``C = 0``: the world frame is the camera frame). One camera per file. OpenCV's camera model
+has no skew (``cv2.projectPoints`` ignores ``camera_matrix[0, 1]``), so a skewed K is refused both ways, as
+are orthographic cameras.
 
 Only the subset of YAML that FileStorage writes is parsed: ``%YAML:1.0`` / ``---`` headers, block maps
 by indentation, ``- `` sequences, flow ``[...]`` / ``{...}`` (over several lines) and plain or quoted scalars.
@@ -97,7 +98,7 @@ def write_opencv(path, records, fmt: str | None = None) -> Path:
     if len(records) != 1:
         raise ValueError(f"an OpenCV calibration file holds one camera, got {len(records)} "
                          "(choose one, e.g. warpcam convert --camera NAME)")
-    require_pinhole(records, "an OpenCV calibration file", skew=True)
+    require_pinhole(records, "OpenCV's camera model")
     fmt = fmt or ("json" if Path(path).suffix.lower() == ".json" else "yaml")
     if fmt not in ("yaml", "json"):
         raise ValueError(f"fmt must be 'yaml' or 'json', got {fmt!r}")
@@ -322,6 +323,9 @@ def record_from_calibration(doc: dict) -> CameraRecord:
                              "camera_matrix)")
     w, h = integer("image_width", doc["image_width"]), integer("image_height", doc["image_height"])
     K_cv = _matrix("camera_matrix", doc["camera_matrix"], (3, 3))
+    if K_cv[0, 1] != 0.0:
+        raise ValueError(f"camera_matrix has skew {K_cv[0, 1]!r} at [0, 1], which OpenCV's camera model ignores "
+                         "(cv2.projectPoints uses fx, fy, cx, cy only)")
     if "distortion_coefficients" in doc:
         d, _ = _flat("distortion_coefficients", doc["distortion_coefficients"])
         if np.any(d != 0.0):

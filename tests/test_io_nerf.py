@@ -1,0 +1,187 @@
+"""transforms.json against nerfstudio's own camera model: its rays through pixel centres land where P puts them.
+
+``nerfstudio_rays`` is a float64 NumPy port of nerfstudio's ray generation for its PERSPECTIVE camera
+without distortion (``nerfstudio/cameras/cameras.py``: ``Cameras.get_image_coords(pixel_offset=0.5)``
+gives pixel (row i, column j) the coordinates (y, x) = (i + 0.5, j + 0.5); ``_generate_rays_from_coords``
+takes ``((x − cx)/fx, −(y − cy)/fy, −1)``, rotates it by ``camera_to_worlds[:3, :3]`` and starts it at
+``camera_to_worlds[:3, 3]``), reading the intrinsics the way ``nerfstudio_dataparser.py`` does (top-level
+keys when present, else the frame's).
+"""
+
+import json
+
+import numpy as np
+import pytest
+from camera_format_cases import assert_same_P, pinhole_cameras, points_in_front, random_camera
+from hypothesis import given
+from hypothesis import strategies as st
+
+import warpcam as wc
+from warpcam.io import CameraRecord
+from warpcam.io.nerf import read_nerf, write_nerf
+
+TOL_PX = 1e-6
+
+
+def nerfstudio_rays(doc, index, rows, cols):
+    """Origins and unit directions (N, 3) of the rays of pixels (rows, cols) of frame ``index``."""
+    frame = doc["frames"][index]
+    fx, fy, cx, cy = (float(doc[k]) if k in doc else float(frame[k]) for k in ("fl_x", "fl_y", "cx", "cy"))
+    c2w = np.array(frame["transform_matrix"], dtype=np.float64)[:3, :4]
+    y, x = rows + 0.5, cols + 0.5                                        # get_image_coords, pixel_offset=0.5
+    coord = np.stack([(x - cx) / fx, (y - cy) / fy], -1)
+    coord[..., 1] *= -1                                                   # coord_stack[..., 1] *= -1
+    d_cam = np.concatenate([coord, -np.ones((len(coord), 1))], -1)       # PERSPECTIVE: z = −1
+    d = d_cam @ c2w[:3, :3].T
+    return np.broadcast_to(c2w[:3, 3], d.shape), d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def check_against_nerfstudio(path, cams, rng):
+    doc = json.loads(path.read_text())
+    worst = 0.0
+    for i, cam in enumerate(cams):
+        rows = rng.integers(0, cam.height, 300).astype(float)
+        cols = rng.integers(0, cam.width, 300).astype(float)
+        o, d = nerfstudio_rays(doc, i, rows, cols)
+        X = o + d * rng.uniform(0.1, 500.0, (len(rows), 1))
+        uv = wc.project_points(cam.P, X)
+        worst = max(worst, np.abs(uv - np.column_stack([cols + 0.5, rows + 0.5])).max())
+    return worst
+
+
+def test_nerfstudio_rays_hit_the_pixel_centres(tmp_path):
+    rng = np.random.default_rng(5)
+    cams = [random_camera(rng, f"c{i}", width=800, height=600) for i in range(6)]
+    path = write_nerf(tmp_path / "transforms.json", cams)
+    doc = json.loads(path.read_text())
+    assert "fl_x" not in doc and all("fl_x" in f for f in doc["frames"])  # intrinsics differ: per frame
+    assert check_against_nerfstudio(path, cams, rng) < TOL_PX
+
+
+def test_shared_intrinsics_written_once(tmp_path):
+    rng = np.random.default_rng(6)
+    base = random_camera(rng, "a")
+    cams = [wc.Camera(base.K, wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"), rng.normal(0, 5, 3), base.width,
+                      base.height, f"v{i}") for i in range(4)]
+    path = write_nerf(tmp_path / "transforms.json", cams, file_paths=[f"./images/{i:04d}.png" for i in range(4)])
+    doc = json.loads(path.read_text())
+    assert doc["camera_model"] == "OPENCV"
+    assert (doc["fl_x"], doc["fl_y"], doc["cx"], doc["cy"], doc["w"], doc["h"]) == (
+        base.K[0, 0], base.K[1, 1], base.K[0, 2], base.K[1, 2], base.width, base.height)
+    assert [f["file_path"] for f in doc["frames"]] == [f"./images/{i:04d}.png" for i in range(4)]
+    assert all(set(f) == {"file_path", "transform_matrix", "warpcam"} for f in doc["frames"])
+    assert check_against_nerfstudio(path, cams, rng) < TOL_PX
+
+
+def test_opengl_axes():
+    """The camera → world matrix's columns are the camera's +x right, +y up, +z backwards, in world axes."""
+    cam = wc.Camera.look_at([0, -5, 0], [0, 0, 0], [0, 0, 1], wc.K_from_params(500.0), 64, 64)
+    from warpcam.io.nerf import transforms_from_records
+
+    T = np.array(transforms_from_records([cam])["frames"][0]["transform_matrix"])
+    np.testing.assert_allclose(T, [[1, 0, 0, 0], [0, 0, -1, -5], [0, 1, 0, 0], [0, 0, 0, 1]], atol=1e-15)
+
+
+def test_reads_nerfstudios_colmap_conversion(tmp_path):
+    """transforms.json built the way nerfstudio's ``colmap_to_json`` does (``c2w = inv(w2c)``, then
+    ``c2w[0:3, 1:3] *= -1``; original world coordinates kept) reads back into the COLMAP camera."""
+    rng = np.random.default_rng(8)
+    cams = [random_camera(rng, f"frame_{i:05d}.jpg", width=1296, height=968) for i in range(4)]
+    frames = []
+    for cam in cams:
+        w2c = np.vstack([np.hstack([cam.R, cam.t[:, None]]), [0, 0, 0, 1]])
+        c2w = np.linalg.inv(w2c)
+        c2w[0:3, 1:3] *= -1
+        K = cam.K
+        frames.append({"file_path": f"images/{cam.name}", "transform_matrix": c2w.tolist(), "fl_x": K[0, 0],
+                       "fl_y": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], "w": cam.width, "h": cam.height})
+    (tmp_path / "transforms.json").write_text(json.dumps({"camera_model": "OPENCV", "frames": frames}))
+    records = read_nerf(tmp_path / "transforms.json")
+    assert [r.camera.name for r in records] == [f"images/{c.name}" for c in cams]
+    for rec, cam in zip(records, cams, strict=True):
+        assert_same_P(rec.camera, cam, rtol=1e-12)
+
+
+def test_original_nerf_camera_angle_x(tmp_path):
+    """The NeRF synthetic files give only camera_angle_x: fl = w / (2 tan(angle / 2)), centred, square pixels."""
+    T = np.eye(4).tolist()
+    doc = {"camera_angle_x": 0.6911112070083618, "w": 800, "h": 800, "frames": [{"file_path": "./r_0",
+                                                                                   "transform_matrix": T}]}
+    (tmp_path / "transforms.json").write_text(json.dumps(doc))
+    (rec,) = read_nerf(tmp_path / "transforms.json")
+    f = 400 / np.tan(0.6911112070083618 / 2)
+    np.testing.assert_allclose(rec.camera.K, [[f, 0, 400], [0, f, 400], [0, 0, 1]], rtol=1e-15)
+    np.testing.assert_allclose(rec.camera.fov_deg.horizontal, np.degrees(0.6911112070083618), rtol=1e-12)
+
+
+@given(st.lists(pinhole_cameras(), min_size=1, max_size=4), st.lists(st.integers(-5, 500), min_size=4,
+                                                                      max_size=4))
+def test_round_trip(tmp_path_factory, cams, frames):
+    records = [CameraRecord(c, f) for c, f in zip(cams, frames, strict=False)]
+    path = write_nerf(tmp_path_factory.mktemp("n") / "transforms.json", records)
+    back = read_nerf(path)
+    assert [(r.camera.name, r.frame) for r in back] == [(r.camera.name, r.frame) for r in records]
+    for a, b in zip(back, records, strict=True):
+        assert_same_P(a.camera, b.camera, rtol=1e-12)
+
+
+def test_refuses_what_nerf_cannot_hold(tmp_path):
+    ortho = wc.OrthographicCamera(wc.K_from_params(50.0), np.eye(3), [0, 0, 0], 64, 64, "o")
+    with pytest.raises(ValueError, match=r"NeRF transforms.json holds only perspective .* \('o'\) is orthographic"):
+        write_nerf(tmp_path / "transforms.json", [ortho])
+    skewed = wc.Camera(wc.K_from_params(500.0, 500.0, 32, 32, skew_px=1.0), np.eye(3), [0, 0, 0], 64, 64, "s")
+    with pytest.raises(ValueError, match=r"has no skew"):
+        write_nerf(tmp_path / "transforms.json", [skewed])
+    assert not (tmp_path / "transforms.json").exists()
+
+
+def _doc(**top):
+    frame = {"file_path": "a.png", "transform_matrix": np.eye(4).tolist()}
+    return {"fl_x": 500.0, "fl_y": 500.0, "cx": 32.0, "cy": 32.0, "w": 64, "h": 64, **top, "frames": [frame]}
+
+
+def _frame(doc, **kw):
+    doc["frames"][0].update(kw)
+    return doc
+
+
+@pytest.mark.parametrize(("doc", "match"), [
+    ({k: v for k, v in _doc().items() if k != "w"}, r"frames\[0\] has no image size: key 'w' is missing"),
+    ({k: v for k, v in _doc().items() if k not in ("fl_x",)}, r"key 'fl_x' \(or 'camera_angle_x'\) is missing"),
+    (_doc(fl_x="500"), r"fl_x must be a number, got '500'"),
+    (_doc(h=64.5), r"h must be an integer, got 64.5"),
+    (_doc(k1=0.01), r"k1 = 0.01: warpcam cameras have no distortion"),
+    (_doc(camera_model="OPENCV_FISHEYE"), r"camera_model 'OPENCV_FISHEYE' is not a pinhole"),
+    (_frame(_doc(), w=65), r"frames\[0\].w = 65 contradicts the top-level w = 64"),
+    (_frame(_doc(), transform_matrix=[[1, 0, 0], [0, 1, 0]]), r"frames\[0\].transform_matrix must be a 4×4"),
+    (_frame(_doc(), transform_matrix=(2 * np.eye(4)).tolist()), r"must have the last row \[0, 0, 0, 1\]"),
+    (_frame(_doc(), transform_matrix=np.diag([2.0, 1, 1, 1]).tolist()), r"column lengths \[2.0, 1.0, 1.0\]"),
+    (_frame(_doc(), transform_matrix=np.diag([1.0, 1, -1, 1]).tolist()), r"mirrors"),
+    ({**_doc(), "frames": []}, r"key 'frames' must be a non-empty list"),
+    ({**_doc(), "frames": [{"file_path": "a.png"}]}, r"frames\[0\] is missing key 'transform_matrix'"),
+    (_frame(_doc(), warpcam={"frame": "x"}), r"frames\[0\].warpcam.frame must be an integer"),
+])
+def test_hostile(tmp_path, doc, match):
+    path = tmp_path / "transforms.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=match):
+        read_nerf(path)
+
+
+def test_hostile_json_text(tmp_path):
+    path = tmp_path / "transforms.json"
+    path.write_text(json.dumps(_doc()).replace("500.0", "NaN", 1))
+    with pytest.raises(ValueError, match=r"transforms.json: NaN is not a number JSON allows"):
+        read_nerf(path)
+    path.write_text(json.dumps(_doc())[:-10])
+    with pytest.raises(ValueError, match=r"transforms.json: line 1 column \d+: not valid JSON"):
+        read_nerf(path)
+
+
+def test_many_points_per_camera_through_points_in_front(tmp_path):
+    """Writing and reading keeps P to rounding for points far outside the image too."""
+    rng = np.random.default_rng(9)
+    cam = random_camera(rng, "far")
+    (back,) = read_nerf(write_nerf(tmp_path / "transforms.json", [cam]))
+    X = points_in_front(cam, 500, rng)
+    np.testing.assert_allclose(wc.project_points(back.camera.P, X), wc.project_points(cam.P, X), rtol=0, atol=1e-6)
