@@ -25,6 +25,8 @@ import numpy as np
 
 from ..geometry.attitude import radec_from_unit_vector, tangent_frame_from_radec, unit_vector_from_radec
 from ..geometry.checks import readonly
+from ..io.points import npz_headers
+from ..resources import check_memory
 
 #: Records in ESA I/311 ``hip2.dat`` (van Leeuwen 2007, corrected version of 16 Sep 2008).
 HIP2_RECORDS = 117_955
@@ -308,7 +310,27 @@ def catalog_from_csv(path, *, epoch_jyear: float = 2000.0, name: str | None = No
         number (NaN included), naming the file and line.
     """
     path = Path(path)
-    with path.open(newline="", encoding="utf-8") as fh:
+    check_memory(40 * path.stat().st_size, f"reading the catalog {path} ({path.stat().st_size} bytes)")
+    try:
+        return _catalog_from_csv(path, epoch_jyear, name)
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+    except csv.Error as exc:
+        raise ValueError(f"{path}: not a readable CSV file: {exc}") from None
+
+
+def _csv_number(s: str) -> float:
+    """float(s) for plain decimal numbers only (Python's float also takes '1_000' and non-ASCII digits)."""
+    if not s.isascii() or "_" in s:
+        return math.nan
+    try:
+        return float(s)
+    except ValueError:
+        return math.nan
+
+
+def _catalog_from_csv(path: Path, epoch_jyear: float, name: str | None) -> StarCatalog:
+    with path.open(newline="", encoding="utf-8-sig") as fh:
         lines = enumerate(fh, start=1)
         header, header_line = None, 0
         for lineno, line in lines:
@@ -318,6 +340,9 @@ def catalog_from_csv(path, *, epoch_jyear: float = 2000.0, name: str | None = No
         if header is None:
             raise ValueError(f"{path}: no header row (need columns {', '.join(_CSV_REQUIRED)})")
         header = [h.strip() for h in header]
+        dupes = sorted({h for h in header if h and header.count(h) > 1})
+        if dupes:
+            raise ValueError(f"{path}, line {header_line}: column(s) {', '.join(dupes)} appear more than once")
         missing = [c for c in _CSV_REQUIRED if c not in header]
         if missing:
             raise ValueError(f"{path}, line {header_line}: missing column(s) {', '.join(missing)} in header "
@@ -336,17 +361,19 @@ def catalog_from_csv(path, *, epoch_jyear: float = 2000.0, name: str | None = No
                 s = row[j].strip()
                 if c == "id":
                     try:
-                        values[c].append(int(s))
+                        if not s.isascii() or "_" in s:
+                            raise ValueError
+                        ident = int(s)
                     except ValueError:
                         raise ValueError(f"{path}, line {lineno}: column 'id' must be an integer, got {s!r}") from None
+                    if not -2**63 <= ident < 2**63:
+                        raise ValueError(f"{path}, line {lineno}: id {s} does not fit in 64 bits")
+                    values[c].append(ident)
                     continue
                 if not s and c in _CSV_MAY_BE_EMPTY:
                     values[c].append(math.nan)
                     continue
-                try:
-                    v = float(s)
-                except ValueError:
-                    v = math.nan
+                v = _csv_number(s)
                 if not math.isfinite(v):
                     raise ValueError(f"{path}, line {lineno}: column {c!r} must be a finite number, got {s!r}")
                 values[c].append(v)
@@ -405,6 +432,14 @@ def catalog_from_tetra3(path=None) -> StarCatalog:
         The file is not an ``.npz`` archive, lacks ``star_table``, or has a star table of the wrong shape.
     """
     path = _tetra3_default_path() if path is None else Path(path)
+    try:  # checked before anything is loaded: no object arrays, no lying headers
+        headers = npz_headers(path)
+    except ValueError as exc:
+        raise ValueError(f"{path}: cannot read as a tetra3 .npz database: {str(exc).removeprefix(f'{path}: ')}") \
+            from None
+    if "star_table" in headers:
+        shape, dtype = headers["star_table"]
+        check_memory(math.prod(shape) * (dtype.itemsize + 8) * 3, f"the star table {shape} of {path}")
     try:
         with np.load(path, allow_pickle=False) as data:
             keys = set(data.files)
@@ -425,7 +460,12 @@ def catalog_from_tetra3(path=None) -> StarCatalog:
     if ids is None:
         ids = np.arange(n, dtype=np.int64)
     else:
-        ids = np.asarray(ids).astype(np.int64)
+        ids = np.asarray(ids)
+        whole = ids.dtype.kind in "iu" or (ids.dtype.kind == "f" and bool(np.all(
+            np.isfinite(ids) & (ids == np.round(ids)) & (np.abs(ids) < 2.0**63))))
+        if not whole:
+            raise ValueError(f"{path}: star_catalog_IDs must be whole numbers, got dtype {ids.dtype}")
+        ids = ids.astype(np.int64)
         if ids.shape == (n, 3):
             ids = (ids[:, 0] * 100_000 + ids[:, 1]) * 10 + ids[:, 2]
         elif ids.shape != (n,):
@@ -437,8 +477,13 @@ def catalog_from_tetra3(path=None) -> StarCatalog:
     name = f"tetra3 {path.name}"
     if props is not None and props.dtype.names and "star_catalog" in props.dtype.names:
         name = f"tetra3 {path.name} ({np.asarray(props['star_catalog']).reshape(-1)[0]})"
+    dec = table[:, 1]
+    slack = 2 * np.spacing(np.float32(math.pi / 2))  # float32 storage may overshoot the poles by an ulp
+    if dec.size and np.nanmax(np.abs(dec)) > math.pi / 2 + slack:
+        i = int(np.nanargmax(np.abs(dec)))
+        raise ValueError(f"{path}: star_table row {i}: declination {dec[i]} rad is outside [−π/2, π/2]")
     return StarCatalog(ids=ids, ra_rad=np.mod(table[:, 0], 2 * math.pi),
-                       dec_rad=np.clip(table[:, 1], -math.pi / 2, math.pi / 2),
+                       dec_rad=np.clip(dec, -math.pi / 2, math.pi / 2),
                        pm_ra_mas_yr=np.zeros(n), pm_dec_mas_yr=np.zeros(n), parallax_mas=np.full(n, math.nan),
                        mag=table[:, 5], b_v=np.full(n, math.nan), epoch_jyear=epoch, name=name)
 

@@ -25,6 +25,7 @@ import json
 import math
 import operator
 import re
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,59 @@ _FLOAT_KINDS = {"f2", "f4", "f8"}
 # .npy
 
 
+def _read_header(fh, where: str):
+    try:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
+        elif version == (2, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
+        else:
+            raise ValueError(f"unsupported .npy format version {version}")
+    except (ValueError, SyntaxError, TypeError, EOFError, OverflowError) as exc:
+        raise ValueError(f"{where}: not a readable .npy array: {exc}") from None
+    if dtype.hasobject:
+        raise ValueError(f"{where}: holds Python objects (dtype {dtype}), which are never unpickled; expected numbers")
+    if any(not isinstance(n, int) or n < 0 for n in shape):
+        raise ValueError(f"{where}: invalid shape {shape} in the .npy header")
+    return tuple(shape), dtype, bool(fortran)
+
+
+def _check_size(where: str, shape, dtype, nbytes: int) -> None:
+    expected = math.prod(shape) * dtype.itemsize
+    if nbytes != expected:
+        what = "truncated" if nbytes < expected else "has trailing bytes"
+        raise ValueError(f"{where}: the header announces {shape} {dtype} ({expected} bytes of data), the file holds "
+                         f"{nbytes} bytes: {what}")
+
+
+def npz_headers(path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """``{name: (shape, dtype)}`` of the arrays in an ``.npz``, each header checked against its member's size.
+
+    Raises
+    ------
+    ValueError
+        Not a zip archive, a member that is not an ``.npy`` array, an object dtype, or a size that differs from
+        its header.
+    """
+    path = Path(path)
+    out = {}
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for info in zf.infolist():
+                where = f"{path}[{info.filename}]"
+                if not info.filename.endswith(".npy"):
+                    raise ValueError(f"{where}: not an .npy member")
+                with zf.open(info) as fh:
+                    shape, dtype, _ = _read_header(fh, where)
+                    offset = fh.tell()
+                _check_size(where, shape, dtype, info.file_size - offset)
+                out[info.filename[:-4]] = (shape, dtype)
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, NotImplementedError) as exc:
+        raise ValueError(f"{path}: not a readable .npz archive: {exc}") from None
+    return out
+
+
 def npy_header(path) -> tuple[tuple[int, ...], np.dtype, bool, int]:
     """(shape, dtype, fortran_order, data_offset) of a ``.npy`` file, checked against the file's size.
 
@@ -51,27 +105,10 @@ def npy_header(path) -> tuple[tuple[int, ...], np.dtype, bool, int]:
     path = Path(path)
     size = path.stat().st_size
     with path.open("rb") as fh:
-        try:
-            version = np.lib.format.read_magic(fh)
-            if version == (1, 0):
-                shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
-            elif version == (2, 0):
-                shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
-            else:
-                raise ValueError(f"unsupported .npy format version {version}")
-        except (ValueError, SyntaxError, TypeError, EOFError, OverflowError) as exc:
-            raise ValueError(f"{path}: not a readable .npy file: {exc}") from None
+        shape, dtype, fortran = _read_header(fh, str(path))
         offset = fh.tell()
-    if dtype.hasobject:
-        raise ValueError(f"{path}: holds Python objects (dtype {dtype}), which are never unpickled; expected numbers")
-    if any(not isinstance(s, int) or s < 0 for s in shape):
-        raise ValueError(f"{path}: invalid shape {shape} in the .npy header")
-    expected = math.prod(shape) * dtype.itemsize
-    if size - offset != expected:
-        what = "truncated" if size - offset < expected else "has trailing bytes"
-        raise ValueError(f"{path}: the header announces {shape} {dtype} ({expected} bytes of data), the file holds "
-                         f"{size - offset} bytes: {what}")
-    return tuple(shape), dtype, bool(fortran), offset
+    _check_size(str(path), shape, dtype, size - offset)
+    return shape, dtype, fortran, offset
 
 
 def load_npy(path, what: str, ncols: tuple[int, ...]) -> np.ndarray:
