@@ -29,6 +29,45 @@ def save_blend(out: Path) -> None:
     bpy.ops.wm.save_as_mainfile(filepath=str(Path(out).resolve()))
 
 
+def build_and_save(script: str, what: str, build, argv: list[str] | None = None) -> int:
+    """``main`` of a scene script without options of its own: parse ``--out``, build, save, print the path."""
+    args = blend_parser(script, what).parse_args(script_argv(argv))
+    build()
+    save_blend(args.out)
+    print(args.out)
+    return 0
+
+
+def material(name: str, *, colour=(0.8, 0.8, 0.8, 1.0), emission: float | None = None):
+    """A new material: Principled BSDF of ``colour``, or, with ``emission``, an emission shader of that strength."""
+    import bpy
+
+    mat = bpy.data.materials.new(name)
+    if mat.node_tree is None:                      # Blender < 5.0: nodes are opt-in
+        mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    if emission is None:
+        nodes["Principled BSDF"].inputs["Base Color"].default_value = colour
+        return mat
+    for node in list(nodes):
+        if node.type != "OUTPUT_MATERIAL":
+            nodes.remove(node)
+    emit = nodes.new("ShaderNodeEmission")
+    emit.inputs["Strength"].default_value = emission
+    links.new(emit.outputs["Emission"], nodes["Material Output"].inputs["Surface"])
+    return mat
+
+
+def uv_sphere_mesh(name: str, radius: float, segments: int, rings: int):
+    """A mesh datablock of :func:`uv_sphere`."""
+    import bpy
+
+    verts, faces = uv_sphere(radius, segments, rings)
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts, [], faces)
+    return mesh
+
+
 def uv_sphere(radius: float, segments: int, rings: int) -> tuple[list, list]:
     """Vertices and faces of a UV sphere (poles on ±z): triangle fans at the poles, quads between."""
     verts = [(0.0, 0.0, radius)]

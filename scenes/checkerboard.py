@@ -13,7 +13,7 @@ import bpy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
 
-from _common import blend_parser, save_blend, script_argv
+from _common import build_and_save
 
 
 def build(squares: int = 8, square_m: float = 1.0):
@@ -51,13 +51,7 @@ def build(squares: int = 8, square_m: float = 1.0):
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = script_argv(argv)
-    parser = blend_parser(__file__, "checkerboard")
-    args = parser.parse_args(argv)
-    build()
-    save_blend(args.out)
-    print(args.out)
-    return 0
+    return build_and_save(__file__, "checkerboard", build, argv)
 
 
 if __name__ == "__main__":

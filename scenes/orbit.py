@@ -17,7 +17,7 @@ import bpy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
 
-from _common import blend_parser, save_blend, script_argv
+from _common import build_and_save
 
 
 def build(frames: int = 120, radius: float = 10.0, height: float = 4.0):
@@ -48,13 +48,7 @@ def build(frames: int = 120, radius: float = 10.0, height: float = 4.0):
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = script_argv(argv)
-    parser = blend_parser(__file__, "orbit")
-    args = parser.parse_args(argv)
-    build()
-    save_blend(args.out)
-    print(args.out)
-    return 0
+    return build_and_save(__file__, "orbit", build, argv)
 
 
 if __name__ == "__main__":

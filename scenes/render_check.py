@@ -18,29 +18,12 @@ import bpy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
 
-from _common import blend_parser, save_blend, script_argv, uv_sphere
+from _common import blend_parser, material, save_blend, script_argv, uv_sphere_mesh
 
 MARKER_RADIUS_PROP = "warpcam_marker_radius"  # blender_addon.render_check.MARKER_RADIUS_PROP
 #: Marker sphere centres and radius (world units): 0.3 units at 13–20 units is a 2–3 px radius at 160 px.
 MARKERS = ((-3.0, 4.0, 5.0), (0.0, 6.0, 6.3), (2.5, 3.0, 4.2), (4.5, 9.0, 5.6), (-2.0, 11.0, 5.8))
 MARKER_RADIUS = 0.3
-
-
-def _material(name: str, emission: float | None = None, colour=(0.8, 0.8, 0.8, 1.0)):
-    mat = bpy.data.materials.new(name)
-    if mat.node_tree is None:                      # Blender < 5.0: nodes are opt-in
-        mat.use_nodes = True
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    if emission is None:
-        nodes["Principled BSDF"].inputs["Base Color"].default_value = colour
-        return mat
-    for node in list(nodes):
-        if node.type != "OUTPUT_MATERIAL":
-            nodes.remove(node)
-    emit = nodes.new("ShaderNodeEmission")
-    emit.inputs["Strength"].default_value = emission
-    links.new(emit.outputs["Emission"], nodes["Material Output"].inputs["Surface"])
-    return mat
 
 
 def _add(obj, scene, mat=None):
@@ -57,8 +40,7 @@ def _mesh(name, verts, faces):
 
 
 def _uv_sphere(name, radius, segments=48, rings=24):
-    verts, faces = uv_sphere(radius, segments, rings)
-    return _mesh(name, verts, faces)
+    return bpy.data.objects.new(name, uv_sphere_mesh(name, radius, segments, rings))
 
 
 def _box(name, size):
@@ -77,11 +59,11 @@ def build(markers: bool = True, resolution=(160, 120), marker_radius: float = MA
     """
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
-    grey = _material("Grey")
+    grey = material("Grey")
     _add(_mesh("Ground", [(-30, -30, 0), (30, -30, 0), (30, 30, 0), (-30, 30, 0)], [(0, 1, 2, 3)]), scene, grey)
-    cube = _add(_box("Cube", 2.0), scene, _material("Red", colour=(0.8, 0.1, 0.1, 1.0)))
+    cube = _add(_box("Cube", 2.0), scene, material("Red", colour=(0.8, 0.1, 0.1, 1.0)))
     cube.location, cube.rotation_euler = (2.0, 2.0, 1.0), (0.0, 0.0, 0.5)
-    ball = _add(_uv_sphere("Ball", 1.5), scene, _material("Blue", colour=(0.1, 0.2, 0.8, 1.0)))
+    ball = _add(_uv_sphere("Ball", 1.5), scene, material("Blue", colour=(0.1, 0.2, 0.8, 1.0)))
     ball.location = (-2.0, 3.0, 1.5)
     tower = _add(_box("Tower", 1.0), scene, grey)
     tower.location, tower.scale = (0.5, 8.0, 2.0), (1.0, 1.0, 4.0)
@@ -91,7 +73,7 @@ def build(markers: bool = True, resolution=(160, 120), marker_radius: float = MA
     sun.rotation_euler = (0.6, 0.2, 0.0)
     scene.collection.objects.link(sun)
     if markers:
-        glow = _material("Marker", emission=20.0)   # 10× the sunlit ground: the brightest things in view
+        glow = material("Marker", emission=20.0)   # 10× the sunlit ground: the brightest things in view
         for k, centre in enumerate(MARKERS):
             star = _add(_uv_sphere(f"Marker.{k:03d}", marker_radius, marker_segments, marker_segments // 2), scene,
                         glow)

@@ -32,7 +32,7 @@ from mathutils import Matrix
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
 
-from _common import blend_parser, save_blend, script_argv, uv_sphere
+from _common import blend_parser, material, save_blend, script_argv, uv_sphere_mesh
 
 try:  # warpcam's formulas where it is importable (the bpy module); Debian's Blender runs the fallbacks below
     from warpcam.geometry.attitude import R_from_radec_roll, radec_from_unit_vector, unit_vector_from_radec
@@ -141,27 +141,6 @@ def camera_matrix_world(ra_deg: float, dec_deg: float, roll_deg: float = 0.0) ->
     return Matrix([[cols[0][i], cols[1][i], cols[2][i], 0.0] for i in range(3)] + [[0.0, 0.0, 0.0, 1.0]])
 
 
-def _emission_material(name: str, strength: float):
-    mat = bpy.data.materials.new(name)
-    if mat.node_tree is None:                      # Blender < 5.0: nodes are opt-in
-        mat.use_nodes = True
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    for node in list(nodes):
-        if node.type != "OUTPUT_MATERIAL":
-            nodes.remove(node)
-    emit = nodes.new("ShaderNodeEmission")
-    emit.inputs["Strength"].default_value = strength
-    links.new(emit.outputs["Emission"], nodes["Material Output"].inputs["Surface"])
-    return mat
-
-
-def _uv_sphere_mesh(name: str, radius: float, segments: int = 32, rings: int = 16):
-    verts, faces = uv_sphere(radius, segments, rings)
-    mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(verts, [], faces)
-    return mesh
-
-
 def _black_world(scene):
     world = bpy.data.worlds.new("Black")
     world.color = (0.0, 0.0, 0.0)
@@ -198,7 +177,7 @@ def build(stars=None, *, ra_deg: float = ORION[0], dec_deg: float = ORION[1], ro
     # the sphere's image radius at the image centre is radius · f_px / distance
     f_px = lens_mm / 36.0 * resolution[0]
     radius = marker_px * dome_radius / f_px
-    mesh = _uv_sphere_mesh("Star", radius)
+    mesh = uv_sphere_mesh("Star", radius, 32, 16)
     mesh.materials.append(None)                     # one slot, linked per object below
     for name, ra, dec, mag in stars:
         obj = bpy.data.objects.new(f"Star.{name}", mesh)
@@ -206,7 +185,7 @@ def build(stars=None, *, ra_deg: float = ORION[0], dec_deg: float = ORION[1], ro
         obj.location = [dome_radius * v for v in unit_vector(ra, dec)]
         slot = obj.material_slots[0]
         slot.link = "OBJECT"
-        slot.material = _emission_material(f"Star.{name}", emission_scale * 10.0 ** (-0.4 * mag))
+        slot.material = material(f"Star.{name}", emission=emission_scale * 10.0 ** (-0.4 * mag))
         obj[MARKER_RADIUS_PROP] = radius
         obj["warpcam_ra_deg"], obj["warpcam_dec_deg"], obj["warpcam_mag"] = float(ra), float(dec), float(mag)
     bpy.context.view_layer.update()

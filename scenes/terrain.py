@@ -26,7 +26,7 @@ from mathutils import Vector
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this script, inside Blender too
 
-from _common import blend_parser, save_blend, script_argv
+from _common import blend_parser, material, save_blend, script_argv
 
 
 def fractal_heightmap(size: int, seed: int = 0, beta: float = 3.2, relief: float = 0.05) -> np.ndarray:
@@ -74,14 +74,6 @@ def grid_mesh(name: str, h: np.ndarray, spacing: float = 1.0):
     return mesh
 
 
-def _grey_material():
-    mat = bpy.data.materials.new("Regolith")
-    if mat.node_tree is None:                      # Blender < 5.0: nodes are opt-in
-        mat.use_nodes = True
-    mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.35, 0.35, 0.33, 1.0)
-    return mat
-
-
 def sun_direction(azimuth_deg: float, elevation_deg: float) -> Vector:
     """Unit vector from the ground towards the sun."""
     az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
@@ -97,7 +89,7 @@ def build(size: int = 128, seed: int = 0, spacing: float = 1.0, sun_azimuth: flo
     scene["warpcam_heightmap_source"] = source
     scene["warpcam_terrain"] = {"size": int(size), "seed": int(seed), "spacing": float(spacing)}
     terrain = bpy.data.objects.new("Terrain", grid_mesh("Terrain", h, spacing))
-    terrain.data.materials.append(_grey_material())
+    terrain.data.materials.append(material("Regolith", colour=(0.35, 0.35, 0.33, 1.0)))
     scene.collection.objects.link(terrain)
     sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
     sun.data.energy = 3.0
