@@ -12,14 +12,17 @@ from pathlib import Path
 
 
 def _warpcam_beside():
-    """The package this folder ships in (a wheel's ``warpcam/blender_addon/``), imported by path.
+    """The package around this folder (a wheel's ``warpcam/blender_addon/``) or beside it (a checkout's
+    ``blender_addon/`` next to ``warpcam/``), imported by path.
 
-    Only that package goes onto the import system, not the site-packages it sits in, whose other packages
-    (its NumPy) may not suit this Blender's Python.
+    Only that package goes onto the import system, not the folder it sits in, whose other packages (a
+    site-packages' NumPy) may not suit this Blender's Python.
     """
-    package = Path(__file__).resolve().parents[1]
-    if package.name != "warpcam" or not (package / "geometry").is_dir():
+    here = Path(__file__).resolve().parent
+    found = [p for p in (here.parent, here.parent / "warpcam") if p.name == "warpcam" and (p / "geometry").is_dir()]
+    if not found:
         raise ImportError("no warpcam package: neither vendored in this add-on nor importable in Blender's Python")
+    package = found[0]
     spec = importlib.util.spec_from_file_location("warpcam", package / "__init__.py",
                                                   submodule_search_locations=[str(package)])
     module = importlib.util.module_from_spec(spec)

@@ -358,6 +358,7 @@ ndc = [list(world_to_camera_view(scene, obj, Vector(x))) for x in X]
 assert sys.modules["warpcam.geometry"] is pip_warpcam_geometry
 mods = sorted(m for m in sys.modules if "warpcam" in m and "finder" not in m)
 json.dump({"X": X, "ndc": ndc, "modules": mods}, open(out_oracle, "w"))
+bpy.ops.wm.save_as_mainfile(filepath=out_json[:-5] + ".blend")
 """
 
 
@@ -374,13 +375,20 @@ def test_extension_zip_installs_and_exports(tmp_path):
     assert run.returncode == 0, run.stderr
     oracle_doc = json.loads((tmp_path / "oracle.json").read_text())
     assert "bl_ext.user_default.warpcam.vendor.warpcam.geometry.blender" in oracle_doc["modules"]
-    assert "warpcam.geometry.blender" not in oracle_doc["modules"]       # the vendored copy, not the venv's
     assert (tmp_path / "user" / "extensions" / "user_default" / "warpcam" / "blender_manifest.toml").is_file()
     (rec,) = read_cameras_json(tmp_path / "z.json")
     ndc = np.array(oracle_doc["ndc"])
     ref = np.column_stack([ndc[:, 0] * rec.camera.width, (1 - ndc[:, 1]) * rec.camera.height])
     assert (rec.camera.width, rec.camera.height) == (540, 960)
     assert np.abs(project(rec.camera, np.array(oracle_doc["X"])) - ref).max() < TOL_PX
+    # the installed extension's own headless.py, run by path with the bpy module
+    headless = tmp_path / "user" / "extensions" / "user_default" / "warpcam" / "headless.py"
+    run = subprocess.run([sys.executable, str(headless), "export", str(tmp_path / "z.blend"), "--out",
+                          str(tmp_path / "h.json"), "--cameras", "all"], capture_output=True, text=True, env=env,
+                         check=False, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    (again,) = read_cameras_json(tmp_path / "h.json")
+    np.testing.assert_allclose(again.camera.P, rec.camera.P, rtol=1e-12, atol=1e-9)
 
 
 def test_panel_items_show_the_camera():

@@ -188,7 +188,11 @@ def test_marker_scene_centroids(tmp_path):
 def test_operator_reports_and_restores_settings(tmp_path):
     scene, obj = SCENE.build(markers=False)
     render, ims = scene.render, scene.render.image_settings
-    render.engine, scene.cycles.samples, render.filepath = "BLENDER_EEVEE", 77, "//frames/"
+    try:
+        render.engine = "BLENDER_EEVEE"
+    except TypeError:                                   # Blender 4.2–4.5 name it EEVEE Next
+        render.engine = "BLENDER_EEVEE_NEXT"
+    scene.cycles.samples, render.filepath = 77, "//frames/"
     render.resolution_x, render.resolution_y = 80, 60
     before = (render.engine, scene.cycles.samples, render.filepath, ims.file_format, ims.color_depth,
               scene.cycles.filter_width, obj.data.dof.use_dof, scene.view_layers[0].use_pass_position)

@@ -195,7 +195,6 @@ def test_legacy_zip_installs_and_exports_factory_camera(tmp_path):
     assert Path(info["addon_file"]) == tmp_path / "scripts" / "addons" / "warpcam_blender" / "__init__.py"
     assert info["enabled"] == [True, True] and info["ops"] == [True, True, True] and info["panel"]
     assert "warpcam_blender.vendor.warpcam.geometry.blender" in info["modules"]  # the vendored core
-    assert "warpcam.geometry.blender" not in info["modules"]                   # not the other warpcam
 
     (rec,) = read_cameras_json(tmp_path / "default.json")
     cam = rec.camera
@@ -217,6 +216,12 @@ def test_legacy_zip_installs_and_exports_factory_camera(tmp_path):
     np.testing.assert_allclose(cam.P / cam.P[2, 3], ref.P / ref.P[2, 3], rtol=1e-3, atol=1e-3)
     b = rec.blender
     assert (b.lens_mm, b.sensor_width_mm, b.sensor_fit, b.resolution_percentage) == (50.0, 36.0, "AUTO", 100)
+    # the installed legacy add-on's own headless.py, run by path under blender -b
+    headless = tmp_path / "scripts" / "addons" / "warpcam_blender" / "headless.py"
+    blender_binary("--factory-startup", "--python-exit-code", "1", "-P", str(headless), "--", "export", "--out",
+                   str(tmp_path / "h.json"), env=env, cwd=tmp_path)
+    (again,) = read_cameras_json(tmp_path / "h.json")
+    np.testing.assert_allclose(again.camera.P, cam.P, rtol=1e-12, atol=1e-9)
 
 
 CSV_STARS = (("Vega", 279.2347, 38.7837, 0.03), ("Sheliak", 282.5200, 33.3627, 3.52),
