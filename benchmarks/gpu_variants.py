@@ -299,11 +299,12 @@ def main() -> int:
     for m in (1, args.cams):
         cams_list = [wc.Camera.look_at(rng.normal(size=3) * 3 + [0, -12, 0], [0, 0, 0], [0, 0, 1],
                                        wc.K_from_fov(60.0, 1920, 1080), 1920, 1080) for _ in range(m)]
-        from warpcam.engine.pipeline import camera_data, camera_specs
+        from warpcam.engine.cameras import camera_data, camera_specs
 
         cams = wp.array(camera_data(camera_specs(cams_list), None, None, 0.0, None, None), dtype=CameraData,
                         device=dev)
-        from warpcam.engine.pipeline import GPU_BLOCK, GPU_CAMERA_BLOCK, camera_rows, camera_struct
+        from warpcam.engine.cameras import camera_rows, camera_struct
+        from warpcam.engine.launch import GPU_BLOCK, GPU_CAMERA_BLOCK
         uv = torch.empty((m, n, 2), dtype=torch.float32, device="cuda")
         depth = torch.empty((m, n), dtype=torch.float32, device="cuda")
         culled = torch.empty((m, n), dtype=torch.uint8, device="cuda")

@@ -154,14 +154,8 @@ def bench_cuda(n: int, m_many: int, out: Path) -> dict:
     import warp as wp
 
     from warpcam.engine import kernels
-    from warpcam.engine.pipeline import (
-        GPU_BLOCK,
-        GPU_CAMERA_BLOCK,
-        camera_data,
-        camera_rows,
-        camera_specs,
-        camera_struct,
-    )
+    from warpcam.engine.cameras import camera_data, camera_rows, camera_specs, camera_struct
+    from warpcam.engine.launch import GPU_BLOCK, GPU_CAMERA_BLOCK
 
     wp.config.quiet = True
     wp.init()

@@ -126,7 +126,7 @@ def test_threads_and_chunks_give_identical_results():
 def test_every_cpu_kernel_in_one_process(threads, monkeypatch):
     """The four CPU kernels ((N, 3) / (N, 4) × float32 / float64, built from one closure) each project right in the
     same process, strided input views included, and slicing at MAX_SLICE points changes nothing."""
-    from warpcam.engine import pipeline
+    from warpcam.engine import launch
 
     rng = np.random.default_rng(11)
     cam = _random_camera(wc.K_from_params(700, 650, 0, 0, 3), wc.R_from_euler([10, 20, 30], "xyz", degrees=True),
@@ -140,7 +140,7 @@ def test_every_cpu_kernel_in_one_process(threads, monkeypatch):
             r = wc.project(x, cam, device="cpu", threads=threads)
             _check_against_reference(r.uv[0], r.depth[0], r.culled[0], np.asarray(x, np.float64), cam)
             results.append(r)
-    monkeypatch.setattr(pipeline, "MAX_SLICE", 1000)
+    monkeypatch.setattr(launch, "MAX_SLICE", 1000)
     r = wc.project(Xh.astype(np.float32), [cam, cam], device="cpu", threads=threads)
     np.testing.assert_array_equal(r.uv[1], results[1].uv[0])
     np.testing.assert_array_equal(r.culled[1], results[1].culled[0])
@@ -151,7 +151,7 @@ def test_gpu_layout_kernels_match_reference_on_cpu(with_body):
     """The CUDA kernels (camera rows staged in shared memory, or one camera by value) are plain Warp: run them on
     the CPU against the same reference, body occlusion included, so their code is checked where no GPU is."""
     from warpcam.engine import kernels
-    from warpcam.engine.pipeline import camera_data, camera_rows, camera_specs, camera_struct
+    from warpcam.engine.cameras import camera_data, camera_rows, camera_specs, camera_struct
 
     rng = np.random.default_rng(12)
     cams = [_random_camera(wc.K_from_params(800, 820, 0, 0, 2), wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"), rng,

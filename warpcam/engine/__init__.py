@@ -6,15 +6,11 @@ import warp as _wp
 _wp.config.quiet = True
 _wp.config.log_level = _wp.LOG_WARNING
 
-from .pipeline import (  # noqa: E402
-    CULL_BITS,
-    CameraSpec,
-    CompactProjection,
-    Projection,
-    camera_specs,
-    project,
-    resolve_device,
-)
+from .cameras import CameraSpec, camera_specs  # noqa: E402
+from .device import resolve_device  # noqa: E402
+from .kernels import CULL_BITS  # noqa: E402
+from .pipeline import project  # noqa: E402
+from .results import CompactProjection, Projection  # noqa: E402
 
 __all__ = ["CULL_BITS", "CameraSpec", "CompactProjection", "Projection", "camera_specs", "project",
            "resolve_device"]

@@ -1,15 +1,16 @@
 """Warp kernels: project and cull points (w = 1) and directions (w = 0) through many cameras.
 
-Kernels never raise: they write uv, depth and a ``culled`` bitmask (bits in
-:data:`warpcam.engine.pipeline.CULL_BITS`). Validation and dispatch live in the Python wrappers.
+Kernels never raise: they write uv, depth and a ``culled`` bitmask (bits :data:`CULL_BITS`). Validation and
+dispatch live in the Python wrappers (:mod:`warpcam.engine.pipeline`, :mod:`warpcam.engine.launch`).
 
 Precision (documented in README, "Engine precision"): inputs and outputs are float32 (or float64
-inputs), but each thread re-centres the point on the camera, ``d = X − C T``, **in float64**, rotates
-it into the camera frame and divides in float64, and rounds only the final uv and depth to float32.
-Re-centring first makes the rounding relative to |X − C| rather than |X| (ECEF coordinates are
-~6.4e6 m, where a float32 ulp is 0.5 m); the float64 rotation keeps narrow-FOV cameras (f ≈ 10⁴ px,
-where a float32 direction error of 6e-8 rad is already 6e-4 px) within 1e-3 px. Memory traffic, not
-arithmetic, bounds these kernels on both CPU and GPU, so the float64 arithmetic is nearly free.
+inputs), but each thread re-centres the point on the camera, ``d = X − C T``, **in float64** and rotates
+it into the camera frame in float64; the camera-frame vector is then rounded to float32, and the division
+and the pixel mapping run in float32. Re-centring first makes the rounding relative to |X − C| rather than
+|X| (ECEF coordinates are ~6.4e6 m, where a float32 ulp is 0.5 m); the float64 rotation keeps narrow-FOV
+cameras (f ≈ 10⁴ px, where a float32 direction error of 6e-8 rad is already 6e-4 px) within 1e-3 px.
+Memory traffic, not arithmetic, bounds these kernels on both CPU and GPU, so the float64 arithmetic is
+nearly free.
 """
 
 from __future__ import annotations
@@ -19,40 +20,26 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from .cameras import ROW, TABLE_CAMERAS, TABLE_FIELDS, TABLE_FIELDS_NO_BODY, CameraData
+
 wp.set_module_options({"enable_backward": False})
 
-BEHIND = wp.constant(wp.uint8(1))
-OUTSIDE = wp.constant(wp.uint8(2))
-CLIPPED = wp.constant(wp.uint8(4))
-BODY = wp.constant(wp.uint8(8))
-ZBUFFER = wp.constant(wp.uint8(16))
-INVALID = wp.constant(wp.uint8(32))
+#: Meaning of the bits of ``Projection.culled`` (a point is visible exactly when ``culled == 0``).
+CULL_BITS = {
+    "behind": 1,  # depth ≤ 0: behind the camera or on its principal plane (depth_from_P's sign)
+    "outside": 2,  # outside the sensor (+ margin), or its image is at infinity
+    "clipped": 4,  # depth outside [near, far] (points only; directions are never clipped)
+    "body": 8,  # the line of sight enters the occluding body first (stars: the ray meets the body)
+    "zbuffer": 16,  # another point is nearer in the same pixel (or as near with a lower index)
+    "invalid": 32,  # NaN/inf coordinates or the all-zero homogeneous vector
+}
+BEHIND = wp.constant(wp.uint8(CULL_BITS["behind"]))
+OUTSIDE = wp.constant(wp.uint8(CULL_BITS["outside"]))
+CLIPPED = wp.constant(wp.uint8(CULL_BITS["clipped"]))
+BODY = wp.constant(wp.uint8(CULL_BITS["body"]))
+ZBUFFER = wp.constant(wp.uint8(CULL_BITS["zbuffer"]))
+INVALID = wp.constant(wp.uint8(CULL_BITS["invalid"]))
 FLT_MAX = wp.constant(3.4028234e38)
-
-
-@wp.struct
-class CameraData:
-    """One camera, prepared on the host in float64."""
-
-    R: wp.mat33d  # world → camera rotation
-    C: wp.vec3d  # camera centre (perspective) or a point on the camera plane (affine)
-    fx: wp.float32
-    fy: wp.float32
-    skew: wp.float32
-    cx: wp.float32
-    cy: wp.float32
-    affine: wp.int32  # 0: perspective u = K (x/z); 1: affine u = K (x, y, 1) with depth z
-    u_lo: wp.float32  # −margin
-    u_hi: wp.float32  # width + margin
-    v_lo: wp.float32
-    v_hi: wp.float32
-    near: wp.float32
-    far: wp.float32
-    has_body: wp.int32
-    body_c: wp.vec3d  # camera centre in the body's unit-sphere frame
-    body_S: wp.mat33d  # world vector → body unit-sphere frame: diag(1/radii) R_body
-    body_cc1: wp.float64  # |body_c|² − 1
-    body_tol: wp.float64  # world units
 
 
 @wp.func
@@ -181,35 +168,39 @@ def project_camera_kernel(
     culled[i] = body_bits(X, cam, bits)  # (camera fields are kernel parameters: no aliasing with the stores)
 
 
-#: Cameras per launch of :data:`project_table_kernels` (their shared-memory table: 64 × 40 float64 = 20 KiB)
-TABLE_CAMERAS = 64
-#: float64 fields per camera row (:func:`warpcam.engine.pipeline.camera_rows`; 39 used, padded to 40)
-TABLE_FIELDS = 40
-#: the leading fields that project_one needs (the body fields follow): the no-body kernel stages only these
-TABLE_FIELDS_NO_BODY = 24
+@wp.func
+def vec3d_at(tab: Any, m: int, col: int) -> wp.vec3d:
+    """The vec3d at columns [col, col + 3) of row m of a camera tile."""
+    return wp.vec3d(tab[m, col], tab[m, col + 1], tab[m, col + 2])
+
+
+@wp.func
+def mat33d_at(tab: Any, m: int, col: int) -> wp.mat33d:
+    """The row-major mat33d at columns [col, col + 9) of row m of a camera tile."""
+    return wp.mat33d(tab[m, col], tab[m, col + 1], tab[m, col + 2], tab[m, col + 3], tab[m, col + 4],
+                     tab[m, col + 5], tab[m, col + 6], tab[m, col + 7], tab[m, col + 8])
 
 
 @wp.func
 def camera_from_row(tab: Any, m: int) -> CameraData:
-    """Camera m of a shared-memory tile of :func:`warpcam.engine.pipeline.camera_rows` (fields in the order of
-    :class:`CameraData`; float32 and int fields round-trip exactly through float64), without its body fields
-    (:func:`body_from_row` reads those only where needed: fewer registers)."""
+    """Camera m of a shared-memory tile of :func:`warpcam.engine.cameras.camera_rows` (each field at its column
+    :data:`~warpcam.engine.cameras.ROW`; float32 and int fields round-trip exactly through float64), without
+    its body fields (:func:`body_from_row` reads those only where needed: fewer registers)."""
     cam = CameraData()
-    cam.R = wp.mat33d(tab[m, 0], tab[m, 1], tab[m, 2], tab[m, 3], tab[m, 4], tab[m, 5], tab[m, 6], tab[m, 7],
-                      tab[m, 8])
-    cam.C = wp.vec3d(tab[m, 9], tab[m, 10], tab[m, 11])
-    cam.fx = wp.float32(tab[m, 12])
-    cam.fy = wp.float32(tab[m, 13])
-    cam.skew = wp.float32(tab[m, 14])
-    cam.cx = wp.float32(tab[m, 15])
-    cam.cy = wp.float32(tab[m, 16])
-    cam.affine = wp.int32(tab[m, 17])
-    cam.u_lo = wp.float32(tab[m, 18])
-    cam.u_hi = wp.float32(tab[m, 19])
-    cam.v_lo = wp.float32(tab[m, 20])
-    cam.v_hi = wp.float32(tab[m, 21])
-    cam.near = wp.float32(tab[m, 22])
-    cam.far = wp.float32(tab[m, 23])
+    cam.R = mat33d_at(tab, m, wp.static(ROW.R))
+    cam.C = vec3d_at(tab, m, wp.static(ROW.C))
+    cam.fx = wp.float32(tab[m, wp.static(ROW.fx)])
+    cam.fy = wp.float32(tab[m, wp.static(ROW.fy)])
+    cam.skew = wp.float32(tab[m, wp.static(ROW.skew)])
+    cam.cx = wp.float32(tab[m, wp.static(ROW.cx)])
+    cam.cy = wp.float32(tab[m, wp.static(ROW.cy)])
+    cam.affine = wp.int32(tab[m, wp.static(ROW.affine)])
+    cam.u_lo = wp.float32(tab[m, wp.static(ROW.u_lo)])
+    cam.u_hi = wp.float32(tab[m, wp.static(ROW.u_hi)])
+    cam.v_lo = wp.float32(tab[m, wp.static(ROW.v_lo)])
+    cam.v_hi = wp.float32(tab[m, wp.static(ROW.v_hi)])
+    cam.near = wp.float32(tab[m, wp.static(ROW.near)])
+    cam.far = wp.float32(tab[m, wp.static(ROW.far)])
     return cam
 
 
@@ -217,12 +208,11 @@ def camera_from_row(tab: Any, m: int) -> CameraData:
 def body_from_row(cam: CameraData, tab: Any, m: int) -> CameraData:
     """``cam`` with the body fields of row m."""
     out = cam
-    out.has_body = wp.int32(tab[m, 24])
-    out.body_c = wp.vec3d(tab[m, 25], tab[m, 26], tab[m, 27])
-    out.body_S = wp.mat33d(tab[m, 28], tab[m, 29], tab[m, 30], tab[m, 31], tab[m, 32], tab[m, 33], tab[m, 34],
-                           tab[m, 35], tab[m, 36])
-    out.body_cc1 = tab[m, 37]
-    out.body_tol = tab[m, 38]
+    out.has_body = wp.int32(tab[m, wp.static(ROW.has_body)])
+    out.body_c = vec3d_at(tab, m, wp.static(ROW.body_c))
+    out.body_S = mat33d_at(tab, m, wp.static(ROW.body_S))
+    out.body_cc1 = tab[m, wp.static(ROW.body_cc1)]
+    out.body_tol = tab[m, wp.static(ROW.body_tol)]
     return out
 
 
@@ -236,7 +226,7 @@ def no_body_bits(X: wp.vec4d, cam: CameraData, tab: Any, m: int, bits: wp.uint8)
 def row_body_bits(X: wp.vec4d, cam: CameraData, tab: Any, m: int, bits: wp.uint8) -> wp.uint8:
     """The body step of a table kernel with a body: :func:`body_bits` with row m's body fields, read only for
     a camera that has a body and a point still visible."""
-    if tab[m, 24] != wp.float64(0.0) and bits == wp.uint8(0):
+    if tab[m, wp.static(ROW.has_body)] != wp.float64(0.0) and bits == wp.uint8(0):
         return body_bits(X, body_from_row(cam, tab, m), bits)
     return bits
 

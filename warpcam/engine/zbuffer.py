@@ -12,16 +12,23 @@ first; the threads of the pool take disjoint bands of image rows, so no two writ
 
 Pixel buffers of all cameras live in one flat array, camera m starting at ``offset[m]``.
 Points inside the margin but outside the sensor have no pixel and are left as they are.
+:func:`zbuffer_cull` runs the passes over a call's chunks.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import warp as wp
 
+from .buffers import progress_over
 from .kernels import FLT_MAX, ZBUFFER, point_w
+from .pool import on_pool
+
+if TYPE_CHECKING:
+    from .buffers import Buffers
+    from .cameras import CameraSpec
 
 wp.set_module_options({"enable_backward": False})
 
@@ -131,3 +138,69 @@ def zcull_kernel(
         pix = pixel_of(uv[m, i], m, width, height, offset)
         if pix >= wp.int64(0) and zidx[pix] != base + wp.int64(i):
             culled[m, i] = culled[m, i] | ZBUFFER
+
+
+def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool, progress: bool,
+                 threads: int) -> list[np.ndarray] | None:
+    """Give every visible point that a nearer one (or an as near one with a lower index) hides in its pixel the
+    ZBUFFER bit, in ``buf``'s culled outputs, over all its chunks.
+
+    Returns
+    -------
+    list of (H, W) float32 ndarray, or None
+        With ``return_depth_image``: each camera's nearest depth per pixel, +inf where no point landed.
+    """
+    dev = buf.device
+    widths = np.array([s.width for s in specs], np.int32)
+    heights = np.array([s.height for s in specs], np.int32)
+    offsets = np.concatenate([[0], np.cumsum(widths.astype(np.int64) * heights)]).astype(np.int64)
+    w_a, h_a = wp.array(widths, device=dev), wp.array(heights, device=dev)
+    off_a = wp.array(offsets[:-1], device=dev)
+    zdepth = wp.full(int(offsets[-1]), float(np.finfo(np.float32).max), dtype=wp.float32, device=dev)
+    zidx = wp.full(int(offsets[-1]), NO_POINT_INDEX, dtype=wp.int64, device=dev)
+    m = len(specs)
+    if dev == "cpu":
+        _zbuffer_cpu(buf, (w_a, h_a, off_a), int(heights.max()), zdepth, zidx, threads, progress)
+    else:
+        for s, e in progress_over(buf.chunks, progress, "z-buffer depth"):
+            uv, depth, culled = buf.outputs(s, e, upload=True)
+            wp.launch(zmin_kernel, dim=(m, e - s), inputs=[buf.points(s, e), uv, depth, culled, w_a, h_a, off_a],
+                      outputs=[zdepth], device=dev)
+        for s, e in progress_over(buf.chunks, progress, "z-buffer index"):
+            uv, depth, culled = buf.outputs(s, e, upload=True)
+            wp.launch(zindex_kernel, dim=(m, e - s),
+                      inputs=[buf.points(s, e), uv, depth, culled, w_a, h_a, off_a, zdepth, wp.int64(s)],
+                      outputs=[zidx], device=dev)
+        for s, e in progress_over(buf.chunks, progress, "z-buffer cull"):
+            outs = buf.outputs(s, e, upload=True)
+            wp.launch(zcull_kernel, dim=(m, e - s), inputs=[outs[0], w_a, h_a, off_a, zidx, wp.int64(s)],
+                      outputs=[outs[2]], device=dev)
+            buf.download(s, e, outs, which=(2,))
+    if not return_depth_image:
+        return None
+    flat = zdepth.numpy()
+    flat = np.where(flat >= np.finfo(np.float32).max, np.float32(np.inf), flat)
+    return [flat[offsets[i]:offsets[i + 1]].reshape(specs[i].height, specs[i].width) for i in range(m)]
+
+
+def _zbuffer_cpu(buf: Buffers, sizes, max_height: int, zdepth, zidx, threads: int, progress: bool) -> None:
+    """The CPU z-buffer: the ordered first-nearest pass over bands of image rows, one band per pool thread, then
+    the cull pass over disjoint point slices."""
+    m = buf.m
+    bands = np.linspace(0, max_height, max(1, threads) + 1).astype(int)
+    for s, e in progress_over(buf.chunks, progress, "z-buffer depth"):
+        uv, depth, culled = buf.outputs(s, e)
+        points = buf.points(s, e)
+
+        def first(lo: int, hi: int, uv=uv, depth=depth, culled=culled, points=points, s=s, n=e - s) -> None:
+            wp.launch(zfirst_kernel, dim=(m, n), inputs=[points, uv, depth, culled, *sizes, int(lo), int(hi),
+                                                         wp.int64(s)], outputs=[zdepth, zidx], device="cpu")
+
+        on_pool((zfirst_kernel, buf.pts.vec), first, bands, threads)  # one overload per point type
+    for s, e in progress_over(buf.chunks, progress, "z-buffer cull"):
+        def cull(a: int, b: int) -> None:
+            uv, _, culled = buf.outputs(int(a), int(b))
+            wp.launch(zcull_kernel, dim=(m, int(b - a)), inputs=[uv, *sizes, zidx, wp.int64(a)], outputs=[culled],
+                      device="cpu")
+
+        on_pool(zcull_kernel, cull, np.linspace(s, e, max(1, threads) + 1).astype(int), threads)

@@ -1,0 +1,109 @@
+"""Where a call's points and dense outputs live, and the chunks they are processed in.
+
+Three cases: host data on the CPU (zero-copy Warp views of NumPy arrays), device data on its CUDA device
+(outputs allocated there), and host data through a CUDA device ("streamed": each chunk is uploaded, projected
+and downloaded into host outputs, so inputs larger than device memory fit).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .arrays import PointsIn
+from .results import Projection
+
+
+def chunk_points(chunk_size, m: int, n: int, dev: str, progress: bool) -> int:
+    """Points per chunk: ``chunk_size`` validated, or by default as many as fit in ~1 GiB of outputs on CUDA
+    (13 bytes per point and camera, plus the point) and all of them on the CPU (4 Mi with a progress bar)."""
+    if chunk_size is None:
+        chunk = max(1 << 16, (1 << 30) // (13 * max(m, 1) + 32)) if dev != "cpu" else max(n, 1)
+        if progress and dev == "cpu":
+            chunk = 1 << 22
+        return chunk
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    return int(chunk_size)
+
+
+def wrap(a: np.ndarray, dtype=None) -> wp.array:
+    """Zero-copy CPU Warp view of a NumPy array (strided views included)."""
+    if dtype is None:
+        return wp.array(a, device="cpu", copy=False)
+    return wp.array(a, dtype=dtype, device="cpu", copy=False)
+
+
+def progress_over(items, enabled: bool, desc: str):
+    """``items``, under a tqdm progress bar when ``enabled``."""
+    if not enabled:
+        return items
+    from tqdm.auto import tqdm
+
+    return tqdm(items, desc=desc, unit="chunk")
+
+
+class Buffers:
+    """Where each chunk's points and outputs live on the launch device; ``chunks`` lists the (start, end) point
+    ranges (one empty range for no points)."""
+
+    def __init__(self, pts: PointsIn, m: int, device: str, chunk: int):
+        self.pts, self.m, self.device = pts, m, device
+        self.chunks = [(s, min(s + chunk, pts.n)) for s in range(0, pts.n, chunk)] or [(0, 0)]
+        self.on_device = pts.device_array is not None and device != "cpu"
+        self.streamed = device != "cpu" and not self.on_device  # host data through a CUDA device
+        if pts.device_array is not None and device == "cpu":
+            pts.host = pts.device_array.numpy().reshape(pts.n, pts.width)
+        if device == "cpu":
+            pts.host = np.ascontiguousarray(pts.host)  # the CPU kernel reads (N, width) rows through a pointer
+        n = pts.n
+        if self.on_device:
+            self.uv = wp.empty((m, n), dtype=wp.vec2, device=device)
+            self.depth = wp.empty((m, n), dtype=wp.float32, device=device)
+            self.culled = wp.empty((m, n), dtype=wp.uint8, device=device)
+        else:
+            self.uv = np.empty((m, n, 2), np.float32)
+            self.depth = np.empty((m, n), np.float32)
+            self.culled = np.empty((m, n), np.uint8)
+
+    def reuse(self, out: Projection) -> None:
+        """Write into a previous result's host arrays (saves allocating and first-touching fresh memory)."""
+        if not isinstance(out, Projection):
+            raise TypeError(f"out must be a Projection from an earlier call, got {type(out).__name__}")
+        arrays = (out.uv, out.depth, out.culled)
+        want = ((self.m, self.pts.n, 2), (self.m, self.pts.n), (self.m, self.pts.n))
+        dtypes = (np.float32, np.float32, np.uint8)
+        ok = all(isinstance(a, np.ndarray) and a.shape == w and a.dtype == t and a.flags.c_contiguous
+                 and a.flags.writeable for a, w, t in zip(arrays, want, dtypes, strict=True))
+        if self.on_device or not ok:
+            raise ValueError("out must be a Projection of host NumPy arrays with this call's shapes "
+                             f"(M, N) = ({self.m}, {self.pts.n})")
+        self.uv, self.depth, self.culled = arrays
+
+    def points(self, s: int, e: int) -> wp.array:
+        if self.on_device:
+            return self.pts.device_array[s:e]
+        host = self.pts.host[s:e]
+        if self.streamed:
+            return wp.array(host, dtype=self.pts.vec, device=self.device)
+        return wrap(host, self.pts.vec)
+
+    def outputs(self, s: int, e: int, upload: bool = False) -> tuple[wp.array, wp.array, wp.array]:
+        if self.on_device:
+            return self.uv[:, s:e], self.depth[:, s:e], self.culled[:, s:e]
+        views = (self.uv[:, s:e], self.depth[:, s:e], self.culled[:, s:e])
+        if not self.streamed:
+            return wrap(views[0], wp.vec2), wrap(views[1]), wrap(views[2])
+        if upload:
+            return (wp.array(np.ascontiguousarray(views[0]), dtype=wp.vec2, device=self.device),
+                    wp.array(np.ascontiguousarray(views[1]), device=self.device),
+                    wp.array(np.ascontiguousarray(views[2]), device=self.device))
+        return (wp.empty((self.m, e - s), dtype=wp.vec2, device=self.device),
+                wp.empty((self.m, e - s), dtype=wp.float32, device=self.device),
+                wp.empty((self.m, e - s), dtype=wp.uint8, device=self.device))
+
+    def download(self, s: int, e: int, outs, which=(0, 1, 2)) -> None:
+        if self.streamed:
+            dests = (self.uv, self.depth, self.culled)
+            for j in which:
+                dests[j][:, s:e] = outs[j].numpy().reshape(dests[j][:, s:e].shape)

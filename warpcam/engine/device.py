@@ -1,0 +1,49 @@
+"""Which Warp device a call runs on, and the caller's CUDA stream it runs on."""
+
+from __future__ import annotations
+
+import warp as wp
+
+_initialised = False
+
+
+def _init() -> None:
+    global _initialised
+    if not _initialised:
+        wp.config.quiet = True
+        wp.init()
+        _initialised = True
+
+
+def resolve_device(device: str | None, points_device: str | None = None) -> str:
+    """'cpu' or 'cuda:N'. None: the points' device, else CUDA when present, else CPU."""
+    _init()
+    if device is None:
+        if points_device is not None:
+            return points_device
+        return "cuda:0" if wp.get_cuda_device_count() > 0 else "cpu"
+    if not isinstance(device, str):
+        raise TypeError(f"device must be 'cpu', 'cuda', 'cuda:N' or None, got {device!r}")
+    if device == "cpu":
+        return "cpu"
+    if device == "cuda" or device.startswith("cuda:"):
+        if wp.get_cuda_device_count() == 0:
+            raise ValueError(f"device {device!r} requested but no CUDA device is available")
+        return "cuda:0" if device == "cuda" else str(wp.get_device(device))
+    raise ValueError(f"device must be 'cpu', 'cuda', 'cuda:N' or None, got {device!r}")
+
+
+def caller_stream(points, kind: str, dev: str):
+    """The current PyTorch or CuPy stream of a device input, as a Warp stream (None otherwise): the engine's
+    launches then run ordered with the caller's producers and consumers."""
+    if dev == "cpu" or kind not in ("torch", "cupy"):
+        return None
+    if kind == "torch":
+        import torch
+
+        if points.device.type != "cuda":
+            return None
+        return wp.stream_from_torch(torch.cuda.current_stream(points.device))
+    import cupy
+
+    return wp.Stream(dev, cuda_stream=cupy.cuda.get_current_stream().ptr)
