@@ -40,7 +40,7 @@ from .camera import (
     OrthographicCamera,
     as_K,
 )
-from .decompose import KRC_from_P, P_from_KRC, center_from_P, rq3
+from .decompose import KRC_from_P, P_from_KRC, center_from_P, is_at_infinity, rq3
 from .rotations import R_axis, R_from_euler, euler_from_R
 
 __all__ = [
@@ -71,6 +71,7 @@ __all__ = [
     "dict_from_blender_params",
     "ecef_from_geodetic",
     "euler_from_R",
+    "is_at_infinity",
     "line_of_sight_blocked",
     "origin_image_from_P",
     "principal_axis_from_P",

@@ -9,18 +9,16 @@ from __future__ import annotations
 import numpy as np
 
 from .checks import as_P, as_points
-from .decompose import AFFINE_RTOL
+from .decompose import is_at_infinity
 
 
 def _sign_det_M(P: np.ndarray) -> float:
-    M = P[:, :3]
-    det = np.linalg.det(M)
-    if abs(det) <= AFFINE_RTOL * np.linalg.norm(M, 2) ** 3:
+    if is_at_infinity(P):
         raise ValueError(
             "P is a camera at infinity (M = P[:, :3] singular): it has no principal axis or front "
             "side; use center_from_P(P) for its direction of projection"
         )
-    return float(np.sign(det))
+    return float(np.sign(np.linalg.det(P[:, :3])))
 
 
 def _normalise_homogeneous_2d(x) -> np.ndarray:

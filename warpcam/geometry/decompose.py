@@ -13,6 +13,24 @@ from .checks import as_float_array, as_P, as_rotation
 AFFINE_RTOL = 1e-12
 
 
+def is_at_infinity(P) -> bool:
+    """Whether P is a camera at infinity (orthographic, or any affine P): ``M = P[:, :3]`` is singular.
+
+    The one test the package uses: ``|det M| ≤ AFFINE_RTOL · ‖M‖₂³`` (scale-free, so P at any scale).
+
+    Parameters
+    ----------
+    P : (3, 4) array_like
+
+    Examples
+    --------
+    >>> is_at_infinity([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 0, 1]]), is_at_infinity(np.eye(3, 4))
+    (True, False)
+    """
+    M = as_float_array("P", P, (3, 4))[:, :3]
+    return bool(abs(np.linalg.det(M)) <= AFFINE_RTOL * np.linalg.norm(M, 2) ** 3)
+
+
 def P_from_KRC(K, R, C) -> np.ndarray:
     """Camera matrix from intrinsics, rotation and centre.
 
@@ -154,13 +172,12 @@ def KRC_from_P(P) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     [62.0, -85.0, 26.0]
     """
     P = as_P("P", unit_scale_P(P))
-    M = P[:, :3]
-    if abs(np.linalg.det(M)) <= AFFINE_RTOL * np.linalg.norm(M, 2) ** 3:
+    if is_at_infinity(P):
         raise ValueError(
             "P is not a finite camera: M = P[:, :3] is singular (a camera at infinity, e.g. affine or "
             "orthographic); use center_from_P(P) for its centre (d, 0)"
         )
-    P = P * np.sign(np.linalg.det(M))
+    P = P * np.sign(np.linalg.det(P[:, :3]))
     M = P[:, :3]
     K, R = rq3(M)
     C = -np.linalg.solve(M, P[:, 3])
