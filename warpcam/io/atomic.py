@@ -141,6 +141,28 @@ def discard_temporary(path) -> None:
         _forget(path)
 
 
+def publish_directory(tmp_dir, out_dir) -> Path:
+    """Move the files of a temporary directory (:func:`temporary_directory`) to ``out_dir``, signals held.
+
+    A missing ``out_dir`` is the temporary directory renamed (one atomic step); into an existing one each file
+    is ``os.replace``-d, so it holds the old or the new version of each, never a partial file.
+    """
+    tmp_dir, out_dir = Path(tmp_dir), Path(out_dir)
+    with _signals_blocked():
+        if not out_dir.exists():
+            os.chmod(tmp_dir, 0o777 & ~_umask())
+            os.replace(tmp_dir, out_dir)
+        else:
+            umask = _umask()
+            for f in sorted(tmp_dir.iterdir()):
+                if f.is_file():
+                    os.chmod(f, 0o666 & ~umask)
+                    os.replace(f, out_dir / f.name)
+            shutil.rmtree(tmp_dir, ignore_errors=True)
+        _forget(tmp_dir)
+    return out_dir
+
+
 def _check_parent(path: Path, make_parents: bool) -> Path:
     """The nearest existing directory above ``path`` (its parent unless ``make_parents``); OSError if none."""
     parent = path.parent
