@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..resources import check_memory
 from .oiio import import_oiio
 
 
@@ -22,10 +23,17 @@ def heightmap_from_image(path, channel: int = 0) -> np.ndarray:
     Raises
     ------
     ValueError
-        If the file cannot be read, or ``channel`` is not in the image.
+        If the file cannot be read (or is truncated), is smaller than 2 × 2, holds NaN or inf, or ``channel``
+        is not in the image.
+    InsufficientMemoryError
+        The image (its header's size) would not fit in memory.
     """
+    if isinstance(channel, bool) or not isinstance(channel, (int, np.integer)):
+        raise TypeError(f"channel must be an integer, got {channel!r}")
     oiio = import_oiio("reading height maps")
     path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"height map {path} does not exist or is not a file")
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
         raise ValueError(f"cannot read height map {path}: {oiio.geterror() or 'unreadable image'}")
@@ -33,12 +41,18 @@ def heightmap_from_image(path, channel: int = 0) -> np.ndarray:
         spec = inp.spec()
         if not 0 <= channel < spec.nchannels:
             raise ValueError(f"height map {path} has {spec.nchannels} channel(s); channel {channel} does not exist")
+        if spec.width < 2 or spec.height < 2:
+            raise ValueError(f"height map {path} is {spec.width} x {spec.height}; a terrain needs at least 2 x 2")
+        # the pixels, their float64 copy and the terrain built on them: about 200 bytes a sample
+        check_memory(200.0 * spec.width * spec.height, f"the {spec.width} x {spec.height} height map {path}",
+                     "use a smaller image")
         fmt = spec.format.basetype
         native = {oiio.UINT8: np.uint8, oiio.UINT16: np.uint16, oiio.UINT32: np.uint32}.get(fmt)
         pixels = inp.read_image(0, 0, channel, channel + 1, "uint16" if native is np.uint16 else
                                 ("uint8" if native is np.uint8 else "float"))
-        if pixels is None:
-            raise ValueError(f"cannot read height map {path}: {inp.geterror()}")
+        error = inp.geterror()
+        if pixels is None or error:
+            raise ValueError(f"cannot read height map {path}: {error or 'no pixels'}")
     finally:
         inp.close()
     a = np.asarray(pixels)[..., 0]
