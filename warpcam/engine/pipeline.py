@@ -14,6 +14,7 @@ import numpy as np
 import warp as wp
 
 from ..geometry.bodies import Ellipsoid
+from ..resources import check_memory
 from .arrays import PointsIn, points_in, to_kind
 from .buffers import Buffers, chunk_points, progress_over
 from .cameras import CameraSpec, camera_data, camera_specs, device_cameras
@@ -129,6 +130,10 @@ def project(
 def run(request: ProjectRequest) -> Projection | CompactProjection:
     """Carry out a validated call: allocate, project chunk by chunk, z-buffer, compact, hand back."""
     m, n, dev = len(request.cameras), request.points.n, request.device
+    # dense (M, N) outputs, 13 bytes per camera and point, and z-buffers, 12 bytes per pixel: refused with a message
+    check_memory(13.0 * m * n + 12.0 * request.zbuffer * sum(float(s.width) * s.height for s in request.cameras),
+                 f"projecting {n} points through {m} camera(s)", "pass fewer points or cameras per call, or use "
+                 "smaller images for the z-buffer")
     buf = Buffers(request.points, m, dev, request.chunk)
     if request.out is not None:
         buf.reuse(request.out)
