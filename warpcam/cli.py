@@ -92,7 +92,7 @@ def print_seed_examples() -> None:
         uv = g.project_points(cam.P, W)
         for Xi, (u, v) in zip(W, uv, strict=True):
             inside = 0 <= u < 800 and 0 <= v < 800
-            print(f"  f = {f:g}  X = {_fmt(Xi):<14} centred ({u - 400:+8.1f}, {v - 400:+8.1f})"
+            print(f"  f = {f:g}  X = {_fmt(Xi):<14} centered ({u - 400:+8.1f}, {v - 400:+8.1f})"
                   f"  top-left ({u:7.1f}, {v:7.1f})  {'inside' if inside else 'OUTSIDE the sensor'}")
 
 
@@ -206,7 +206,7 @@ def _write_visible_csv(path: Path, res, progress: bool) -> None:
 def cmd_project(args) -> int:
     from .engine import project
     from .io.atomic import AtomicFileSet
-    from .io.cameras_json import read_cameras_json
+    from .io.camera_formats import read_cameras
     from .io.points import read_points
 
     out = Path(args.out)
@@ -216,7 +216,7 @@ def cmd_project(args) -> int:
     device = _device_name(args.device)
     pts = read_points(Path(args.points))
     invalid = int(np.count_nonzero(~np.all(np.isfinite(pts), axis=1)))
-    records = read_cameras_json(args.cameras)
+    records = read_cameras(args.cameras)
     if args.camera:
         records = [r for r in records if r.camera.name in args.camera]
         if not records:
@@ -241,6 +241,31 @@ def cmd_project(args) -> int:
     if invalid:
         info["invalid points (NaN/inf, culled)"] = invalid
     _print_table("project", info)
+    return 0
+
+
+def cmd_convert(args) -> int:
+    """Camera files between formats (warpcam.io.camera_formats); nothing is written unless all converts."""
+    from .io.atomic import check_outputs
+    from .io.camera_formats import guess_format, read_cameras, write_cameras
+
+    src, dst = Path(args.input), Path(args.output)
+    if dst.exists() and src.exists() and (dst.resolve() == src.resolve() or dst.resolve() in src.resolve().parents):
+        raise ValueError(f"{dst} is the input {src} (or holds it): convert into another file or directory")
+    fmt = args.to or guess_format(dst, writing=True)
+    if fmt not in ("colmap", "colmap-bin"):
+        check_outputs([dst], [src])
+    if not src.exists():
+        raise FileNotFoundError(f"{src} does not exist")
+    src_fmt = args.from_format or guess_format(src)
+    unit = {} if args.world_unit_mm is None else {"world_unit_mm": args.world_unit_mm}
+    records = read_cameras(src, src_fmt, **(unit if src_fmt == "bop" else {}))
+    if args.camera:
+        records = [r for r in records if r.camera.name in args.camera]
+        if not records:
+            raise ValueError(f"no camera named {args.camera} in {src}")
+    paths = write_cameras(dst, records, fmt, **(unit if fmt == "bop" else {}))
+    _print_table("convert", {"cameras": len(records), "from": str(src), "to": f"{', '.join(map(str, paths))} ({fmt})"})
     return 0
 
 
@@ -351,7 +376,21 @@ def build_parser() -> argparse.ArgumentParser:
     device(s)
     s.set_defaults(func=cmd_terrain)
 
-    s = sub.add_parser("project", help="points (.npy/.csv) through cameras (warpcam.cameras/1 JSON) -> visible set")
+    s = sub.add_parser("convert", help="camera files between formats: warpcam JSON, COLMAP model (text/binary), "
+                       "NeRF transforms.json, OpenCV calibration YAML/JSON, BOP scene_camera.json")
+    s.add_argument("input", help="camera file or COLMAP model directory (format guessed from name and content)")
+    s.add_argument("output", help="file or COLMAP model directory to write")
+    formats = ["warpcam", "colmap", "colmap-bin", "nerf", "opencv", "bop"]
+    s.add_argument("--to", choices=formats, default=None, help="output format (default: guessed from OUT's name; "
+                   "a COLMAP directory needs --to colmap or colmap-bin)")
+    s.add_argument("--from", dest="from_format", choices=formats, default=None, help="input format (default: guessed)")
+    s.add_argument("--camera", action="append", help="only this camera (repeatable; an OpenCV file holds one)")
+    s.add_argument("--world-unit-mm", type=_finite, default=None,
+                   help="BOP: millimetres per world unit (default 1000, a world in metres)")
+    s.set_defaults(func=cmd_convert)
+
+    s = sub.add_parser("project", help="points (.npy/.csv) through cameras (any camera file warpcam convert "
+                       "reads) -> visible set")
     s.add_argument("points")
     s.add_argument("cameras")
     s.add_argument("--out", required=True, help=".npz or .csv")

@@ -9,12 +9,11 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
-import tempfile
 from pathlib import Path
 
 from ..geometry.blender import skew_residual_px
 from ..geometry.camera import Camera, OrthographicCamera
+from .atomic import AtomicFileSet
 from .cameras_json import CameraRecord
 
 #: Largest pixel error accepted from dropping K's skew where a format has none (effectively: no skew).
@@ -147,14 +146,23 @@ def numbers(where: str, value, count: int) -> list[float]:
     return [number(f"{where}[{i}]", v) for i, v in enumerate(flat)]
 
 
-def write_file_set(directory, files: dict[str, bytes], stale: tuple[str, ...] = ()) -> list[Path]:
-    """Write several files into ``directory`` all-or-nothing.
+def write_file_set(directory, files: dict[str, bytes], stale: tuple[str, ...] = (), inputs=()) -> list[Path]:
+    """Write several files into ``directory`` all-or-nothing (:class:`~warpcam.io.atomic.AtomicFileSet`).
 
-    Everything is first written and fsynced in a temporary directory beside ``directory``; only when every
-    file is complete are they renamed into place (a new ``directory`` is one rename). Files named in
-    ``stale`` that exist in ``directory`` and are not in ``files`` are removed after the renames (a COLMAP
-    model directory must not keep another model's ``rigs.bin``). On any error before the renames nothing in
-    ``directory`` has changed.
+    Every file is written to a temporary beside its target and fsynced; only when all are complete are they
+    renamed into place (a missing ``directory`` is created then). Files named in ``stale`` that exist in
+    ``directory`` and are not in ``files`` are removed after the renames (a COLMAP model directory must not
+    keep another model's ``rigs.bin``). On any error before the renames nothing has changed.
+
+    Parameters
+    ----------
+    directory : str or os.PathLike
+    files : dict of str to bytes
+        File name → content.
+    stale : tuple of str
+        File names to remove from ``directory`` once the new files are in place.
+    inputs : iterable of str or os.PathLike
+        Files being read by the caller, which must not be overwritten.
 
     Returns
     -------
@@ -164,29 +172,12 @@ def write_file_set(directory, files: dict[str, bytes], stale: tuple[str, ...] = 
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise NotADirectoryError(f"{directory} exists and is not a directory")
-    parent = directory.parent
-    if not parent.is_dir():
-        raise FileNotFoundError(f"{directory}: directory {parent} does not exist")
-    tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{directory.name}."))
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        for name, data in files.items():
-            with open(tmp / name, "wb") as f:
-                f.write(data)
-                f.flush()
-                os.fsync(f.fileno())
-            os.chmod(tmp / name, 0o666 & ~umask)
-        if not directory.exists():
-            os.chmod(tmp, 0o777 & ~umask)
-            os.rename(tmp, directory)
-        else:
-            for name in files:
-                os.replace(tmp / name, directory / name)
-            for name in stale:
-                if name not in files:
-                    (directory / name).unlink(missing_ok=True)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return [directory / name for name in files]
+    targets = [directory / name for name in files]
+    file_set = AtomicFileSet(targets, inputs, make_parents=True)
+    with file_set:
+        for target, data in zip(targets, files.values(), strict=True):
+            file_set.path(target).write_bytes(data)
+    for name in stale:
+        if name not in files:
+            (directory / name).unlink(missing_ok=True)
+    return targets
