@@ -23,46 +23,14 @@ from warpcam.compare import compare_render_dir
 REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.blender
 
-STOCK_SCRIPT = r"""
-import importlib.abc, json, sys
-BLOCKED = ("warp", "OpenImageIO", "matplotlib", "warpcam")
-
-
-class Refuse(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path=None, target=None):
-        if name.split(".")[0] in BLOCKED:
-            raise ModuleNotFoundError(f"No module named {name!r} (stock Blender)")
-        return None
-
-
-sys.meta_path.insert(0, Refuse())
-import bpy
-
-zip_path, scene_script, out_dir, out_json = sys.argv[1:5]
-sys.argv = [scene_script]
-spec = importlib.util.spec_from_file_location("render_check_scene", scene_script)
-scene_mod = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(scene_mod)
-scene, obj = scene_mod.build(markers=True)          # (starts from factory settings itself)
-assert bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
-                                                enable_on_install=True) == {"FINISHED"}
-cam = obj.data
-cam.sensor_fit, cam.shift_x, cam.shift_y = "VERTICAL", 0.1, -0.07
-scene.render.pixel_aspect_x, scene.render.pixel_aspect_y = 2.0, 1.5
-bpy.context.view_layer.objects.active = obj
-with bpy.context.temp_override(object=obj):
-    result = bpy.ops.warpcam.compare_render(directory=out_dir)
-mods = sorted(m for m in sys.modules if m.split(".")[0] in ("warp", "OpenImageIO", "matplotlib", "warpcam"))
-json.dump({"result": sorted(result), "modules": mods, "version": bpy.app.version_string}, open(out_json, "w"))
-"""
+STOCK_SCRIPT = REPO / "tools" / "stock_blender_check.py"
 
 
 def test_panel_check_in_a_stock_blender(tmp_path):
     build = subprocess.run([sys.executable, str(REPO / "blender_addon" / "build_zip.py"), "--out",
                             str(tmp_path / "warpcam.zip")], capture_output=True, text=True, check=False)
     assert build.returncode == 0, build.stderr
-    script = tmp_path / "stock.py"
-    script.write_text(STOCK_SCRIPT)
+    script = STOCK_SCRIPT
     env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "user")}
     out = tmp_path / "report"
     run = subprocess.run([sys.executable, str(script), str(tmp_path / "warpcam.zip"),

@@ -19,6 +19,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -56,6 +57,34 @@ def ensure_venv(version: str, extras: str = "test,io,bench,catalogs") -> Path:
     return python
 
 
+def ensure_stock_venv(version: str) -> Path:
+    """A venv holding bpy ``version`` and its own dependencies only (no warpcam, Warp, OpenImageIO, matplotlib)."""
+    venv = CACHE / f"stock-bpy-{version}"
+    python = venv / "bin" / "python"
+    if not (venv / ".installed").is_file():
+        subprocess.run([python_for(version), "-m", "venv", "--clear", str(venv)], check=True)
+        subprocess.run([str(python), "-m", "pip", "install", "-q", f"bpy=={version}"], check=True)
+        (venv / ".installed").write_text(version + "\n")
+    return python
+
+
+def run_stock(python: Path, version: str) -> dict:
+    """tools/stock_blender_check.py in the bare venv: the extension zip, the panel's operator, the report."""
+    work = Path(tempfile.mkdtemp(prefix=f"warpcam-stock-{version}-"))
+    zip_path = work / "warpcam.zip"
+    subprocess.run([sys.executable, str(REPO / "blender_addon" / "build_zip.py"), "--out", str(zip_path)],
+                   check=True, capture_output=True)
+    env = {**os.environ, "BLENDER_USER_RESOURCES": str(work / "user")}
+    run = subprocess.run([str(python), str(REPO / "tools" / "stock_blender_check.py"), str(zip_path),
+                          str(REPO / "scenes" / "render_check.py"), str(work / "report"), str(work / "out.json")],
+                         capture_output=True, text=True, env=env, cwd=work, check=False)
+    if run.returncode != 0:
+        return {"error": (run.stderr or run.stdout)[-500:]}
+    installed = subprocess.run([str(python), "-m", "pip", "list", "--format=freeze"], capture_output=True,
+                               text=True, check=False).stdout.split()
+    return {**json.loads((work / "out.json").read_text()), "packages": installed}
+
+
 def run_tests(python: Path, version: str) -> dict:
     junit = CACHE / f"bpy-{version}" / "junit.xml"
     files = [f for f in TEST_FILES if (REPO / f).is_file()]
@@ -87,6 +116,17 @@ def table(rows: list[dict]) -> str:
         tests = r.get("tests", {}).get("summary", "not run")
         lines.append(f"| {r['bpy']} | {p.get('python', '?')} | {p.get('numpy', '?')} | " + " | ".join(cells)
                      + f" | {tests} |")
+    stock = [r for r in rows if "stock" in r]
+    if stock:
+        lines += ["", "| bpy (venv with bpy only) | panel's check | backend | max reprojection (px) | files written |",
+                  "| --- | --- | --- | --- | --- |"]
+        for r in stock:
+            s = r["stock"]
+            if "error" in s:
+                lines.append(f"| {r['bpy']} | error: {s['error'][-120:]!r} | | | |")
+            else:
+                verdict, files = "PASS" if s["passed"] else "FAIL", ", ".join(s["files"])
+                lines.append(f"| {r['bpy']} | {verdict} | {s['backend']} | {s['max_px']:.1e} | {files} |")
     return "\n".join(lines)
 
 
@@ -95,14 +135,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--versions", nargs="+", default=list(VERSIONS), help="bpy versions (default: %(default)s)")
     parser.add_argument("--no-tests", action="store_true", help="only the probe numbers, not the test files")
     parser.add_argument("--install-only", action="store_true", help="create the venvs and stop")
+    parser.add_argument("--stock", nargs="*", default=["4.2.23", "5.3.1"], metavar="VERSION",
+                        help="also run the panel's check in venvs holding only bpy (default: %(default)s)")
     args = parser.parse_args(argv)
     CACHE.mkdir(exist_ok=True)
     rows = []
     for version in args.versions:
         python = ensure_venv(version)
+        stock = ensure_stock_venv(version) if version in args.stock else None
         if args.install_only:
             continue
         row = {"bpy": version, "probe": run_probe(python)}
+        if stock is not None:
+            row["stock"] = run_stock(stock, version)
         if not args.no_tests:
             row["tests"] = run_tests(python, version)
         rows.append(row)
@@ -110,7 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     if rows:
         (CACHE / "matrix.json").write_text(json.dumps(rows, indent=2) + "\n")
         print(table(rows))
-    failed = [r["bpy"] for r in rows if "error" in r["probe"] or r.get("tests", {}).get("exit", 0) != 0]
+    failed = [r["bpy"] for r in rows if "error" in r["probe"] or r.get("tests", {}).get("exit", 0) != 0
+              or "error" in r.get("stock", {}) or r.get("stock", {}).get("passed") is False]
     return 1 if failed else 0
 
 
