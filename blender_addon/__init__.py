@@ -11,7 +11,7 @@ bl_info = {
     "version": (0, 1, 0),
     "blender": (3, 4, 0),
     "location": "File > Export/Import > Camera matrices (.json); Properties > Camera > warpcam",
-    "description": "Export/import exact camera matrices K, R, C, P (pixel centres at +0.5)",
+    "description": "Export/import exact camera matrices K, R, C, P (pixel centers at +0.5)",
     "category": "Import-Export",
 }
 

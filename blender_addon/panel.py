@@ -17,8 +17,8 @@ def format_rows(M, precision: int = 6) -> list[str]:
 def panel_items(cam) -> list[tuple[str, str]]:
     """What the panel shows for a camera, as (kind, text) pairs: kind is "label", "box" (a box's title) or
     "row" (a line in the last box). Pure, so a picture of the panel can be drawn outside Blender's UI."""
-    items = [("label", f"{cam.width} × {cam.height} px, pixel centres at +0.5")]
-    for title, M in (("K", cam.K), ("R (world → camera)", cam.R), ("C (centre)", cam.C), ("P", cam.P)):
+    items = [("label", f"{cam.width} × {cam.height} px, pixel centers at +0.5")]
+    for title, M in (("K", cam.K), ("R (world → camera)", cam.R), ("C (center)", cam.C), ("P", cam.P)):
         items.append(("box", title))
         items += [("row", row) for row in format_rows(M)]
     cx, cy = cam.K[0, 2], cam.K[1, 2]
@@ -32,7 +32,7 @@ def panel_items(cam) -> list[tuple[str, str]]:
 
 
 class WARPCAM_PT_camera_matrices(bpy.types.Panel):  # noqa: N801  (Blender requires PREFIX_OT_name)
-    """warpcam camera matrices of the active camera (pixel origin top-left, centres at +0.5)"""
+    """warpcam camera matrices of the active camera (pixel origin top-left, centers at +0.5)"""
 
     bl_label = "warpcam Camera Matrix"
     bl_space_type = "PROPERTIES"

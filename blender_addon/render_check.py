@@ -1,7 +1,7 @@
 """Render a camera with Cycles for the render check, and hand the files to the pure ``warpcam.compare``.
 
 Settings (docs/compare.md): Cycles on the CPU, 1 sample,
-box filter of width 0.01 px (one ray per pixel, through its centre), no denoising, adaptive sampling,
+box filter of width 0.01 px (one ray per pixel, through its center), no denoising, adaptive sampling,
 motion blur or depth of field, Position and Depth passes, 32-bit multilayer EXR (Blender 5.0: set
 ``media_type = 'MULTI_LAYER_IMAGE'`` before the format; ``use_exr_interleave`` when the pixel aspect is
 not 1, without which 5.0.1 fails to write the file). Scenes with markers (objects carrying the custom
@@ -160,21 +160,21 @@ def render_exr(scene, view_layer, cam_obj, filepath, **settings) -> float:
 
 
 def markers_in_scene(scene, depsgraph) -> dict | None:
-    """Names, world centres (K, 3) and radii (K,) of the rendered marker objects, or None without markers.
+    """Names, world centers (K, 3) and radii (K,) of the rendered marker objects, or None without markers.
 
     A marker's radius is its :data:`MARKER_RADIUS_PROP` times the largest scale of its evaluated matrix.
     """
-    names, centres, radii = [], [], []
+    names, centers, radii = [], [], []
     for obj in sorted(scene.objects, key=lambda o: o.name):
         if MARKER_RADIUS_PROP not in obj.keys() or obj.hide_render:
             continue
         mw = np.array(obj.evaluated_get(depsgraph).matrix_world, dtype=np.float64)
         names.append(obj.name)
-        centres.append(mw[:3, 3].tolist())
+        centers.append(mw[:3, 3].tolist())
         radii.append(float(obj[MARKER_RADIUS_PROP]) * float(np.linalg.norm(mw[:3, :3], axis=0).max()))
     if not names:
         return None
-    return {"exr": MARKERS_EXR, "names": names, "centres": centres, "radii": radii}
+    return {"exr": MARKERS_EXR, "names": names, "centers": centers, "radii": radii}
 
 
 def render_check_dir(context, cam_obj, directory, frame: int | None = None, *, markers: bool = True) -> Path:

@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common beside this 
 from _common import blend_parser, material, save_blend, script_argv, uv_sphere_mesh
 
 MARKER_RADIUS_PROP = "warpcam_marker_radius"  # blender_addon.render_check.MARKER_RADIUS_PROP
-#: Marker sphere centres and radius (world units): 0.3 units at 13–20 units is a 2–3 px radius at 160 px.
+#: Marker sphere centers and radius (world units): 0.3 units at 13–20 units is a 2–3 px radius at 160 px.
 MARKERS = ((-3.0, 4.0, 5.0), (0.0, 6.0, 6.3), (2.5, 3.0, 4.2), (4.5, 9.0, 5.6), (-2.0, 11.0, 5.8))
 MARKER_RADIUS = 0.3
 
@@ -74,10 +74,10 @@ def build(markers: bool = True, resolution=(160, 120), marker_radius: float = MA
     scene.collection.objects.link(sun)
     if markers:
         glow = material("Marker", emission=20.0)   # 10× the sunlit ground: the brightest things in view
-        for k, centre in enumerate(MARKERS):
+        for k, center in enumerate(MARKERS):
             star = _add(_uv_sphere(f"Marker.{k:03d}", marker_radius, marker_segments, marker_segments // 2), scene,
                         glow)
-            star.location = centre
+            star.location = center
             star[MARKER_RADIUS_PROP] = marker_radius
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     cam.location, cam.rotation_euler = (0.5, -9.0, 4.0), (1.35, 0.0, 0.05)

@@ -174,7 +174,7 @@ def build(stars=None, *, ra_deg: float = ORION[0], dec_deg: float = ORION[1], ro
     cam.matrix_world = camera_matrix_world(ra_deg, dec_deg, roll_deg)
     scene.camera = cam
     scene.render.resolution_x, scene.render.resolution_y = resolution
-    # the sphere's image radius at the image centre is radius · f_px / distance
+    # the sphere's image radius at the image center is radius · f_px / distance
     f_px = lens_mm / 36.0 * resolution[0]
     radius = marker_px * dome_radius / f_px
     mesh = uv_sphere_mesh("Star", radius, 32, 16)

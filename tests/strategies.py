@@ -24,7 +24,7 @@ def rotations(draw) -> np.ndarray:
 
 @st.composite
 def intrinsics(draw) -> np.ndarray:
-    """K with skew, non-square pixels and an off-centre principal point."""
+    """K with skew, non-square pixels and an off-center principal point."""
     fx = draw(st.floats(50.0, 20000.0))
     aspect = draw(st.floats(0.5, 2.0))
     skew = draw(st.floats(-0.2, 0.2)) * fx
@@ -33,5 +33,5 @@ def intrinsics(draw) -> np.ndarray:
     return np.array([[fx, skew, cx], [0.0, fx * aspect, cy], [0.0, 0.0, 1.0]])
 
 
-centres = st.lists(st.floats(-1e4, 1e4), min_size=3, max_size=3).map(np.array)
+centers = st.lists(st.floats(-1e4, 1e4), min_size=3, max_size=3).map(np.array)
 scales = st.one_of(st.floats(1e-6, 1e6), st.floats(-1e6, -1e-6))

@@ -3,14 +3,14 @@
 import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
-from strategies import centres, intrinsics, rotations, scales
+from strategies import centers, intrinsics, rotations, scales
 
 import warpcam as wc
 
 points = st.lists(st.floats(-1e3, 1e3), min_size=30, max_size=30).map(lambda v: np.array(v).reshape(10, 3))
 
 
-@given(intrinsics(), rotations(), centres, scales, points)
+@given(intrinsics(), rotations(), centers, scales, points)
 def test_depth_is_camera_z_at_any_scale(K, R, C, scale, X):
     P = wc.P_from_KRC(K, R, C) * scale
     z_cam = ((X - C) @ R.T)[:, 2]
@@ -20,7 +20,7 @@ def test_depth_is_camera_z_at_any_scale(K, R, C, scale, X):
     np.testing.assert_allclose(wc.depth_from_P(P, Xh), z_cam, atol=1e-9 * (1 + np.abs(C).max()))
 
 
-@given(intrinsics(), rotations(), centres, scales)
+@given(intrinsics(), rotations(), centers, scales)
 def test_points_in_front_have_positive_depth(K, R, C, scale):
     P = wc.P_from_KRC(K, R, C) * scale
     rng = np.random.default_rng(0)
@@ -28,7 +28,7 @@ def test_points_in_front_have_positive_depth(K, R, C, scale):
     x_cam[:, 2] = rng.uniform(1e-3, 100, 20)
     X = x_cam @ R + C  # camera → world
     assert np.all(wc.depth_from_P(P, X) > 0)
-    assert np.all(wc.depth_from_P(P, 2 * C - X) < 0)  # mirrored through the centre: behind
+    assert np.all(wc.depth_from_P(P, 2 * C - X) < 0)  # mirrored through the center: behind
 
 
 @given(intrinsics(), rotations(), scales)
@@ -40,7 +40,7 @@ def test_direction_depth_is_cosine_to_axis(K, R, scale):
     np.testing.assert_allclose(wc.depth_from_P(P, Xh), d @ R[2], atol=1e-12)
 
 
-@given(intrinsics(), rotations(), centres, scales)
+@given(intrinsics(), rotations(), centers, scales)
 def test_principal_point_and_axis(K, R, C, scale):
     P = wc.P_from_KRC(K, R, C) * scale
     np.testing.assert_allclose(wc.principal_point_from_P(P), K[:2, 2], atol=1e-9 * np.abs(K).max())
@@ -50,7 +50,7 @@ def test_principal_point_and_axis(K, R, C, scale):
     np.testing.assert_allclose(wc.project_points(P, [X])[0], K[:2, 2], atol=1e-6 * np.abs(K).max())
 
 
-@given(intrinsics(), rotations(), centres, scales, points)
+@given(intrinsics(), rotations(), centers, scales, points)
 def test_principal_plane_gives_depth_and_axis_planes_image_lines(K, R, C, scale, X):
     P = wc.P_from_KRC(K, R, C) * scale
     Xh = np.hstack([X, np.ones((10, 1))])
@@ -65,7 +65,7 @@ def test_principal_plane_gives_depth_and_axis_planes_image_lines(K, R, C, scale,
     np.testing.assert_allclose(wc.project_points(P, on[front])[:, 0], 0.0, atol=1e-4 * np.abs(K).max())
 
 
-@given(intrinsics(), rotations(), centres)
+@given(intrinsics(), rotations(), centers)
 def test_vanishing_points_are_limits_of_far_points(K, R, C):
     cam = wc.Camera(K, R, C, 100, 100)
     vp = cam.vanishing_points

@@ -183,7 +183,7 @@ def test_import_round_trip_matrix(scene):
 
 @pytest.mark.parametrize("orthographic", [False, True])
 def test_warpcam_camera_into_blender(scene, orthographic):
-    """A K Blender's UI never makes directly (fx ≠ fy, off-centre, portrait) goes in through blender_from_camera."""
+    """A K Blender's UI never makes directly (fx ≠ fy, off-center, portrait) goes in through blender_from_camera."""
     K = wc.K_from_params(2100.0, 1700.0, 333.0, 1111.0) if not orthographic else wc.K_from_params(90, 120, 250, 700)
     cls = wc.OrthographicCamera if orthographic else wc.Camera
     cam = cls(K, wc.R_from_euler([0.4, -0.3, 1.2], "ZYX"), [3.0, -2.0, 5.0], 720, 1280, "W")
@@ -315,9 +315,9 @@ def test_orbit_scene_uses_evaluated_depsgraph():
     """The orbit camera moves only through its parent and a Track To constraint, and zooms by keyframes."""
     scene, obj = _load_scene_builder("orbit").build(frames=40)
     records = scene_io.records_from_scene(bpy.context, [obj], range(1, 41, 3))
-    centres = np.array([r.camera.C for r in records])
-    np.testing.assert_allclose(np.linalg.norm(centres[:, :2], axis=1), 10.0, rtol=1e-6)
-    assert np.ptp(centres[:, 0]) > 10.0                                   # it really orbits
+    centers = np.array([r.camera.C for r in records])
+    np.testing.assert_allclose(np.linalg.norm(centers[:, :2], axis=1), 10.0, rtol=1e-6)
+    assert np.ptp(centers[:, 0]) > 10.0                                   # it really orbits
     for rec in records:
         scene.frame_set(rec.frame)
         np.testing.assert_allclose(rec.camera.R[2], -rec.camera.C / np.linalg.norm(rec.camera.C), atol=1e-6)
@@ -398,7 +398,7 @@ def test_panel_items_show_the_camera():
                     [1.0, -2.0, 3.5], 1280, 720)
     items = panel.panel_items(cam)
     rows = [t for k, t in items if k == "row"]
-    assert [t for k, t in items if k == "box"] == ["K", "R (world → camera)", "C (centre)", "P"]
+    assert [t for k, t in items if k == "box"] == ["K", "R (world → camera)", "C (center)", "P"]
     assert rows[:3] == panel.format_rows(cam.K) and rows[6] == panel.format_rows(cam.C)[0]
     parsed = np.array([[float(x) for x in r.split()] for r in rows[:3]])
     np.testing.assert_allclose(parsed, cam.K, rtol=1e-5)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from strategies import centres, rotations
+from strategies import centers, rotations
 
 import warpcam as wc
 from warpcam.geometry.blender import (
@@ -47,7 +47,7 @@ def cameras_without_skew(draw, orthographic=False):
     cy = draw(st.floats(-1.0, 2.0)) * H
     K = [[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]]
     cls = wc.OrthographicCamera if orthographic else wc.Camera
-    return cls(K, draw(rotations()), draw(centres), W, H, "cam")
+    return cls(K, draw(rotations()), draw(centers), W, H, "cam")
 
 
 @st.composite
@@ -55,7 +55,7 @@ def blender_params(draw):
     """Any valid Blender camera (all fits, percentages, pixel aspects, shifts, both types)."""
     rx, ry = draw(st.integers(4, 6000)), draw(st.integers(4, 6000))
     pct = draw(st.integers(max(1, math.ceil(100 * 4 / min(rx, ry))), 400))
-    mw = matrix_world_from_RC(draw(rotations()), draw(centres))
+    mw = matrix_world_from_RC(draw(rotations()), draw(centers))
     mw[:3, :3] *= draw(st.floats(0.01, 100.0))
     return BlenderCameraParams(
         lens_mm=draw(st.floats(1.0, 5000.0)),

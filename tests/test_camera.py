@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from strategies import centres, intrinsics, rotations
+from strategies import centers, intrinsics, rotations
 
 import warpcam as wc
 
 
-@given(intrinsics(), rotations(), centres)
+@given(intrinsics(), rotations(), centers)
 def test_camera_derived_quantities(K, R, C):
     cam = wc.Camera(K, R, C, 640, 480, name="c")
     np.testing.assert_allclose(cam.P, K @ R @ np.hstack([np.eye(3), -C[:, None]]), atol=1e-9 * np.abs(K).max())
@@ -47,14 +47,14 @@ def test_look_at_conventions():
 
 
 def test_pixel_convention_corner_vs_opencv():
-    """warpcam: pixel (0, 0) spans [0, 1)²; OpenCV: its centre is (0, 0). cx differs by 0.5."""
+    """warpcam: pixel (0, 0) spans [0, 1)²; OpenCV: its center is (0, 0). cx differs by 0.5."""
     K = wc.K_from_fov(90, 4, 2)
     np.testing.assert_allclose(K[:2, 2], [2.0, 1.0])
     K_cv = wc.K_from_fov(90, 4, 2, pixel_convention="opencv")
     np.testing.assert_allclose(K_cv[:2, 2], [1.5, 0.5])
     np.testing.assert_allclose(wc.K_from_K_pixel_convention(K, "corner", "opencv"), K_cv)
     np.testing.assert_allclose(wc.K_from_K_pixel_convention(K_cv, "opencv", "corner"), K)
-    # the ray through the centre of pixel (0, 0) lands on (0.5, 0.5) in warpcam and (0, 0) in OpenCV
+    # the ray through the center of pixel (0, 0) lands on (0.5, 0.5) in warpcam and (0, 0) in OpenCV
     ray = np.linalg.inv(K) @ [0.5, 0.5, 1.0]
     uv_cv = cv2.projectPoints(ray[None], np.zeros(3), np.zeros(3), K_cv, None)[0][0, 0]
     np.testing.assert_allclose(uv_cv, [0.0, 0.0], atol=1e-12)
@@ -83,7 +83,7 @@ def test_fov_round_trip(fov, W, H):
         assert cam.fov_deg[i] == pytest.approx(fov, rel=1e-9)
 
 
-def test_fov_off_centre_principal_point():
+def test_fov_off_center_principal_point():
     cam = wc.Camera(wc.K_from_params(100, 100, 20, 50), np.eye(3), np.zeros(3), 200, 100)
     expected = np.degrees(np.arctan(20 / 100) + np.arctan(180 / 100))
     assert cam.fov_deg.horizontal == pytest.approx(expected, rel=1e-12)

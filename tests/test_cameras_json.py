@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 from hypothesis import given
-from strategies import centres, intrinsics, rotations
+from strategies import centers, intrinsics, rotations
 
 import warpcam as wc
 from warpcam.geometry.blender import BlenderCameraParams, blender_from_camera, camera_from_blender
@@ -63,7 +63,7 @@ def test_round_trip_is_exact(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["cams.json"]      # no temporary left behind
 
 
-@given(intrinsics(), rotations(), centres)
+@given(intrinsics(), rotations(), centers)
 def test_round_trip_random_cameras(K, R, C):
     recs = [CameraRecord(wc.Camera(K, R, C, 1280, 720, "c"), 1)]
     assert_same_records(recs, cameras_from_dict(json.loads(json.dumps(cameras_to_dict(recs)))))

@@ -17,7 +17,7 @@ def run(*args, stdin=None):
 def test_demo_prints_wilibus_and_focal_example():
     r = run("demo", "--quick")
     assert r.returncode == 0, r.stderr
-    assert "[ 1.033333 -1.416667  0.433333]" in r.stdout  # corrected centre 31/30, −17/12, 13/30
+    assert "[ 1.033333 -1.416667  0.433333]" in r.stdout  # corrected center 31/30, −17/12, 13/30
     assert "OUTSIDE the sensor" in r.stdout and r.stdout.count("inside") == 5
 
 

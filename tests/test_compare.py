@@ -1,7 +1,7 @@
 """warpcam.compare without Blender: synthetic renders of analytic scenes, written as Blender lays them out.
 
-The reference is float64 ray casting: each pixel centre's ray meets the plane z = 0 at a known world point;
-a camera that is the rendering camera must map it back to the centre (~1e-4 px after float32 storage), and a
+The reference is float64 ray casting: each pixel center's ray meets the plane z = 0 at a known world point;
+a camera that is the rendering camera must map it back to the center (~1e-4 px after float32 storage), and a
 camera that is off by a known amount must be reported off by exactly that amount.
 """
 
@@ -24,10 +24,10 @@ from warpcam.compare import (
     inputs_document,
     label_components,
     marker_check,
-    pixel_centres,
+    pixel_centers,
     read_render_passes,
     reprojection_check,
-    sphere_image_centre,
+    sphere_image_center,
     write_error_heatmap,
     write_json,
     write_marker_overlay,
@@ -47,8 +47,8 @@ def camera(ortho=False, name="Synth"):
 
 
 def render_plane(cam, radius=6.0):
-    """Float64 ray cast of the disc |(x, y)| < radius on z = 0 through every pixel centre: position, depth."""
-    uv = pixel_centres(H, W).reshape(-1, 2)
+    """Float64 ray cast of the disc |(x, y)| < radius on z = 0 through every pixel center: position, depth."""
+    uv = pixel_centers(H, W).reshape(-1, 2)
     K, R, C = cam.K, cam.R, cam.C
     y = (uv[:, 1] - K[1, 2]) / K[1, 1]
     x = (uv[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
@@ -97,11 +97,11 @@ def test_shifted_camera_reports_its_true_error(tmp_path):
     for key in ("mean", "p99", "max"):
         assert rep.reprojection_px[key] == pytest.approx(5.0, abs=1e-3)
     assert rep.depth_rel["max"] < 1e-6
-    # centre moved 0.2 units sideways: the error varies with depth; compare with float64 projection
+    # center moved 0.2 units sideways: the error varies with depth; compare with float64 projection
     moved = wc.Camera(cam.K, cam.R, cam.C + 0.2 * cam.R[0], W, H)
     rep = reprojection_check(passes, moved)
     X = position[hit]
-    truth = np.linalg.norm(wc.project_points(moved.P, X) - pixel_centres(H, W)[hit], axis=1)
+    truth = np.linalg.norm(wc.project_points(moved.P, X) - pixel_centers(H, W)[hit], axis=1)
     np.testing.assert_allclose(rep.error_px[hit], truth, rtol=1e-4, atol=1e-3)
     assert rep.reprojection_px["max"] == pytest.approx(truth.max(), rel=1e-4)
     assert rep.worst_pixel == tuple(int(v) for v in np.argwhere(np.where(hit, rep.error_px, -1) ==
@@ -175,7 +175,7 @@ def test_hostile_files(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.exr", "e.exr", "junk.exr", "p.exr", "r.exr", "two.exr"]
 
 
-def disc_image(centres, radius, value=5.0, supersample=16):
+def disc_image(centers, radius, value=5.0, supersample=16):
     """Anti-aliased discs: each pixel is the mean over a supersample × supersample grid of sub-pixel points."""
     s = (np.arange(supersample) + 0.5) / supersample
     img = np.zeros((H, W))
@@ -184,19 +184,19 @@ def disc_image(centres, radius, value=5.0, supersample=16):
         for dx in s:
             u, v = i + dx, j + dy
             inside = np.zeros((H, W), bool)
-            for c in centres:
+            for c in centers:
                 inside |= (u - c[0]) ** 2 + (v - c[1]) ** 2 < radius**2
             img += inside
     return value * img / supersample**2
 
 
 def test_detect_blobs_subpixel_centroids():
-    centres = np.array([[10.3, 12.7], [40.55, 30.1], [55.9, 8.45]])
-    blobs = detect_blobs(disc_image(centres, 2.5), threshold=0.5)
+    centers = np.array([[10.3, 12.7], [40.55, 30.1], [55.9, 8.45]])
+    blobs = detect_blobs(disc_image(centers, 2.5), threshold=0.5)
     order = np.argsort(blobs.centroids[:, 0])
-    np.testing.assert_allclose(blobs.centroids[order], centres, atol=0.01)
+    np.testing.assert_allclose(blobs.centroids[order], centers, atol=0.01)
     np.testing.assert_allclose(blobs.flux[order], 5.0 * np.pi * 2.5**2, rtol=0.01)
-    no_rim = detect_blobs(disc_image(centres, 2.5), threshold=2.5, grow_px=0)   # threshold cuts the rim
+    no_rim = detect_blobs(disc_image(centers, 2.5), threshold=2.5, grow_px=0)   # threshold cuts the rim
     assert no_rim.flux.sum() < blobs.flux.sum()
     with pytest.raises(ValueError, match="threshold must be positive"):
         detect_blobs(np.zeros((4, 4)), 0.0)
@@ -214,28 +214,28 @@ def test_label_components_matches_scipy(mask):
     assert len(pairs) == n                                               # a bijection between the labellings
 
 
-def test_sphere_image_centre_against_tangency_circle():
+def test_sphere_image_center_against_tangency_circle():
     cam = camera()
     c, r = np.array([1.5, -2.0, 1.0]), 0.8
     # the silhouette is the image of the circle where the tangent cone from C touches the sphere
     d = cam.C - c
     L = np.linalg.norm(d)
-    centre3 = c + (r**2 / L**2) * d
+    center3 = c + (r**2 / L**2) * d
     rho = r * np.sqrt(1 - r**2 / L**2)
     e1 = np.cross(d, [0, 0, 1.0])
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(d / L, e1)
     t = np.linspace(0, 2 * np.pi, 20001)[:-1]
-    rim = wc.project_points(cam.P, centre3 + rho * (np.outer(np.cos(t), e1) + np.outer(np.sin(t), e2)))
+    rim = wc.project_points(cam.P, center3 + rho * (np.outer(np.cos(t), e1) + np.outer(np.sin(t), e2)))
     x, y = rim[:, 0], rim[:, 1]
     cross = x * np.roll(y, -1) - np.roll(x, -1) * y                       # shoelace centroid of the ellipse
     area = cross.sum() / 2
     centroid = np.array([((x + np.roll(x, -1)) * cross).sum(), ((y + np.roll(y, -1)) * cross).sum()]) / (6 * area)
-    got = sphere_image_centre(cam, [c], [r])[0]
+    got = sphere_image_center(cam, [c], [r])[0]
     np.testing.assert_allclose(got, centroid, atol=1e-6)
-    assert np.linalg.norm(got - wc.project_points(cam.P, [c])[0]) > 0.05   # not the image of the centre
+    assert np.linalg.norm(got - wc.project_points(cam.P, [c])[0]) > 0.05   # not the image of the center
     ortho = camera(ortho=True)
-    np.testing.assert_allclose(sphere_image_centre(ortho, [c], [r])[0], wc.project_points(ortho.P, [c])[0])
+    np.testing.assert_allclose(sphere_image_center(ortho, [c], [r])[0], wc.project_points(ortho.P, [c])[0])
 
 
 def test_marker_check_matches_and_counts(tmp_path):

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
-from strategies import centres, intrinsics, rotations, scales
+from strategies import centers, intrinsics, rotations, scales
 
 import warpcam as wc
 
@@ -13,7 +13,7 @@ def _rel(a, b):
     return np.abs(a - b).max() / max(np.abs(b).max(), 1.0)
 
 
-@given(intrinsics(), rotations(), centres, scales)
+@given(intrinsics(), rotations(), centers, scales)
 def test_KRC_round_trip_at_any_scale(K, R, C, scale):
     P = wc.P_from_KRC(K, R, C) * scale
     K2, R2, C2 = wc.KRC_from_P(P)
@@ -23,7 +23,7 @@ def test_KRC_round_trip_at_any_scale(K, R, C, scale):
     assert np.linalg.det(R2) > 0 and K2[2, 2] == 1.0 and np.all(np.diag(K2) > 0)
 
 
-@given(intrinsics(), rotations(), centres, scales)
+@given(intrinsics(), rotations(), centers, scales)
 def test_center_is_right_null_space(K, R, C, scale):
     P = wc.P_from_KRC(K, R, C) * scale
     c = wc.center_from_P(P)
@@ -63,7 +63,7 @@ def test_rq3_of_negative_determinant_matrix(K, R, scale):
     np.testing.assert_allclose(Rr @ Rr.T, np.eye(3), atol=1e-9)
 
 
-@given(intrinsics(), rotations(), centres, scales)
+@given(intrinsics(), rotations(), centers, scales)
 def test_opencv_decompose_projection_matrix_agrees(K, R, C, scale):
     P = wc.P_from_KRC(K, R, C) * scale
     # OpenCV asserts |residual| < FLT_EPSILON in absolute terms: hand it P at unit-norm last row

@@ -98,7 +98,7 @@ def test_orthographic_camera(device):
     _check_against_reference(np.asarray(r.uv)[0], np.asarray(r.depth)[0], np.asarray(r.culled)[0], Xh, cam, 0.1)
     # the affine P itself is consistent with the reference
     np.testing.assert_allclose(wc.project_points(cam.P, X), reference(X, cam)[0], atol=1e-9)
-    assert abs(abs(wc.center_from_P(cam.P)[:3] @ R[2]) - 1.0) < 1e-12  # the centre at infinity: ±direction
+    assert abs(abs(wc.center_from_P(cam.P)[:3] @ R[2]) - 1.0) < 1e-12  # the center at infinity: ±direction
 
 
 def test_affine_P_stack_is_refused_with_pointer():

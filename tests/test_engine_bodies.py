@@ -8,7 +8,7 @@ import warpcam as wc
 
 
 def blocked_by_closest_approach(body, C, Xh, band=1e-9):
-    """Independent test: the segment (or ray) is blocked when its closest approach to the body centre, in the
+    """Independent test: the segment (or ray) is blocked when its closest approach to the body center, in the
     body's unit-sphere frame, lies inside the unit sphere before the end point. Returns (blocked, ambiguous)."""
     S = body.R_body / body.radii[:, None]
     c = S @ (C - body.center)
@@ -97,7 +97,7 @@ def test_star_tracker_in_orbit_sees_stars_not_behind_earth(device):
 
 
 def test_lunar_distance_precision(device):
-    """A camera 100 km above the Moon, in Earth-centred coordinates (|X| ≈ 3.8e8 m)."""
+    """A camera 100 km above the Moon, in Earth-centered coordinates (|X| ≈ 3.8e8 m)."""
     rng = np.random.default_rng(13)
     moon_c = np.array([3.844e8, 1.2e7, -3.1e7])
     moon = wc.Ellipsoid.sphere(moon_c, 1737.4e3)

@@ -1,5 +1,5 @@
 """BOP scene_camera.json against the BOP format's own definition (``bop_datasets_format.md``):
-``s · p_i = K [R_w2c | t_w2c] p_w`` with t in millimetres and OpenCV's integer pixel centres."""
+``s · p_i = K [R_w2c | t_w2c] p_w`` with t in millimetres and OpenCV's integer pixel centers."""
 
 import json
 
@@ -35,7 +35,7 @@ def test_bop_formula_in_millimetres(tmp_path):
     assert worst < TOL_PX
 
 
-def test_blenderproc_style_centred_K(tmp_path):
+def test_blenderproc_style_centered_K(tmp_path):
     """BlenderProc writes cx = (W − 1)/2 for an unshifted camera: that is warpcam's W/2."""
     doc = {"0": {"cam_K": [600.0, 0.0, 319.5, 0.0, 600.0, 239.5, 0.0, 0.0, 1.0],
                  "cam_R_w2c": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], "cam_t_w2c": [0.0, 0.0, 500.0],

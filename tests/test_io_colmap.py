@@ -90,7 +90,7 @@ def test_model_written_by_pycolmap_reads_back(tmp_path, binary):
 
 
 def test_pixel_convention_is_colmaps(tmp_path):
-    """COLMAP's centred principal point is (W/2, H/2) (its FAQ): a point on the axis lands on (cx, cy) exactly."""
+    """COLMAP's centered principal point is (W/2, H/2) (its FAQ): a point on the axis lands on (cx, cy) exactly."""
     cam = wc.Camera(wc.K_from_params(1000.0, 1000.0, 320.0, 240.0), np.eye(3), [0, 0, 0], 640, 480, "c.png")
     write_colmap(tmp_path, [cam])
     rec = pycolmap.Reconstruction(str(tmp_path))

@@ -1,4 +1,4 @@
-"""transforms.json against nerfstudio's own camera model: its rays through pixel centres land where P puts them.
+"""transforms.json against nerfstudio's own camera model: its rays through pixel centers land where P puts them.
 
 ``nerfstudio_rays`` is a float64 NumPy port of nerfstudio's ray generation for its PERSPECTIVE camera
 without distortion (``nerfstudio/cameras/cameras.py``: ``Cameras.get_image_coords(pixel_offset=0.5)``
@@ -49,7 +49,7 @@ def check_against_nerfstudio(path, cams, rng):
     return worst
 
 
-def test_nerfstudio_rays_hit_the_pixel_centres(tmp_path):
+def test_nerfstudio_rays_hit_the_pixel_centers(tmp_path):
     rng = np.random.default_rng(5)
     cams = [random_camera(rng, f"c{i}", width=800, height=600) for i in range(6)]
     path = write_nerf(tmp_path / "transforms.json", cams)
@@ -103,7 +103,7 @@ def test_reads_nerfstudios_colmap_conversion(tmp_path):
 
 
 def test_original_nerf_camera_angle_x(tmp_path):
-    """The NeRF synthetic files give only camera_angle_x: fl = w / (2 tan(angle / 2)), centred, square pixels."""
+    """The NeRF synthetic files give only camera_angle_x: fl = w / (2 tan(angle / 2)), centered, square pixels."""
     T = np.eye(4).tolist()
     doc = {"camera_angle_x": 0.6911112070083618, "w": 800, "h": 800, "frames": [{"file_path": "./r_0",
                                                                                    "transform_matrix": T}]}

@@ -1,5 +1,5 @@
 """OpenCV calibration files against OpenCV itself: cv2.FileStorage reads ours, we read its, and
-cv2.projectPoints with the parameters read agrees with P (after OpenCV's −0.5 px pixel-centre shift)."""
+cv2.projectPoints with the parameters read agrees with P (after OpenCV's −0.5 px pixel-center shift)."""
 
 import json
 
@@ -28,7 +28,7 @@ def cv2_project(path, X):
     finally:
         fs.release()
     uv, _ = cv2.projectPoints(X, cv2.Rodrigues(R)[0], t, K, dist)
-    return uv[:, 0] + 0.5, size                                          # OpenCV pixel centres → warpcam's
+    return uv[:, 0] + 0.5, size                                          # OpenCV pixel centers → warpcam's
 
 
 @pytest.mark.parametrize("suffix", [".yml", ".yaml", ".json"])
@@ -92,7 +92,7 @@ def test_reads_files_written_by_filestorage(tmp_path, suffix, pose_kind):
 
 
 def test_pixel_convention_shift():
-    """A centred OpenCV principal point ((W − 1)/2, (H − 1)/2) is warpcam's (W/2, H/2)."""
+    """A centered OpenCV principal point ((W − 1)/2, (H − 1)/2) is warpcam's (W/2, H/2)."""
     from warpcam.io.opencv_calib import calibration_from_record
 
     cam = wc.Camera(wc.K_from_params(800.0, 800.0, 320.0, 240.0), np.eye(3), [0, 0, 0], 640, 480)

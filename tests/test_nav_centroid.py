@@ -61,7 +61,7 @@ def test_bias_and_scatter_at_cramer_rao_bound_and_against_sep(flux):
         ours.append(e)
         crb_n.append(e / crb)
         rep.append(np.column_stack([s.sigma_x_px, s.sigma_y_px]) / crb)
-        # sep: its own background and detection, then windowed positions (sep's pixel centres are integers)
+        # sep: its own background and detection, then windowed positions (sep's pixel centers are integers)
         data = img.astype(np.float64)
         b = sep.Background(data)
         objs = sep.extract(data - b, 5.0, err=b.globalrms)
@@ -76,7 +76,7 @@ def test_bias_and_scatter_at_cramer_rao_bound_and_against_sep(flux):
     assert np.sqrt(np.mean(ours**2)) <= np.sqrt(np.mean(sep_err**2))
 
 
-def test_saturated_and_edge_stars_are_flagged_and_still_centred():
+def test_saturated_and_edge_stars_are_flagged_and_still_centered():
     uv = np.array([[100.3, 100.7], [1.2, 60.4], [200.6, 254.9]])
     sig = splat_gaussians(uv, np.array([2e5, 2e4, 2e4]), 256, 256, sigma_px=1.2, device="cpu")
     img, _ = apply_sensor(sig + np.float32(BKG_E), Sensor(read_noise_e=READ_E, full_well_e=2e4), exposure_s=1.0,
@@ -119,8 +119,8 @@ def test_background_on_a_gradient():
     truth = 40.0 + 0.1 * xx + 0.05 * yy
     img, _ = apply_sensor(truth.astype(np.float32), Sensor(read_noise_e=3.0), exposure_s=1.0, seed=2, device="cpu")
     b = estimate_background(img, tile=32)
-    centres = (np.arange(8) + 0.5) * 32 - 0.5  # tile centres in pixel indices
-    ref = 40.0 + 0.1 * centres[None, :] + 0.05 * centres[:, None]
+    centers = (np.arange(8) + 0.5) * 32 - 0.5  # tile centers in pixel indices
+    ref = 40.0 + 0.1 * centers[None, :] + 0.05 * centers[:, None]
     sd_ref = np.sqrt(ref + 9.0 + (0.1 * 32) ** 2 / 12 + (0.05 * 32) ** 2 / 12)  # noise + the in-tile ramp
     np.testing.assert_allclose(b.mean, ref, atol=4 * sd_ref.max() / 32)  # 4σ of a 1024-pixel mean
     assert abs(np.mean(b.mean - ref)) < 0.2

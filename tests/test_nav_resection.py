@@ -71,7 +71,7 @@ def test_pose_without_noise(seed, n):
 
 
 def test_pose_under_noise_matches_cv2_solvepnp():
-    """1 px noise, 12 points, 200 cameras: our centre error is as small as OpenCV's iterative PnP (same ML cost)."""
+    """1 px noise, 12 points, 200 cameras: our center error is as small as OpenCV's iterative PnP (same ML cost)."""
     rng = np.random.default_rng(7)
     ours, cv, covs = [], [], []
     for _ in range(200):
@@ -88,7 +88,7 @@ def test_pose_under_noise_matches_cv2_solvepnp():
     ours, cv = np.array(ours), np.array(cv)
     assert np.median(ours) <= 1.02 * np.median(cv)
     assert np.mean(ours <= cv * 1.001) > 0.5
-    # Centre errors consistent with the covariance: mean Mahalanobis² ≈ 3 (χ²₃).
+    # Center errors consistent with the covariance: mean Mahalanobis² ≈ 3 (χ²₃).
     assert 2.6 < np.mean(covs) < 3.6
 
 

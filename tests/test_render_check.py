@@ -1,7 +1,7 @@
 """warpcam's camera model against Cycles itself: every pixel's world position (Position pass) through K[R|t].
 
-Cycles shoots one ray per pixel (1 sample, 0.01 px box filter) through the pixel centre ±0.005 px, so a
-camera that *is* Blender's maps every Position back to its pixel centre to < 0.01 px and reproduces the
+Cycles shoots one ray per pixel (1 sample, 0.01 px box filter) through the pixel center ±0.005 px, so a
+camera that *is* Blender's maps every Position back to its pixel center to < 0.01 px and reproduces the
 Depth pass to < 1e-5 (measured: ~8e-4 px, a fixed sub-pixel offset of the single sample, and ~4e-7).
 Renders are 160 × 120 px or smaller: ~0.05 s each on two CPU cores.
 """
@@ -95,7 +95,7 @@ def _render(scene, obj, tmp_path):
 
 
 def test_blender_nerf_recipe_reports_its_true_error(tmp_path):
-    """A K with the principal point at the image centre (BlenderNeRF ignores lens shift) is off by shift × W."""
+    """A K with the principal point at the image center (BlenderNeRF ignores lens shift) is off by shift × W."""
     scene, obj = SCENE.build(markers=False)
     configure(scene, obj, "HORIZONTAL", (160, 120), (0.1, -0.07), (1.0, 1.0), 100, "PERSP")
     cam = scene_io.camera_from_bpy(scene, obj)
@@ -146,7 +146,7 @@ def test_wilibus_camera_into_blender(tmp_path):
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_random_P_into_blender(seed, tmp_path):
-    """A random finite P (fx ≠ fy, off-centre principal point, any scale and sign) → Blender → render."""
+    """A random finite P (fx ≠ fy, off-center principal point, any scale and sign) → Blender → render."""
     rng = np.random.default_rng(seed)
     fx = rng.uniform(80, 200)
     K = wc.K_from_params(fx, fx * rng.uniform(0.8, 1.25), rng.uniform(60, 100), rng.uniform(40, 80))
@@ -165,9 +165,9 @@ def test_random_P_into_blender(seed, tmp_path):
 def test_marker_scene_centroids(tmp_path):
     """Emissive spheres (radius 0.3 at 13–20 units: 2–3 px): blob centroids vs the analytic images.
 
-    The centroid estimates the centre of the sphere's image ellipse, which perspective moves by up to
-    0.03 px from the image of the sphere's centre (computed, ``ellipse_offset_px``). Measured with 64
-    samples and a 1 px box filter: centroid − ellipse centre ≤ 0.009 px (sampling noise on the rim pixels),
+    The centroid estimates the center of the sphere's image ellipse, which perspective moves by up to
+    0.03 px from the image of the sphere's center (computed, ``ellipse_offset_px``). Measured with 64
+    samples and a 1 px box filter: centroid − ellipse center ≤ 0.009 px (sampling noise on the rim pixels),
     centroid − P X ≤ 0.036 px (mostly that offset). The bounds leave ~2× margin.
     """
     _, obj = SCENE.build(markers=True)

@@ -79,7 +79,7 @@ def test_star_dome_hipparcos_directions_and_orion_in_view():
     found = markers(scene)
     assert set(found) == set(expected) and len(found) == 89             # Hp < 2.5
     radius = found["Star.HIP26311"][MARKER]
-    assert radius == pytest.approx(2.5 * 1000.0 / (50.0 / 36.0 * 1920))  # 2.5 px at the image centre
+    assert radius == pytest.approx(2.5 * 1000.0 / (50.0 / 36.0 * 1920))  # 2.5 px at the image center
     worst = 0.0
     for name, obj in found.items():
         loc = np.array(obj.matrix_world.translation)
@@ -139,8 +139,8 @@ def test_terrain_mesh_is_the_heightmap():
     towards_sun = -np.array(sun.matrix_world.to_3x3() @ Vector((0.0, 0.0, -1.0)))
     assert math.degrees(math.asin(towards_sun[2])) == pytest.approx(8.0, abs=1e-4)
     assert math.degrees(math.atan2(towards_sun[1], towards_sun[0])) % 360 == pytest.approx(200.0, abs=1e-4)
-    centre = world_to_camera_view(scene, cam, Vector((0.0, 0.0, float(h[size // 2, size // 2]) * spacing)))
-    assert 0 < centre.x < 1 and 0 < centre.y < 1 and centre.z > 0
+    center = world_to_camera_view(scene, cam, Vector((0.0, 0.0, float(h[size // 2, size // 2]) * spacing)))
+    assert 0 < center.x < 1 and 0 < center.y < 1 and center.z > 0
     assert cam.location.z > h.max() * spacing and cam.location.y < grid[0]    # above the −y edge
 
 

@@ -11,12 +11,12 @@ WILIBUS_R = np.array([[2, -1, 2], [2, 2, -1], [-1, 2, 2]]) / 3
 WILIBUS_C = np.array([31 / 30, -17 / 12, 13 / 30])
 
 
-def test_wilibus_decomposition_matches_eq_26_and_corrected_centre():
+def test_wilibus_decomposition_matches_eq_26_and_corrected_center():
     K, R, C = wc.KRC_from_P(WILIBUS_P)
     np.testing.assert_allclose(K, WILIBUS_K, atol=1e-12)
     np.testing.assert_allclose(R, WILIBUS_R, atol=1e-12)
     np.testing.assert_allclose(C, WILIBUS_C, atol=1e-12)
-    # the printed centre (−1/3, −10/3, 5/3) is not in P's null space; the corrected one is
+    # the printed center (−1/3, −10/3, 5/3) is not in P's null space; the corrected one is
     assert np.abs(WILIBUS_P @ np.append(WILIBUS_C, 1)).max() < 1e-12
     assert np.abs(WILIBUS_P @ np.array([-1 / 3, -10 / 3, 5 / 3, 1])).max() > 1
     np.testing.assert_allclose(np.linalg.det(WILIBUS_P[:, :3]), 20.0, rtol=1e-12)
@@ -69,7 +69,7 @@ def test_appendix_c_product_order_is_qz_qy_qx():
     [(4.0, [[200, 200], [-200, 200], [0, 500]]), (2.0, [[100, 100], [-100, 100], [0, 250]])],
 )
 def test_focal_length_example_eq_13_to_18(f, expected):
-    K = wc.K_from_focal_length(f, 400.0)  # centred pixel coordinates, as the paper uses
+    K = wc.K_from_focal_length(f, 400.0)  # centered pixel coordinates, as the paper uses
     P = wc.P_from_KRC(K, np.eye(3), [0, 0, -3])
     np.testing.assert_allclose(P, [[400 * f, 0, 0, 0], [0, 400 * f, 0, 0], [0, 0, 1, 3]])
     W = np.array([[1, 1, 5], [-1, 1, 5], [0, 2.5, 5]])

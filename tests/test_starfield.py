@@ -187,7 +187,7 @@ def test_render_synthetic_field_truth(device):
     assert sf.flux_e[far].sum() * (1 - 1e-5) <= total <= sf.flux_e.sum() * 1.01 + 1e-3 * total
 
 
-def test_render_hipparcos_sirius_at_the_centre():
+def test_render_hipparcos_sirius_at_the_center():
     hip = load_hipparcos()
     (i,) = np.flatnonzero(hip.ids == 32349)
     d = hip.directions(2024.0)[i, :3]

@@ -1,9 +1,9 @@
-"""Dense render check: every rendered pixel's world point, pushed through the camera, lands on its centre.
+"""Dense render check: every rendered pixel's world point, pushed through the camera, lands on its center.
 
 A Cycles render with one sample and a 0.01 px box filter shoots one ray per pixel, through (within
-±0.005 px of) the pixel centre ``(i + 0.5, j + 0.5)``. Its Position pass is the world point X that ray hit
+±0.005 px of) the pixel center ``(i + 0.5, j + 0.5)``. Its Position pass is the world point X that ray hit
 and its Depth pass that point's planar depth. A camera model that is Blender's camera maps X back onto the
-pixel centre and reproduces the depth:
+pixel center and reproduces the depth:
 
 .. math::
 
@@ -49,7 +49,7 @@ class ReprojectionReport:
     coverage : float
         Fraction of pixels that see geometry.
     reprojection_px : dict
-        ``mean``, ``p99``, ``max`` of the pixel-centre error over the covered pixels, in pixels.
+        ``mean``, ``p99``, ``max`` of the pixel-center error over the covered pixels, in pixels.
     depth_rel : dict
         ``mean``, ``p99``, ``max`` of the relative planar-depth error.
     worst_pixel : (int, int)
@@ -95,7 +95,7 @@ class ReprojectionReport:
                 "backend": self.backend}
 
 
-def pixel_centres(height: int, width: int) -> np.ndarray:
+def pixel_centers(height: int, width: int) -> np.ndarray:
     """(H, W, 2) float64 ``(i + 0.5, j + 0.5)`` of every pixel (column i, row j), warpcam's convention."""
     j, i = np.mgrid[0:height, 0:width]
     return np.stack([i + 0.5, j + 0.5], axis=-1).astype(np.float64)
@@ -137,7 +137,7 @@ def _project_warp(X: np.ndarray, camera: Camera | OrthographicCamera, device: st
 def reprojection_check(passes: RenderPasses, camera: Camera | OrthographicCamera, *, device: str = "cpu",
                        tol_px: float = TOL_PX, tol_depth_rel: float = TOL_DEPTH_REL,
                        backend: str = "auto") -> ReprojectionReport:
-    """Project every covered pixel's world position and compare with its centre.
+    """Project every covered pixel's world position and compare with its center.
 
     Parameters
     ----------
@@ -175,7 +175,7 @@ def reprojection_check(passes: RenderPasses, camera: Camera | OrthographicCamera
         raise ValueError(f"no pixel of the {W}×{H} render sees geometry (all depth ≥ 1e9): nothing to check")
     X = passes.position[mask].astype(np.float64)
     uv, z, bad = _project_numpy(X, camera) if backend == "numpy" else _project_warp(X, camera, device)
-    err = np.linalg.norm(uv - pixel_centres(H, W)[mask], axis=1)
+    err = np.linalg.norm(uv - pixel_centers(H, W)[mask], axis=1)
     d = passes.depth[mask].astype(np.float64)
     rel = np.abs(z - d) / np.abs(d)
     error_px = np.full((H, W), np.nan)

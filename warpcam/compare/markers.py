@@ -2,16 +2,16 @@
 
 Blobs are the 8-connected components of ``intensity > threshold``, grown by ``grow_px`` pixels so the
 anti-aliased rim (partly covered pixels, dimmer than the threshold) is weighed too; each blob's centroid is
-intensity-weighted, in warpcam pixels (pixel (i, j) has its centre at (i + 0.5, j + 0.5)):
+intensity-weighted, in warpcam pixels (pixel (i, j) has its center at (i + 0.5, j + 0.5)):
 
 .. math:: \\bar u = \\frac{\\sum I_{ij} (i + \\tfrac12)}{\\sum I_{ij}}, \\quad
           \\bar v = \\frac{\\sum I_{ij} (j + \\tfrac12)}{\\sum I_{ij}}
 
 A uniformly emitting sphere images as a uniformly bright ellipse, so the centroid estimates the ellipse's
-centre. Under perspective that centre is *not* the image of the sphere's centre: it lies slightly further
+center. Under perspective that center is *not* the image of the sphere's center: it lies slightly further
 from the principal point. It is the pole of the line at infinity of the sphere's image conic,
 ``x = C* (0, 0, 1)ᵀ`` with the dual conic ``C* = P Q* Pᵀ`` and the sphere's dual quadric
-``Q* = [[c cᵀ − r² I, c], [cᵀ, 1]]`` (Hartley & Zisserman §8.3). :func:`sphere_image_centre` computes it, so
+``Q* = [[c cᵀ − r² I, c], [cᵀ, 1]]`` (Hartley & Zisserman §8.3). :func:`sphere_image_center` computes it, so
 the report separates that (known, geometric) offset from the centroid's own error.
 """
 
@@ -144,22 +144,22 @@ def detect_blobs(intensity, threshold: float, grow_px: int = 1) -> Blobs:
     return Blobs(centroids, flux, counts)
 
 
-def sphere_image_centre(camera: Camera | OrthographicCamera, centres, radii) -> np.ndarray:
-    """(K, 2) centres of the ellipses that spheres image to (see the module docstring).
+def sphere_image_center(camera: Camera | OrthographicCamera, centers, radii) -> np.ndarray:
+    """(K, 2) centers of the ellipses that spheres image to (see the module docstring).
 
     Parameters
     ----------
     camera : Camera or OrthographicCamera
-    centres : (K, 3) array_like
-        Sphere centres, world units.
+    centers : (K, 3) array_like
+        Sphere centers, world units.
     radii : (K,) array_like
-        Sphere radii, world units, > 0. For an orthographic camera the result is the centre's projection.
+        Sphere radii, world units, > 0. For an orthographic camera the result is the center's projection.
 
     Returns
     -------
     (K, 2) float64 ndarray, pixels.
     """
-    c = as_float_array("centres", centres, (None, 3))
+    c = as_float_array("centers", centers, (None, 3))
     r = as_float_array("radii", radii, (c.shape[0],))
     if np.any(r <= 0):
         raise ValueError(f"radii must be positive, got {r[r <= 0]}")
@@ -184,15 +184,15 @@ class MarkerReport:
     index : (K,) int64 ndarray
         Indices into the markers given that image inside the frame (in front of the camera).
     expected_px : (K, 2) float64 ndarray
-        Analytic images of the marker centres ``P (X, 1)``.
+        Analytic images of the marker centers ``P (X, 1)``.
     detected_px : (K, 2) float64 ndarray
         Matched blob centroids, NaN where no blob lay within ``max_match_px``.
     error_px : (K,) float64 ndarray
         ``|detected − expected|``, NaN where unmatched.
     ellipse_offset_px : (K,) float64 ndarray or None
-        ``|ellipse centre − expected|``: the perspective offset of a sphere's image (needs radii).
+        ``|ellipse center − expected|``: the perspective offset of a sphere's image (needs radii).
     error_ellipse_px : (K,) float64 ndarray or None
-        ``|detected − ellipse centre|``: the centroid's own error.
+        ``|detected − ellipse center|``: the centroid's own error.
     n_blobs : int
         Blobs detected.
     """
@@ -234,9 +234,9 @@ class MarkerReport:
                                                      strict=True)]}
 
 
-def marker_check(image, camera: Camera | OrthographicCamera, centres, radii=None, *, threshold: float = 0.5,
+def marker_check(image, camera: Camera | OrthographicCamera, centers, radii=None, *, threshold: float = 0.5,
                  grow_px: int = 1, max_match_px: float = 3.0) -> MarkerReport:
-    """Match blob centroids of a render to the analytic images of marker centres.
+    """Match blob centroids of a render to the analytic images of marker centers.
 
     Parameters
     ----------
@@ -244,10 +244,10 @@ def marker_check(image, camera: Camera | OrthographicCamera, centres, radii=None
         The render (Combined pass, linear); RGB is averaged.
     camera : Camera or OrthographicCamera
         Its size must be the image's.
-    centres : (K, 3) array_like
-        Marker (sphere) centres, world units.
+    centers : (K, 3) array_like
+        Marker (sphere) centers, world units.
     radii : (K,) array_like, optional
-        Sphere radii: adds the ellipse-centre comparison.
+        Sphere radii: adds the ellipse-center comparison.
     threshold, grow_px
         See :func:`detect_blobs`.
     max_match_px : float
@@ -261,13 +261,13 @@ def marker_check(image, camera: Camera | OrthographicCamera, centres, radii=None
     H, W = intensity.shape
     if (camera.width, camera.height) != (W, H):
         raise ValueError(f"camera is {camera.width}×{camera.height} px but the image is {W}×{H} px")
-    c = as_float_array("centres", centres, (None, 3))
+    c = as_float_array("centers", centers, (None, 3))
     expected = project_points(camera.P, c)
     in_front = (c - camera.C) @ camera.R[2] > 0
     inside = in_front & np.all(np.isfinite(expected), axis=1) & np.all((expected >= 0) & (expected <= [W, H]), axis=1)
     index = np.flatnonzero(inside)
     expected = expected[index]
-    ellipse = None if radii is None else sphere_image_centre(camera, c[index], np.asarray(radii, float)[index])
+    ellipse = None if radii is None else sphere_image_center(camera, c[index], np.asarray(radii, float)[index])
     blobs = detect_blobs(intensity, threshold, grow_px)
     detected = np.full((len(index), 2), np.nan)
     if len(index) and len(blobs.centroids):

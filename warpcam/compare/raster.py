@@ -49,7 +49,7 @@ def heatmap_rgb(error_px, vmax: float | None = None) -> np.ndarray:
 
 
 def _stamp(img: np.ndarray, mask: np.ndarray, u: float, v: float, s: int, colour) -> None:
-    """Draw boolean ``mask`` (odd-sized, centred) at image position (u, v) (pixels, scaled by s)."""
+    """Draw boolean ``mask`` (odd-sized, centered) at image position (u, v) (pixels, scaled by s)."""
     r = mask.shape[0] // 2
     cu, cv = int(np.floor(u * s)), int(np.floor(v * s))
     H, W = img.shape[:2]

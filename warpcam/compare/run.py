@@ -5,7 +5,7 @@ The Blender side (``blender_addon/render_check.py``) renders and writes, into on
     inputs.json    {"format": "warpcam.render_check/1", "blender_version": str, "blend": str | null,
                     "camera": <a warpcam.cameras/1 document with one camera>,
                     "dense_exr": "dense.exr",
-                    "markers": null | {"exr": "markers.exr", "names": [str], "centres": [[x, y, z]], "radii": [r]},
+                    "markers": null | {"exr": "markers.exr", "names": [str], "centers": [[x, y, z]], "radii": [r]},
                     "render_seconds": {"dense": s, "markers": s | null}}
     dense.exr      1 sample, box filter 0.01 px: Position, Depth, Combined
     markers.exr    (scenes with markers) many samples, box filter 1 px: Combined
@@ -61,7 +61,9 @@ def read_inputs(directory) -> tuple[dict, CameraRecord]:
         raise ValueError(f"{path}: camera must hold exactly one camera, got {len(records)}")
     markers = doc["markers"]
     if markers is not None:
-        missing = [k for k in ("exr", "centres", "radii") if k not in markers]
+        if "centres" in markers and "centers" not in markers:  # the key's spelling before warpcam 0.1's rename
+            markers["centers"] = markers.pop("centres")
+        missing = [k for k in ("exr", "centers", "radii") if k not in markers]
         if missing:
             raise ValueError(f"{path}: markers is missing keys {missing}")
     return doc, records[0]
@@ -121,7 +123,7 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
         threshold = marker_threshold
         if threshold is None:
             threshold = 0.25 * float(intensity_from_rgba(combined).max()) or 1.0
-        markers = marker_check(combined, cam, m["centres"], m["radii"], threshold=threshold)
+        markers = marker_check(combined, cam, m["centers"], m["radii"], threshold=threshold)
         if pictures:
             write_marker_overlay(out_dir / MARKERS_NAME, combined, markers.expected_px, markers.detected_px,
                                  title=f"{cam.name or 'camera'}: analytic P X (+) and blob centroids (o)")

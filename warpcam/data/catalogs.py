@@ -516,7 +516,7 @@ def synthetic_catalog(
     seed : int
         NumPy ``default_rng`` seed.
     center_radec_deg : (2,) optional
-        Centre (RA, Dec) of a cap of angular radius ``radius_deg`` to fill uniformly (default: whole sky).
+        Center (RA, Dec) of a cap of angular radius ``radius_deg`` to fill uniformly (default: whole sky).
     radius_deg : float
         Cap radius in (0, 180].
     """

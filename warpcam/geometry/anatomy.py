@@ -59,7 +59,7 @@ def principal_plane_from_P(P) -> np.ndarray:
 def axis_planes_from_P(P) -> np.ndarray:
     """Axis planes ``P¹, P²`` (P's first two rows), (2, 4): points imaged on the lines x = 0 and y = 0.
 
-    Each is scaled to a unit normal; both pass through the camera centre.
+    Each is scaled to a unit normal; both pass through the camera center.
     """
     P = as_P("P", P)
     return P[:2] / np.linalg.norm(P[:2, :3], axis=1, keepdims=True)

@@ -130,7 +130,7 @@ def radec_roll_from_R(R) -> tuple[float, float, float]:
 
 def star_tracker_camera(fov_deg, width, height, pixel_pitch_um, ra_deg, dec_deg, roll_deg, *,
                         axis: str = "horizontal", name: str | None = None) -> Camera:
-    """A centred pinhole star camera at the origin (C = 0) pointing at (RA, Dec) with a roll.
+    """A centered pinhole star camera at the origin (C = 0) pointing at (RA, Dec) with a roll.
 
     The focal length follows from the field of view, ``f_px = (W/2) / tan(fov/2)`` for ``axis="horizontal"``
     (``"vertical"``, ``"diagonal"`` as in :func:`K_from_fov`), and the physical focal length from the pitch,

@@ -184,7 +184,7 @@ def resolved_sensor_fit(params: BlenderCameraParams) -> str:
 
 
 def K_from_blender(params: BlenderCameraParams) -> np.ndarray:
-    """(3, 3) float64 K of a Blender camera, warpcam pixel convention (top-left corner, centres at +0.5).
+    """(3, 3) float64 K of a Blender camera, warpcam pixel convention (top-left corner, centers at +0.5).
 
     For ``'PERSP'`` fx, fy are in pixels; for ``'ORTHO'`` in pixels per world unit (the K of
     :class:`~warpcam.geometry.camera.OrthographicCamera`). See the module docstring for the formulas.
@@ -205,7 +205,7 @@ def K_from_blender(params: BlenderCameraParams) -> np.ndarray:
 
 
 def RC_from_matrix_world(matrix_world, atol: float = 1e-5) -> tuple[np.ndarray, np.ndarray]:
-    """World → camera rotation R and centre C of a Blender camera object.
+    """World → camera rotation R and center C of a Blender camera object.
 
     .. math:: R = \\mathrm{diag}(1, -1, -1)\\, \\mathrm{rot}^T, \\quad C = \\mathrm{location}
 
@@ -245,7 +245,7 @@ def RC_from_matrix_world(matrix_world, atol: float = 1e-5) -> tuple[np.ndarray, 
 
 
 def matrix_world_from_RC(R, C) -> np.ndarray:
-    """(4, 4) Blender ``matrix_world`` (unit scale) of a camera with rotation R and centre C.
+    """(4, 4) Blender ``matrix_world`` (unit scale) of a camera with rotation R and center C.
 
     The inverse of :func:`RC_from_matrix_world`: ``rot = Rᵀ diag(1, −1, −1)``, location C.
     """

@@ -17,7 +17,7 @@ class Ellipsoid:
     Parameters
     ----------
     center : (3,) array_like
-        Centre in world coordinates (metres, or whatever unit the scene uses).
+        Center in world coordinates (metres, or whatever unit the scene uses).
     radii : (3,) array_like
         Semi-axes along the body's x, y, z axes, positive.
     R_body : (3, 3) array_like, optional
@@ -94,7 +94,7 @@ def ecef_from_geodetic(lat_deg, lon_deg, h_m, body: Ellipsoid = WGS84) -> np.nda
 
     In the body frame (ECEF for the Earth) ``x = ((N + h) cos φ cos λ, (N + h) cos φ sin λ, (N (1 − e²) + h) sin φ)``
     with the prime-vertical radius N (:func:`radii_of_curvature`); returned in world coordinates,
-    ``X = center + R_bodyᵀ x`` (for :data:`WGS84`, centred and unrotated, X = x).
+    ``X = center + R_bodyᵀ x`` (for :data:`WGS84`, centered and unrotated, X = x).
 
     Parameters
     ----------

@@ -3,8 +3,8 @@
 Conventions (stated once, in docs/conventions.md; tested in ``tests/test_camera.py`` and ``tests/test_anatomy.py``):
 
 - world → camera: ``x_cam = R (X − C)``; camera frame +z forward (optical axis), +x right, +y down.
-- pixels: origin at the top-left corner of the top-left pixel, +u right, +v down, pixel centres at
-  half-integers (the centre of pixel (0, 0) is (0.5, 0.5)). OpenCV's integer-centre convention is
+- pixels: origin at the top-left corner of the top-left pixel, +u right, +v down, pixel centers at
+  half-integers (the center of pixel (0, 0) is (0.5, 0.5)). OpenCV's integer-center convention is
   available explicitly (``pixel_convention="opencv"``), differing by 0.5 px in cx and cy.
 """
 
@@ -99,7 +99,7 @@ def K_from_pixel_pitch(
 ) -> np.ndarray:
     """K of a physical sensor: ``f_x = focal_length_mm · 1000 / pixel_pitch_um``.
 
-    The principal point defaults to the image centre in the chosen pixel convention
+    The principal point defaults to the image center in the chosen pixel convention
     (``(W/2, H/2)`` for ``"corner"``, ``((W − 1)/2, (H − 1)/2)`` for ``"opencv"``).
     """
     width, height = as_size("width", width), as_size("height", height)
@@ -123,7 +123,7 @@ def K_from_fov(
     pixel_aspect: float = 1.0,
     pixel_convention: str = "corner",
 ) -> np.ndarray:
-    """K of a centred camera from a full field of view (degrees) and a resolution.
+    """K of a centered camera from a full field of view (degrees) and a resolution.
 
     ``axis`` says which FOV is given: ``"horizontal"`` (across the width), ``"vertical"`` or
     ``"diagonal"``. ``pixel_aspect = f_x / f_y`` (1 for square pixels).
@@ -148,7 +148,7 @@ def K_from_fov(
 
 
 def K_from_K_pixel_convention(K, src: str, dst: str) -> np.ndarray:
-    """Move K between pixel conventions: ``"corner"`` (warpcam) ↔ ``"opencv"`` (integer centres)."""
+    """Move K between pixel conventions: ``"corner"`` (warpcam) ↔ ``"opencv"`` (integer centers)."""
     K = as_K(K)
     shift = _check_convention(dst) - _check_convention(src)
     K = K.copy()
@@ -212,7 +212,7 @@ class Camera(_CameraFields):
     R : (3, 3) array_like
         Rotation world → camera (``x_cam = R (X − C)``), checked orthonormal with det +1.
     C : (3,) array_like
-        Camera centre in world coordinates.
+        Camera center in world coordinates.
     width, height : int
         Image size in pixels.
     name : str, optional
@@ -261,7 +261,7 @@ class Camera(_CameraFields):
 
     @property
     def t(self) -> np.ndarray:
-        """Translation ``t = −R C`` of ``[R | t]`` (not the camera centre)."""
+        """Translation ``t = −R C`` of ``[R | t]`` (not the camera center)."""
         return -self.R @ self.C
 
     @property

@@ -32,7 +32,7 @@ def is_at_infinity(P) -> bool:
 
 
 def P_from_KRC(K, R, C) -> np.ndarray:
-    """Camera matrix from intrinsics, rotation and centre.
+    """Camera matrix from intrinsics, rotation and center.
 
     .. math:: P = K R [I \\mid -C]
 
@@ -43,7 +43,7 @@ def P_from_KRC(K, R, C) -> np.ndarray:
     R : (3, 3) array_like
         Rotation world → camera, ``x_cam = R (X − C)``.
     C : (3,) array_like
-        Camera centre in world coordinates.
+        Camera center in world coordinates.
 
     Returns
     -------
@@ -162,7 +162,7 @@ def KRC_from_P(P) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     Examples
     --------
-    The seed's Wilibus camera (eq. 24); its printed centre is wrong (see README, errata):
+    The seed's Wilibus camera (eq. 24); its printed center is wrong (see README, errata):
 
     >>> P = [[3, 2, 4, -2], [3, 4, -1, 3], [-1/3, 2/3, 2/3, 1]]
     >>> K, R, C = KRC_from_P(P)
@@ -175,7 +175,7 @@ def KRC_from_P(P) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if is_at_infinity(P):
         raise ValueError(
             "P is not a finite camera: M = P[:, :3] is singular (a camera at infinity, e.g. affine or "
-            "orthographic); use center_from_P(P) for its centre (d, 0)"
+            "orthographic); use center_from_P(P) for its center (d, 0)"
         )
     P = P * np.sign(np.linalg.det(P[:, :3]))
     M = P[:, :3]
@@ -185,7 +185,7 @@ def KRC_from_P(P) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def center_from_P(P, *, rtol: float = AFFINE_RTOL) -> np.ndarray:
-    """Camera centre as the right null space of P, homogeneous.
+    """Camera center as the right null space of P, homogeneous.
 
     Parameters
     ----------

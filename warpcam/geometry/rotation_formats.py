@@ -128,7 +128,7 @@ def rotvec_from_R(R) -> np.ndarray:
 
 
 def C_from_Rt(R, t) -> np.ndarray:
-    """Camera centre ``C = −Rᵀ t`` of a world → camera pose ``x_cam = R X + t`` (so ``t = −R C``).
+    """Camera center ``C = −Rᵀ t`` of a world → camera pose ``x_cam = R X + t`` (so ``t = −R C``).
 
     Parameters
     ----------

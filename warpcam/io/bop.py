@@ -8,7 +8,7 @@ Conversion (``docs/formats.md``, *BOP*):
 
 - pixels: BOP's camera frame is "as in OpenCV", and its toolkit back-projects pixel (x, y) with
   ``(x − cx)/fx`` (``misc.depth_im_to_dist_im_fast``), BlenderProc (which writes the synthetic BOP
-  sets) sets ``cx = (W − 1)/2 − shift_x·…``: integer pixel centres, so ``cx_bop = cx − 0.5``,
+  sets) sets ``cx = (W − 1)/2 − shift_x·…``: integer pixel centers, so ``cx_bop = cx − 0.5``,
   ``cy_bop = cy − 0.5``;
 - units: ``cam_t_w2c`` is in millimetres: ``t_mm = world_unit_mm · t`` with ``t = −R C`` in world units
   (default ``world_unit_mm = 1000``, a world in metres);

@@ -2,7 +2,7 @@
 
 Conversion (``docs/formats.md``, *COLMAP*):
 
-- pixels: COLMAP puts the origin at the top-left image corner and the centre of the top-left pixel at
+- pixels: COLMAP puts the origin at the top-left image corner and the center of the top-left pixel at
   (0.5, 0.5) (``src/colmap/sensor/models.h``), warpcam's convention, so ``cx, cy`` are copied unchanged;
 - intrinsics: ``SIMPLE_PINHOLE f cx cy`` when ``fx == fy`` exactly, else ``PINHOLE fx fy cx cy``; one COLMAP
   camera per distinct (model, width, height, params); no skew (refused);

@@ -6,7 +6,7 @@ distortion) and the pose, world → camera, as ``R`` (3×3) and ``t`` (3×1) or 
 (``x_cam = R X + t``). Matrices are ``!!opencv-matrix`` (YAML) / ``"type_id": "opencv-matrix"`` (JSON)
 maps of ``rows, cols, dt, data`` (row-major); a plain ``{rows, cols, data}`` map or a nested list is read too.
 
-Conversion (``docs/formats.md``, *OpenCV*): OpenCV puts integer coordinates at pixel centres, so
+Conversion (``docs/formats.md``, *OpenCV*): OpenCV puts integer coordinates at pixel centers, so
 ``cx_opencv = cx − 0.5``, ``cy_opencv = cy − 0.5`` (:func:`~warpcam.geometry.camera.K_from_K_pixel_convention`);
 ``t = −R C``; the camera axes are warpcam's. A file without a pose is a camera at the world origin
 (``R = I``, ``C = 0``: the world frame is the camera frame). One camera per file. OpenCV's camera model

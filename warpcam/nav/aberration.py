@@ -5,7 +5,7 @@ Pure float64 NumPy. Directions are ICRS/BCRS unit vectors. Light deflection by t
 aberration formula here, ≤ 1.75″ only at the solar limb) is not modelled.
 
 - **Parallax** (barycentric → observer), for a star of parallax ϖ seen from ``p`` (au, from the solar-system
-  barycentre): the star is at ``u/ϖ`` au, so
+  barycenter): the star is at ``u/ϖ`` au, so
 
   .. math:: \\mathbf u' = \\frac{\\mathbf u - \\varpi\\,\\mathbf p}{|\\mathbf u - \\varpi\\,\\mathbf p|}
 
@@ -88,7 +88,7 @@ def observed_from_barycentric(u_bary, parallax_mas, position_au) -> np.ndarray:
     parallax_mas : (N,) array_like
         Parallaxes, mas; NaN (unknown) and negative values are treated as 0 (no shift).
     position_au : (3,) array_like
-        Observer's position from the solar-system barycentre, au (ICRS axes).
+        Observer's position from the solar-system barycenter, au (ICRS axes).
     """
     u = _unit_rows("u_bary", u_bary)
     plx = np.asarray(parallax_mas, dtype=np.float64)

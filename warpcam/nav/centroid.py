@@ -5,14 +5,14 @@ Pipeline (:func:`detect_stars`):
 
 1. **Background** (Warp, :func:`estimate_background`): the image is cut into square tiles; each tile's
    κσ-clipped mean and standard deviation (star light is clipped away) give a coarse map, interpolated
-   bilinearly between tile centres for every pixel.
+   bilinearly between tile centers for every pixel.
 2. **Threshold** (Warp): ``signal = image − background``, candidate pixels where ``signal > k_sigma · σ``.
 3. **Connected regions** (NumPy, on the candidate pixels only): 8-connected labelling by min-label
    propagation with pointer jumping over the sparse candidate set; regions smaller than ``min_pixels`` are
    dropped (single hot pixels, cosmic-ray hits of a pixel or two).
 4. **Centroids** (float64 NumPy, vectorised over stars) in a ``(2r+1)²`` window around each region's peak:
 
-   - *intensity-weighted*: ``x̄ = Σ s_i x_i / Σ s_i`` over the window (pixel centres at +0.5), with
+   - *intensity-weighted*: ``x̄ = Σ s_i x_i / Σ s_i`` over the window (pixel centers at +0.5), with
      ``σ_x̄² = Σ (x_i − x̄)² var_i / (Σ s_i)²``;
    - *Gaussian fit*: the pixel-integrated Gaussian the renderer draws,
      ``μ_ij = F g_i(x, s) g_j(y, s) + b``, ``g_i(x, s) = ½[erf((i+1−x)/(√2 s)) − erf((i−x)/(√2 s))]``,
@@ -20,7 +20,7 @@ Pipeline (:func:`detect_stars`):
      model each step, which approximates the Poisson maximum-likelihood fit); the covariance is
      ``(Jᵀ W J)⁻¹``, the Cramér–Rao bound at the solution.
 
-Pixel coordinates follow warpcam's convention: pixel (i, j) spans [i, i+1) × [j, j+1), so its centre is
+Pixel coordinates follow warpcam's convention: pixel (i, j) spans [i, i+1) × [j, j+1), so its center is
 (i + 0.5, j + 0.5). Image values are in any linear unit ("ADU"); ``gain_e_per_adu`` converts them to
 electrons for the shot-noise variance.
 """
@@ -213,7 +213,7 @@ def label_pixels(idx: np.ndarray, width: int) -> np.ndarray:
 
 
 def _gauss_1d(edges: np.ndarray, c: np.ndarray, s: np.ndarray):
-    """Pixel-integrated unit Gaussian along one axis and its derivatives w.r.t. the centre and σ.
+    """Pixel-integrated unit Gaussian along one axis and its derivatives w.r.t. the center and σ.
 
     edges : (S, n+1) pixel edges; c, s : (S,). Returns g, dg/dc, dg/ds, each (S, n).
     """
@@ -307,7 +307,7 @@ def detect_stars(image, *, k_sigma: float = 5.0, min_pixels: int = 3, tile: int 
         sat = rawv >= float(saturation)
         flags[(sat & inside).reshape(S, -1).any(axis=1)] |= FLAG_SATURATED
         use &= ~sat
-    xc = ii + 0.5  # (S, w) pixel-centre coordinates
+    xc = ii + 0.5  # (S, w) pixel-center coordinates
     yc = jj + 0.5
     wpos = np.where(inside, np.maximum(win, 0.0), 0.0)
     F = wpos.sum(axis=(1, 2))

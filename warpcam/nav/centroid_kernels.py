@@ -88,7 +88,7 @@ def threshold_kernel(
     noise: wp.array2d(dtype=wp.float32),
     mask: wp.array2d(dtype=wp.uint8),
 ):
-    """Launch dim = rows, task t does row ``row0 + t``: background (bilinear between tile centres) subtracted,
+    """Launch dim = rows, task t does row ``row0 + t``: background (bilinear between tile centers) subtracted,
     its σ interpolated alike, and ``mask = signal > k_sigma · σ``."""
     j = row0 + wp.tid()
     W = image.shape[1]

@@ -31,12 +31,12 @@ from .wahba import cross_matrix
 
 @dataclass(frozen=True)
 class PositionSolution:
-    """A camera centre and its covariance.
+    """A camera center and its covariance.
 
     Attributes
     ----------
     C : (3,) float64
-        Camera centre, world units.
+        Camera center, world units.
     covariance : (3, 3) float64 or None
         Covariance of C (world units²), None without a pixel σ.
     rms_px : float
@@ -70,7 +70,7 @@ def rays_from_pixels(K, R, x_px) -> np.ndarray:
 
 
 def C_from_landmarks_linear(K, R, x_px, X) -> np.ndarray:
-    """(3,) camera centre from N ≥ 2 landmarks by linear least squares on ``[x̃_i]ₓ K R (X_i − C) = 0``.
+    """(3,) camera center from N ≥ 2 landmarks by linear least squares on ``[x̃_i]ₓ K R (X_i − C) = 0``.
 
     Solved in the equivalent unit-bearing form ``[b_i]ₓ R (X_i − C) = 0``, ``b_i = K⁻¹ x̃_i / |K⁻¹ x̃_i|``
     (``[x̃]ₓ K = det K · K⁻ᵀ [K⁻¹ x̃]ₓ``, so the two differ by an invertible factor per landmark): each row is
@@ -99,7 +99,7 @@ def _reprojection(K, R, C, x, X):
 
 
 def C_from_landmarks(K, R, x_px, X, *, sigma_px: float | None = None, max_iterations: int = 20) -> PositionSolution:
-    """Maximum-likelihood camera centre from N ≥ 2 landmarks: linear start, Gauss–Newton on reprojection.
+    """Maximum-likelihood camera center from N ≥ 2 landmarks: linear start, Gauss–Newton on reprojection.
 
     Parameters
     ----------
@@ -148,7 +148,7 @@ def _ray_jacobian(K, R, x: np.ndarray) -> np.ndarray:
 
 def C_from_landmark_range(K, R, x_px, X, range_m: float, *, sigma_px: float | None = None,
                           sigma_range_m: float = 0.0) -> PositionSolution:
-    """Camera centre from one landmark and its known range ρ: ``C = X − ρ d``.
+    """Camera center from one landmark and its known range ρ: ``C = X − ρ d``.
 
     Parameters
     ----------
@@ -201,7 +201,7 @@ def geodetic_height(body: Ellipsoid, X) -> np.ndarray:
 
 def C_from_landmark_altitude(K, R, x_px, X, altitude_m: float, body: Ellipsoid, *,
                              sigma_px: float | None = None, sigma_altitude_m: float = 0.0) -> PositionSolution:
-    """Camera centre from one landmark and the camera's known altitude above ``body``.
+    """Camera center from one landmark and the camera's known altitude above ``body``.
 
     Solves ``height(X − λ d) = h`` for the range λ > 0 by secant steps on :func:`geodetic_height`, started
     on a sphere through the landmark, then propagates pixel and altitude noise to first order:
@@ -219,7 +219,7 @@ def C_from_landmark_altitude(K, R, x_px, X, altitude_m: float, body: Ellipsoid, 
     f0 = f(0.0)
     if f0 >= 0:
         raise ValueError(f"the landmark is at height {f0 + h:.3f} ≥ the camera's altitude {h}: no solution")
-    # Start on a sphere through the landmark (radius |X − centre| − f0 at the camera), then secant steps.
+    # Start on a sphere through the landmark (radius |X − center| − f0 at the camera), then secant steps.
     Xc = X0 - body.center
     rho = np.linalg.norm(Xc) - f0
     bq = Xc @ d

@@ -1,6 +1,6 @@
 """Camera resection: P from 2D–3D correspondences (normalised DLT), and pose with K known (P3P + Gauss–Newton).
 
-Pure float64 NumPy. Pixels follow warpcam's convention (top-left corner origin, pixel centres at +0.5);
+Pure float64 NumPy. Pixels follow warpcam's convention (top-left corner origin, pixel centers at +0.5);
 ``x_cam = R (X − C)``.
 
 References
@@ -156,7 +156,7 @@ class PoseSolution:
     R : (3, 3) float64
     C : (3,) float64
     covariance : (6, 6) float64 or None
-        Covariance of (δθ, δC) (camera-frame rotation vector, rad; centre, world units), from
+        Covariance of (δθ, δC) (camera-frame rotation vector, rad; center, world units), from
         ``σ² (JᵀJ)⁻¹`` with the given pixel σ.
     rms_px : float
         RMS reprojection error.
@@ -186,7 +186,7 @@ def _residuals_and_jacobian(K, R, C, x, X) -> tuple[np.ndarray, np.ndarray]:
 
 
 def refine_pose(K, R, C, x_px, X, *, sigma_px: float | None = None, max_iterations: int = 30) -> PoseSolution:
-    """Gauss–Newton (Levenberg–Marquardt damped) on the reprojection error over rotation and centre.
+    """Gauss–Newton (Levenberg–Marquardt damped) on the reprojection error over rotation and center.
 
     Parameters
     ----------
@@ -194,7 +194,7 @@ def refine_pose(K, R, C, x_px, X, *, sigma_px: float | None = None, max_iteratio
     R : (3, 3) array_like
         Initial world → camera rotation.
     C : (3,) array_like
-        Initial centre.
+        Initial center.
     x_px : (N, 2) array_like
     X : (N, 3) array_like
         N ≥ 3 correspondences, all in front of the camera.

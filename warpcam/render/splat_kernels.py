@@ -6,7 +6,7 @@ PSF: a star at sub-pixel position (u, v) (pixel (i, j) spans [i, i+1) × [j, j+1
 
     F · wx[i] · wy[j],   wx[i] = Φ((i + 1 − u)/σ) − Φ((i − u)/σ)   (Φ the normal CDF, via erf)
 
-over the window of pixels within ``radius_sigma`` · σ of its centre; wx and wy are renormalised to sum to 1
+over the window of pixels within ``radius_sigma`` · σ of its center; wx and wy are renormalised to sum to 1
 over that window, so a star deposits exactly F (less what falls off the image edge).
 
 Determinism: on CPU, ``splat_rows_kernel`` adds every star touching a band of image rows sequentially, in the
@@ -29,13 +29,13 @@ INV_SQRT2 = wp.constant(0.70710678118654752)
 @wp.func
 def window_weights(c: wp.float64, sigma: wp.float32, half_px: wp.float32):
     """First pixel, pixel count and normalised pixel-integrated Gaussian weights along one axis, for a PSF
-    centred at ``c`` covering every pixel within ``half_px`` of it."""
+    centered at ``c`` covering every pixel within ``half_px`` of it."""
     lo = int(wp.floor(c - wp.float64(half_px)))
     hi = int(wp.floor(c + wp.float64(half_px)))
     n = wp.min(hi - lo + 1, MAX_WINDOW)
     w = WindowWeights()
     scale = INV_SQRT2 / sigma
-    # offset of the window's left edge from the centre, exact in float64 before rounding to float32
+    # offset of the window's left edge from the center, exact in float64 before rounding to float32
     x0 = wp.float32(wp.float64(lo) - c)
     e_prev = wp.erf(x0 * scale)
     total = wp.float32(0.0)

@@ -6,7 +6,7 @@ of the survivors through the geometry core (``u = M d`` dehomogenised) → photo
 ``F = zero_mag_flux_e_s · 10^(−0.4 m) · exposure_s`` → :func:`splat_gaussians` → :func:`apply_sensor`.
 
 Units: images in electrons (float32) and, with a bit depth, ADU (uint8 up to 8 bits, else uint16). Pixel
-coordinates follow warpcam's convention (top-left corner origin, pixel centres at +0.5).
+coordinates follow warpcam's convention (top-left corner origin, pixel centers at +0.5).
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.
                   inputs=[wp.array(uv, dtype=wp.vec2d, device=dev), wp.array(flux.astype(np.float32), device=dev),
                           sigma, half], outputs=[out], device=dev)
         return out.numpy()
-    # sort by the row of the centre (radix sort on uint16 keys when they fit): a band's stars are contiguous,
+    # sort by the row of the center (radix sort on uint16 keys when they fit): a band's stars are contiguous,
     # and consecutive stars touch the same few rows, which stay in cache
     pad = math.ceil(half) + 1
     key = np.floor(uv[:, 1]).astype(np.int64) + pad
@@ -121,7 +121,7 @@ def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.
     flux = np.ascontiguousarray(flux[order], dtype=np.float32)
     nb = max(1, min(height, BANDS_PER_THREAD * threads))
     rows = np.linspace(0, height, nb + 1).astype(np.int64)
-    # stars whose window may reach rows [r0, r1): centre row in [r0 − pad, r1 + pad), key in [r0, r1 + 2 pad)
+    # stars whose window may reach rows [r0, r1): center row in [r0 − pad, r1 + pad), key in [r0, r1 + 2 pad)
     first = np.searchsorted(key, rows[:-1], side="left")
     last = np.searchsorted(key, rows[1:] + 2 * pad, side="left")
     bands = np.stack([first, last, rows[:-1], rows[1:]], axis=1).astype(np.int32)
@@ -266,8 +266,8 @@ class StarField:
     signal_e : (H, W) float32
         The noiseless splatted signal (before dark, noise and saturation).
     x_px, y_px : (K,) float64
-        True centroids of the stars whose centre lies on the image (0 ≤ x < W, 0 ≤ y < H): their projected
-        positions, computed in float64 (the PSF is centred there).
+        True centroids of the stars whose center lies on the image (0 ≤ x < W, 0 ≤ y < H): their projected
+        positions, computed in float64 (the PSF is centered there).
     mag, flux_e : (K,) float64
         Magnitude and total electrons of each.
     ids, catalog_index : (K,) int64

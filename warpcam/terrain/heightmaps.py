@@ -35,9 +35,9 @@ def lunar_heightmap(size: int = 1024, *, seed: int = 0, craters: int = 400, roug
     # radii from N(>r) ∝ r^-2 between min and max: inverse CDF
     u = rng.uniform(size=craters)
     radii = min_radius_px / np.sqrt(1 - u * (1 - (min_radius_px / r_max) ** 2))
-    centres = rng.uniform(0, size, (craters, 2))
+    centers = rng.uniform(0, size, (craters, 2))
     yy, xx = np.mgrid[0:size, 0:size]
-    order = zip(centres, radii[np.argsort(-radii)], strict=True)
+    order = zip(centers, radii[np.argsort(-radii)], strict=True)
     if progress:
         from tqdm.auto import tqdm
 
