@@ -55,20 +55,21 @@ def test_table_holds_the_cameras_fields():
         assert row["body_cc1"] == pytest.approx(c @ c - 1.0, rel=1e-15)
 
 
-def test_row_columns_read_back_every_field():
+def test_row_columns_read_back_every_field(device):
     """The CUDA table kernels' reader (columns from ROW) rebuilds each camera of the float64 rows exactly."""
     table, _, _ = _table()
-    rows = wp.array(camera_rows(table), dtype=wp.float64, device="cpu")
-    out = wp.zeros(len(table), dtype=CameraData, device="cpu")
-    wp.launch(_struct_from_rows_kernel, dim=len(table), inputs=[rows], outputs=[out], device="cpu")
+    rows = wp.array(camera_rows(table), dtype=wp.float64, device=device)
+    out = wp.zeros(len(table), dtype=CameraData, device=device)
+    wp.launch(_struct_from_rows_kernel, dim=len(table), inputs=[rows], outputs=[out], device=device)
     _assert_table_equal(out.numpy(), table)
 
 
-def test_camera_struct_by_value_is_the_row():
+def test_camera_struct_by_value_is_the_row(device):
+    """The one-camera CUDA kernel's by-value struct (the row's bytes) holds every field of the table."""
     table, _, _ = _table()
     for m in range(len(table)):
-        out = wp.zeros(1, dtype=CameraData, device="cpu")
-        wp.launch(_struct_by_value_kernel, dim=1, inputs=[camera_struct(table[m])], outputs=[out], device="cpu")
+        out = wp.zeros(1, dtype=CameraData, device=device)
+        wp.launch(_struct_by_value_kernel, dim=1, inputs=[camera_struct(table[m])], outputs=[out], device=device)
         _assert_table_equal(out.numpy(), table[m:m + 1])
 
 
@@ -97,8 +98,20 @@ def test_compact_to_dataframe_matches_the_arrays():
     cam_i, pt_i = np.nonzero(dense.culled == 0)
     np.testing.assert_array_equal(df["point_index"].to_numpy(), pt_i)
     np.testing.assert_array_equal(df["u"].to_numpy(), dense.uv[cam_i, pt_i, 0])
-    w = wc.project(wp.array(X, dtype=wp.float64, device="cpu"), cams, device="cpu", compact=True)  # Warp arrays
-    np.testing.assert_array_equal(w.to_dataframe().to_numpy(), df.to_numpy())
+
+
+def test_to_dataframe_of_warp_arrays_on_their_device(device):
+    """Warp result arrays (on CUDA: device memory) come to the host, column for column."""
+    pytest.importorskip("pandas")
+    X, cams = _compact_scene()
+    c = wc.project(wp.array(X, dtype=wp.float64, device=device), cams, compact=True)
+    assert isinstance(c.uv, wp.array) and str(c.uv.device) == str(wp.get_device(device))
+    df = c.to_dataframe()
+    assert len(df) == int(c.offsets[-1]) > 0
+    np.testing.assert_array_equal(df["camera_index"].to_numpy(), c.camera_index.numpy())
+    np.testing.assert_array_equal(df["point_index"].to_numpy(), c.point_index.numpy())
+    np.testing.assert_array_equal(df[["u", "v"]].to_numpy(), c.uv.numpy())
+    np.testing.assert_array_equal(df["depth"].to_numpy(), c.depth.numpy())
 
 
 def test_to_dataframe_without_pandas_names_the_install(monkeypatch):
