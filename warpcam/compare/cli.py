@@ -54,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--from-render", default=None, metavar="DIR",
                         help="compare an existing render-check directory (inputs.json + EXRs); renders nothing")
     parser.add_argument("--no-markers", action="store_true", help="skip the marker render")
-    parser.add_argument("--device", default="cpu", help="Warp device for the projection (default cpu)")
+    parser.add_argument("--device", default=None, help="cpu, cuda, cuda:N (default: CUDA when present, else CPU)")
     parser.add_argument("--timeout", type=float, default=600.0, help="seconds allowed for Blender (default 600)")
     parser.add_argument("--marker-threshold", type=float, default=None,
                         help="blob threshold in Combined-pass units (default: a quarter of the brightest pixel; "

@@ -125,7 +125,7 @@ def _project_numpy(X: np.ndarray, camera: Camera | OrthographicCamera):
     return uv, depth, bad
 
 
-def _project_warp(X: np.ndarray, camera: Camera | OrthographicCamera, device: str):
+def _project_warp(X: np.ndarray, camera: Camera | OrthographicCamera, device: str | None):
     from ..engine import CULL_BITS, project
 
     result = project(X, camera, device=device)
@@ -134,7 +134,7 @@ def _project_warp(X: np.ndarray, camera: Camera | OrthographicCamera, device: st
     return (np.asarray(result.uv)[0].astype(np.float64), np.asarray(result.depth)[0].astype(np.float64), bad)
 
 
-def reprojection_check(passes: RenderPasses, camera: Camera | OrthographicCamera, *, device: str = "cpu",
+def reprojection_check(passes: RenderPasses, camera: Camera | OrthographicCamera, *, device: str | None = None,
                        tol_px: float = TOL_PX, tol_depth_rel: float = TOL_DEPTH_REL,
                        backend: str = "auto") -> ReprojectionReport:
     """Project every covered pixel's world position and compare with its center.
@@ -145,8 +145,8 @@ def reprojection_check(passes: RenderPasses, camera: Camera | OrthographicCamera
         With ``position`` (H, W, 3) and ``depth`` (H, W) (:func:`~warpcam.io.exr.read_render_passes`).
     camera : Camera or OrthographicCamera
         The camera the render is checked against; its ``(width, height)`` must be the render's.
-    device : str
-        Warp device for :func:`warpcam.project`.
+    device : {"cpu", "cuda", "cuda:N", None}
+        Warp device for :func:`warpcam.project` (None: CUDA when present, else CPU); unused by ``"numpy"``.
     tol_px, tol_depth_rel : float
         Bounds for :attr:`ReprojectionReport.passed`.
     backend : {'auto', 'warp', 'numpy'}

@@ -70,7 +70,7 @@ def read_inputs(directory) -> tuple[dict, CameraRecord]:
 
 
 def compare_render_dir(directory, out_dir=None, *, camera: Camera | OrthographicCamera | None = None,
-                       device: str = "cpu", tol_px: float = TOL_PX, tol_depth_rel: float = TOL_DEPTH_REL,
+                       device: str | None = None, tol_px: float = TOL_PX, tol_depth_rel: float = TOL_DEPTH_REL,
                        marker_threshold: float | None = None, pictures: bool = True, backend: str = "auto",
                        reader: str = "auto") -> dict:
     """Check the renders of a render-check directory against its camera; write the report.
@@ -83,8 +83,8 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
         Where the report files go (default: ``directory``).
     camera : Camera or OrthographicCamera, optional
         Check against this camera instead of the recorded one (e.g. a third-party conversion's K).
-    device : str
-        Warp device for the projection.
+    device : {"cpu", "cuda", "cuda:N", None}
+        Warp device for the projection (None: CUDA when present, else CPU, as :func:`warpcam.project`).
     tol_px, tol_depth_rel : float
         Dense-check bounds (:func:`~warpcam.compare.dense.reprojection_check`).
     marker_threshold : float, optional
