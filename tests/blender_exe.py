@@ -24,3 +24,15 @@ def blender() -> str:
     exe = find_blender()
     assert exe is not None, "conftest lets blender_binary tests run only with a Blender executable"
     return exe
+
+
+def blender_env(extra: dict | None = None) -> dict:
+    """Environment for a Blender child process: Python's ``os.environ`` plus ``extra``.
+
+    Passed explicitly because the bpy module sets variables in the C environment when it initialises colour
+    management (``OCIO`` pointing at its own config), which a child started with ``env=None`` would inherit —
+    and an older Blender binary cannot read a newer OCIO config.
+    """
+    env = {k: v for k, v in os.environ.items() if not (k == "OCIO" and "bpy" in v)}
+    env.update(extra or {})
+    return env

@@ -16,7 +16,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
-from blender_exe import blender
+from blender_exe import blender, blender_env
 from blender_setup import configure_camera
 
 import warpcam as wc
@@ -240,15 +240,15 @@ def test_blender_binary_export_and_compare(tmp_path):
     """
     blend = tmp_path / "scene34.blend"
     build = subprocess.run([blender(), "-b", "--python-exit-code", "1", "-P", str(REPO / "scenes" / "render_check.py"),
-                            "--", "--out", str(blend)], capture_output=True, text=True, check=False)
+                            "--", "--out", str(blend)], capture_output=True, text=True, env=blender_env(), check=False)
     assert build.returncode == 0, build.stdout + build.stderr
     headless = str(REPO / "blender_addon" / "headless.py")
     base = [blender(), "-b", str(blend), "--python-exit-code", "1", "-P", headless, "--"]
     exp = subprocess.run([*base, "export", "--out", str(tmp_path / "cams.json"), "--cameras", "all"],
-                         capture_output=True, text=True, check=False)
+                         capture_output=True, text=True, env=blender_env(), check=False)
     assert exp.returncode == 0, exp.stdout + exp.stderr
     cmp = subprocess.run([*base, "compare", "--render-only", "--out", str(tmp_path / "r34")],
-                         capture_output=True, text=True, check=False)
+                         capture_output=True, text=True, env=blender_env(), check=False)
     assert cmp.returncode == 0, cmp.stdout + cmp.stderr
     version = bpy.app.version_string
     bpy.ops.wm.open_mainfile(filepath=str(blend))

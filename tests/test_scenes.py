@@ -18,7 +18,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
-from blender_exe import blender
+from blender_exe import blender, blender_env
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
@@ -57,7 +57,8 @@ def markers(scene):
 
 
 def blender_binary(*args, env=None, cwd=None):
-    run = subprocess.run([blender(), "-b", *args], capture_output=True, text=True, env=env, cwd=cwd, check=False)
+    run = subprocess.run([blender(), "-b", *args], capture_output=True, text=True, env=blender_env(env), cwd=cwd,
+                         check=False)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     return run
 

@@ -6,7 +6,6 @@ itself is not importable there (``warpcam`` must come from the wheel), and nothi
 """
 
 import json
-import os
 import site
 import subprocess
 import sys
@@ -15,7 +14,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from blender_exe import blender
+from blender_exe import blender, blender_env
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -81,8 +80,8 @@ def test_wheel_compare_with_a_blender_binary(wheel_venv, tmp_path):
     """No bpy in the venv: ``warpcam compare`` finds the binary itself and runs the wheel's headless.py there."""
     blend = tmp_path / "scene34.blend"
     _run([blender(), "-b", "--python-exit-code", "1", "-P", str(REPO / "scenes" / "render_check.py"), "--", "--out",
-          str(blend)])
-    env = {**os.environ, "WARPCAM_BLENDER": blender()}
+          str(blend)], env=blender_env())
+    env = blender_env({"WARPCAM_BLENDER": blender()})
     code = ("import importlib.util, sys\n"                 # this venv sees the test env's bpy: hide it
             "real = importlib.util.find_spec\n"
             "importlib.util.find_spec = lambda n, *a: None if n == 'bpy' else real(n, *a)\n"
@@ -92,5 +91,5 @@ def test_wheel_compare_with_a_blender_binary(wheel_venv, tmp_path):
                cwd=tmp_path)
     assert "PASS" in run.stdout
     report = json.loads((out / "report.json").read_text())
-    assert report["blender_version"].startswith(_run([blender(), "--version"]).stdout.split()[1])
+    assert report["blender_version"].startswith(_run([blender(), "--version"], env=env).stdout.split()[1])
     assert report["passed"] and report["dense"]["reprojection_px"]["max"] < 0.01
