@@ -7,10 +7,13 @@ expected.
 Points CSV
     What ``np.savetxt`` writes (no header, ``%.18e``, ``nan``/``inf`` as values, ``#`` comment lines), what
     pandas ``to_csv`` writes (a header row, with or without the index column), comma or whitespace
-    delimited. A header is the first line when one of its fields is a non-number, or its first field is
-    empty (pandas' index column); ``x, y, z[, w]`` columns are then taken by name, else all columns but the
-    index. Three columns are Euclidean points, four homogeneous. NaN and inf are kept as values: the engine
-    flags such points ``invalid`` (``CULL_BITS``), the CLI reports how many.
+    delimited. A header is the first line when its fields are column names (not numbers), or its first
+    field is empty (pandas' index column), or it reads ``0,1,2[,3]`` above a line of floats (pandas'
+    default column names; a first row of integers 0, 1, 2 above integer rows is data); ``x, y, z[, w]``
+    columns are then taken by name, else all columns but the index. A first line mixing numbers and
+    anything else is a damaged data row, refused. Three columns are Euclidean points, four homogeneous.
+    NaN and inf are kept as values: the engine flags such points ``invalid`` (``CULL_BITS``), the CLI
+    reports how many.
 Points NPY
     ``np.save`` of an (N, 3) or (N, 4) real array (float16/32/64 or integer; any byte order). The header is
     checked before anything is loaded: its dtype, its shape, that the file holds exactly the bytes it
@@ -25,6 +28,7 @@ import json
 import math
 import operator
 import re
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -34,6 +38,7 @@ from ..resources import check_memory
 
 _NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)\Z", re.IGNORECASE)
 _FLOAT_KINDS = {"f2", "f4", "f8"}
+_NAME = re.compile(r"[A-Za-z_][\w .:()\[\]-]*\Z")  # a column name (pandas' "Unnamed: 0" included)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -49,7 +54,7 @@ def _read_header(fh, where: str):
             shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
         else:
             raise ValueError(f"unsupported .npy format version {version}")
-    except (ValueError, SyntaxError, TypeError, EOFError, OverflowError) as exc:
+    except Exception as exc:  # NumPy parses the header with ast: any error at all means a damaged header
         raise ValueError(f"{where}: not a readable .npy array: {exc}") from None
     if dtype.hasobject:
         raise ValueError(f"{where}: holds Python objects (dtype {dtype}), which are never unpickled; expected numbers")
@@ -88,7 +93,7 @@ def npz_headers(path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
                     offset = fh.tell()
                 _check_size(where, shape, dtype, info.file_size - offset)
                 out[info.filename[:-4]] = (shape, dtype)
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, NotImplementedError) as exc:
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, NotImplementedError, OSError) as exc:
         raise ValueError(f"{path}: not a readable .npz archive: {exc}") from None
     return out
 
@@ -166,9 +171,18 @@ def _data_lines(path: Path):
         raise ValueError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
 
 
+def _pandas_numbered_header(fields: list[str], second) -> bool:
+    """pandas' header of a DataFrame with default column names, ``0,1,2``: a first line of exactly 0..k-1
+    followed by a line of floats as pandas writes them (with a '.', an exponent, nan or inf)."""
+    if second is None or fields != [str(i) for i in range(len(fields))]:
+        return False
+    return bool(re.search(r"[.eE]|nan|inf", second[1], re.IGNORECASE))
+
+
 def _layout(path: Path, ncols: tuple[int, ...], what: str):
     """(header line or 0, delimiter, column indices, number of fields) from the first data line."""
-    first = next(_data_lines(path), None)
+    lines = _data_lines(path)
+    first, second = next(lines, None), next(lines, None)
     if first is None:
         raise ValueError(f"{path}: holds no {what} (empty, or only comments)")
     lineno, text = first
@@ -178,8 +192,15 @@ def _layout(path: Path, ncols: tuple[int, ...], what: str):
     except csv.Error as exc:
         raise ValueError(f"{path}, line {lineno}: {exc}") from None
     want = " or ".join(str(k) for k in ncols)
-    header = (any(f and not _is_number(f) for f in fields)
-              or (delimiter == "," and len(fields) > 1 and fields[0] == "" and all(fields[1:])))
+    names_only = any(fields) and all(not f or (_NAME.match(f) and not _is_number(f)) for f in fields)
+    header = (names_only or (delimiter == "," and len(fields) > 1 and fields[0] == "" and all(fields[1:]))
+              or _pandas_numbered_header(fields, second))
+    if not header:
+        bad = [(j, f) for j, f in enumerate(fields) if not _is_number(f)]
+        if bad:
+            j, f = bad[0]
+            raise ValueError(f"{path}, line {lineno}, field {j + 1}: {f[:40]!r} is not a number (and the line is not "
+                             f"a header of column names)")
     if not header:
         if len(fields) not in ncols:
             raise ValueError(f"{path}, line {lineno}: expected {want} numbers per line ({what}), got {len(fields)}")
@@ -233,11 +254,15 @@ def read_points_csv(path, *, what: str = "points", ncols: tuple[int, ...] = (3, 
                  "convert it to .npy, or split it")
     header_line, delimiter, cols, nfields = _layout(path, ncols, what)
     try:
-        a = np.loadtxt(path, delimiter=delimiter, skiprows=header_line, comments="#", ndmin=2,
-                       encoding="utf-8-sig", dtype=np.float64)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": refused below
+            a = np.loadtxt(path, delimiter=delimiter, skiprows=header_line, comments="#", ndmin=2,
+                           encoding="utf-8-sig", dtype=np.float64)
     except ValueError:
         a = None
-    if a is None or (a.size and a.shape[1] != nfields):
+    if a is not None and a.shape[0] == 0:
+        raise ValueError(f"{path}: holds no {what} (a header and no data rows)")
+    if a is None or a.shape[1] != nfields:
         problem = _first_problem(path, header_line, delimiter, cols, nfields)
         if problem is not None:
             raise ValueError(problem)
