@@ -15,9 +15,9 @@ bl_info = {
     "category": "Import-Export",
 }
 
-from . import operators, panel  # noqa: E402  (bl_info must come first for legacy add-on scanning)
+from . import camera_formats_ops, operators, panel  # noqa: E402  (bl_info must come first for legacy add-on scanning)
 
-_MODULES = (operators, panel)
+_MODULES = (operators, camera_formats_ops, panel)
 
 
 def register():

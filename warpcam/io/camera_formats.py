@@ -137,7 +137,8 @@ def write_cameras(path, cameras, fmt: str | None = None, *, file_paths=None, wor
     fmt : str, optional
         One of :data:`FORMATS`; guessed from the name when None (:func:`guess_format`).
     file_paths : sequence of str, optional
-        ``nerf`` only: each frame's ``file_path`` (the rendered image).
+        ``nerf``: each frame's ``file_path``; ``colmap`` / ``colmap-bin``: each image's NAME (the rendered
+        images; default: from the camera names).
     world_unit_mm, depth_scale : float, optional
         ``bop`` only (defaults 1000 mm per world unit and 1).
 
@@ -153,8 +154,8 @@ def write_cameras(path, cameras, fmt: str | None = None, *, file_paths=None, wor
     """
     fmt = guess_format(path, writing=True) if fmt is None else _check_fmt(fmt)
     records = as_records(cameras)
-    if file_paths is not None and fmt != "nerf":
-        raise TypeError(f"file_paths applies to the nerf format only, not {fmt}")
+    if file_paths is not None and fmt not in ("nerf", "colmap", "colmap-bin"):
+        raise TypeError(f"file_paths applies to the nerf and colmap formats only, not {fmt}")
     if (world_unit_mm is not None or depth_scale is not None) and fmt != "bop":
         raise TypeError(f"world_unit_mm / depth_scale apply to the bop format only, not {fmt}")
     if fmt == "warpcam":
@@ -162,7 +163,7 @@ def write_cameras(path, cameras, fmt: str | None = None, *, file_paths=None, wor
             return [write_cameras_npz(path, records)]
         return [write_cameras_json(path, records)]
     if fmt in ("colmap", "colmap-bin"):
-        return colmap.write_colmap(path, records, binary=fmt == "colmap-bin")
+        return colmap.write_colmap(path, records, binary=fmt == "colmap-bin", names=file_paths)
     if fmt == "nerf":
         return [nerf.write_nerf(path, records, file_paths)]
     if fmt == "opencv":

@@ -106,14 +106,20 @@ def K_from_colmap_camera(camera: ColmapCamera) -> np.ndarray:
     return K_from_params(fx, fy, cx, cy)
 
 
-def model_from_records(records) -> tuple[dict[int, ColmapCamera], list[ColmapImage]]:
-    """COLMAP cameras (one per distinct intrinsics, ids from 1) and images (ids from 1, in record order)."""
+def model_from_records(records, names=None) -> tuple[dict[int, ColmapCamera], list[ColmapImage]]:
+    """COLMAP cameras (one per distinct intrinsics, ids from 1) and images (ids from 1, in record order).
+
+    ``names`` are the image names (default :func:`~warpcam.io._records.image_names`: the camera names).
+    """
     records = as_records(records)
     require_pinhole(records, "COLMAP's PINHOLE / SIMPLE_PINHOLE models")
+    names = image_names(records) if names is None else list(names)
+    if len(names) != len(records) or not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
+        raise ValueError(f"image names must be {len(records)} distinct non-empty strings, got {names!r:.200}")
     cameras: dict[int, ColmapCamera] = {}
     ids: dict[ColmapCamera, int] = {}
     images = []
-    for image_id, (rec, name) in enumerate(zip(records, image_names(records), strict=True), start=1):
+    for image_id, (rec, name) in enumerate(zip(records, names, strict=True), start=1):
         cc = colmap_camera_from_camera(rec.camera)
         if cc not in ids:
             ids[cc] = len(ids) + 1
@@ -421,7 +427,7 @@ def read_colmap(path, binary: bool | None = None) -> list[CameraRecord]:
     return records_from_model(cameras, images, str(d))
 
 
-def write_colmap(directory, records, binary: bool = False) -> list[Path]:
+def write_colmap(directory, records, binary: bool = False, names=None) -> list[Path]:
     """Write cameras as a COLMAP sparse model (``cameras``, ``images``, empty ``points3D``), all-or-nothing.
 
     Parameters
@@ -433,13 +439,15 @@ def write_colmap(directory, records, binary: bool = False) -> list[Path]:
         Image names are the camera names (``_<frame>`` appended where a name repeats).
     binary : bool
         ``.bin`` files instead of ``.txt``.
+    names : sequence of str, optional
+        Image names (the image files, relative to COLMAP's image folder) instead of the camera names.
 
     Raises
     ------
     ValueError
         An orthographic camera, a skewed K, or (text) an image name with whitespace.
     """
-    cameras, images = model_from_records(records)
+    cameras, images = model_from_records(records, names)
     for im in images:
         bad = "\0" if "\0" in im.name else None
         if not binary and any(ch.isspace() for ch in im.name):

@@ -16,7 +16,9 @@ would use the top-level one, instant-ngp the frame's), and ``camera_angle_x`` / 
 original NeRF files) when ``fl_x`` / ``fl_y`` are absent, with ``cx, cy`` defaulting to the image center as
 instant-ngp does. Non-zero distortion (``k1 … p2``, ``distortion_params``), non-pinhole ``camera_model`` s
 and orthographic cameras are refused. Each frame may carry ``"warpcam": {"camera": name, "frame": n}``
-(written by warpcam, ignored by the trainers) so an animated camera reads back as one camera over frames.
+(written by warpcam, ignored by the trainers) so an animated camera reads back as one camera over frames,
+plus, for a camera exported from Blender, ``"blender"``: its Blender settings (the ``warpcam.cameras/1``
+block, checked against the frame's K, R, C), so an import into Blender restores them exactly.
 """
 
 from __future__ import annotations
@@ -26,11 +28,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry.blender import RC_from_matrix_world, matrix_world_from_RC
+from ..geometry.blender import (
+    RC_from_matrix_world,
+    blender_params_from_dict,
+    dict_from_blender_params,
+    matrix_world_from_RC,
+)
 from ..geometry.camera import Camera, K_from_params
 from ._records import as_records, dump_json, image_names, integer, load_json, number, numbers, require_pinhole
 from .atomic import atomic_write
-from .cameras_json import CameraRecord
+from .cameras_json import CameraRecord, _check_blender_matches
 
 INTRINSIC_KEYS = ("fl_x", "fl_y", "cx", "cy", "w", "h")
 DISTORTION_KEYS = ("k1", "k2", "k3", "k4", "p1", "p2")
@@ -72,6 +79,8 @@ def transforms_from_records(records, file_paths=None) -> dict:
         frame = {"file_path": path, **({} if shared else fi),
                  "transform_matrix": matrix_world_from_RC(rec.camera.R, rec.camera.C).tolist()}
         tag = {"camera": rec.camera.name, "frame": rec.frame}
+        if rec.blender is not None:
+            tag["blender"] = dict_from_blender_params(rec.blender)
         if any(v is not None for v in tag.values()):
             frame["warpcam"] = tag
         frames.append(frame)
@@ -169,8 +178,9 @@ def records_from_transforms(doc) -> list[CameraRecord]:
         name, frame_no = frame["file_path"], None
         tag = frame.get("warpcam")
         if tag is not None:
-            if not isinstance(tag, dict) or set(tag) - {"camera", "frame"}:
-                raise ValueError(f"{where}.warpcam must be an object with keys 'camera', 'frame', got {tag!r}")
+            if not isinstance(tag, dict) or set(tag) - {"camera", "frame", "blender"}:
+                raise ValueError(f"{where}.warpcam must be an object with keys 'camera', 'frame', 'blender', "
+                                 f"got {tag!r:.200}")
             if tag.get("camera") is not None:
                 if not isinstance(tag["camera"], str):
                     raise ValueError(f"{where}.warpcam.camera must be a string, got {tag['camera']!r}")
@@ -181,7 +191,14 @@ def records_from_transforms(doc) -> list[CameraRecord]:
             cam = Camera(K, R, C, w, h, name)
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from exc
-        records.append(CameraRecord(cam, frame_no))
+        blender = None
+        if tag is not None and tag.get("blender") is not None:
+            try:
+                blender = blender_params_from_dict(tag["blender"])
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{where}.warpcam.blender: {exc}") from exc
+            _check_blender_matches(f"{where}.warpcam.blender", blender, cam)
+        records.append(CameraRecord(cam, frame_no, blender))
     return records
 
 
