@@ -7,7 +7,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint install clean bench addon blender-matrix
+.PHONY: demo test lint install clean bench addon blender-matrix docs
 
 $(STAMP): pyproject.toml setup.py
 	@test -n "$(PYTHON)" || { echo "need Python 3.13 or 3.11 (the Pythons bpy has wheels for); none found: pass PYTHON=/path/to/python"; exit 1; }
@@ -20,6 +20,15 @@ endif
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# The documentation site: the docs extra into .venv (once), then a strict MkDocs build into ./site/.
+DOCS_STAMP := $(VENV)/.docs-installed
+$(DOCS_STAMP): $(STAMP) pyproject.toml
+	$(PY) -m pip install -q -e ".[docs]"
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build
 
 demo: $(STAMP)
 	$(VENV)/bin/warpcam demo
@@ -44,4 +53,4 @@ blender-matrix:
 	$(or $(PYTHON),python3) tools/blender_matrix.py
 
 clean:
-	rm -rf $(VENV) out dist .pytest_cache .hypothesis
+	rm -rf $(VENV) out dist site .pytest_cache .hypothesis
