@@ -21,6 +21,10 @@ markdown_extensions:
   - pymdownx.arithmatex:
       generic: true
 
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+
 hooks:
   - docs/hooks/generate.py
 
@@ -34,6 +38,8 @@ plugins:
           paths: [.]
           options:
             docstring_style: numpy
+            extensions:
+              - docs/hooks/griffe_rst.py:RstToMarkdown
             show_source: false
             show_root_heading: true
             show_root_full_path: true
