@@ -65,12 +65,13 @@ def cmd_demo(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print(f"\nDemo images -> {out}/  (device: {_device_name(args.device)})")
-    stars = build_parser().parse_args(["stars", "--out", str(out / "stars.png"), "--device", args.device or "cpu"])
+    device = ["--device", args.device] if args.device else []  # default: CUDA when present, else CPU
+    stars = build_parser().parse_args(["stars", "--out", str(out / "stars.png"), *device])
     info = render_stars(stars, out / "stars.png", out / "stars_truth.csv")
     info["attitude"] = f"RA {stars.ra}°, Dec {stars.dec}°, roll {stars.roll}° (boresight on Orion's belt)"
     info["camera"] = f"{stars.width}x{stars.height}, {stars.fov}° FOV, {stars.pixel_pitch_um} µm pixels"
     _print_table("Hipparcos-2 through a star tracker", info)
-    moon = build_parser().parse_args(["terrain", "--out", str(out), "--device", args.device or "cpu",
+    moon = build_parser().parse_args(["terrain", "--out", str(out), *device,
                                       *(["--progress"] if sys.stderr.isatty() else [])])
     info = render_moon(moon, out)
     info["camera"] = f"{moon.width}x{moon.height}, {moon.fov}° FOV, {moon.altitude_km} km above the Moon, looking north"
