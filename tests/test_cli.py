@@ -141,7 +141,7 @@ def test_compare_command_renders_and_passes(tmp_path):
     assert report["passed"] and report["dense"]["reprojection_px"]["max"] < 0.01
     assert (tmp_path / "report" / "error_heatmap.png").exists()
     r = run("compare", str(tmp_path / "missing.blend"), "--out", str(tmp_path / "r2"))
-    assert r.returncode == 1
+    assert r.returncode == 2 and "missing.blend does not exist" in r.stderr and not (tmp_path / "r2").exists()
 
 
 def test_terrain_from_a_16bit_heightmap_and_a_bad_one(tmp_path):

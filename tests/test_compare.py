@@ -294,13 +294,14 @@ def test_compare_render_dir_and_cli(tmp_path, capsys):
     assert "FAIL" in capsys.readouterr().out
     assert json.loads((bad / "report.json").read_text())["dense"]["reprojection_px"]["max"] == pytest.approx(1.0,
                                                                                                            abs=1e-3)
-    with pytest.raises(SystemExit, match="not a render-check directory"):
-        main_compare(["--from-render", str(tmp_path)])
-    with pytest.raises(SystemExit, match="does not exist"):
-        main_compare([str(tmp_path / "none.blend"), "--out", str(tmp_path / "o")])
+    capsys.readouterr()
+    assert main_compare(["--from-render", str(tmp_path)]) == 2
+    assert "not a render-check directory" in capsys.readouterr().err
+    assert main_compare([str(tmp_path / "none.blend"), "--out", str(tmp_path / "o")]) == 2
+    assert "does not exist" in capsys.readouterr().err and not (tmp_path / "o").exists()
     (tmp_path / "bad" / "inputs.json").write_text('{"format": "other"}')
-    with pytest.raises(SystemExit, match=r"format must be 'warpcam\.render_check/1'"):
-        main_compare(["--from-render", str(bad)])
+    assert main_compare(["--from-render", str(bad)]) == 2
+    assert "format must be 'warpcam.render_check/1'" in capsys.readouterr().err
 
 
 def test_background_constant():

@@ -50,7 +50,8 @@ def describe_P(P) -> dict:
     }
 
 
-def _print_description(title: str, d: dict, out=sys.stdout) -> None:
+def _print_description(title: str, d: dict, out=None) -> None:
+    out = sys.stdout if out is None else out  # looked up now: sys.stdout may have been replaced since import
     print(title, file=out)
     for key in ("K", "R", "C", "center_homogeneous", "principal_point_px", "principal_axis",
                 "vanishing_points", "origin_image", "euler_xyz_extrinsic_deg"):
@@ -270,21 +271,30 @@ def cmd_convert(args) -> int:
     return 0
 
 
-def _print_table(title: str, info: dict, out=sys.stdout) -> None:
+def _print_table(title: str, info: dict, out=None) -> None:
+    out = sys.stdout if out is None else out
     print(f"{title}", file=out)
     for k, v in info.items():
         v = f"{v:.3f}" if isinstance(v, float) else v
         print(f"  {k:<36}{v}", file=out)
 
 
+#: Largest magnitude a float option takes: no physical parameter here comes near it, and the kernels work in
+#: float32 (max 3.4e38), where sums and margins of larger values overflow.
+FLOAT_OPTION_LIMIT = 1e30
+
+
 def _finite(text: str) -> float:
-    """argparse type: a finite float (no nan, inf or overflow such as 1e400)."""
+    """argparse type: a finite float (no nan, inf or overflow such as 1e400), |x| < 1e30."""
     try:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    if abs(v) >= FLOAT_OPTION_LIMIT:
+        raise argparse.ArgumentTypeError(f"{text!r} is out of range (|x| < {FLOAT_OPTION_LIMIT:g}; the kernels "
+                                         "compute in float32)")
     return v
 
 

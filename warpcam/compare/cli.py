@@ -140,7 +140,8 @@ def main_compare(argv: list[str] | None = None) -> int:
     try:
         report = _compare(args)
     except CompareError as exc:
-        print(exc, file=sys.stderr)
+        message = str(exc).removeprefix("warpcam compare failed: ").removeprefix("warpcam compare: ")
+        print(f"warpcam compare: error: {message}", file=sys.stderr)
         return EXIT_ERROR
     print(f"{report['camera']} frame {report['frame']}: {summary_line(report)}")
     return 0 if report["passed"] else EXIT_FAILED

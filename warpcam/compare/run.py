@@ -16,12 +16,13 @@ The Blender side (``blender_addon/render_check.py``) renders and writes, into on
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from ..geometry.camera import Camera, OrthographicCamera
+from ..io.atomic import AtomicFileSet
 from ..io.cameras_json import CameraRecord, cameras_from_dict, cameras_to_dict
 from ..io.exr import read_render_passes
+from ..io.jsonfile import read_json
 from .dense import TOL_DEPTH_REL, TOL_PX, reprojection_check, resolve_backend
 from .markers import intensity_from_rgba, marker_check
 from .report import REPORT_FORMAT, write_error_heatmap, write_json, write_marker_overlay
@@ -44,29 +45,45 @@ def inputs_document(record: CameraRecord, *, dense_exr: str = "dense.exr", marke
 def read_inputs(directory) -> tuple[dict, CameraRecord]:
     """Parse and validate ``directory/inputs.json``; returns the document and its camera record."""
     path = Path(directory) / INPUTS_NAME
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{path} does not exist: not a render-check directory") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path} is not JSON: {exc}") from exc
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist: not a render-check directory")
+    doc = read_json(path, "render-check inputs file")
     if not isinstance(doc, dict) or doc.get("format") != INPUTS_FORMAT:
         got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
         raise ValueError(f"{path}: format must be {INPUTS_FORMAT!r}, got {got!r}")
     for key in ("camera", "dense_exr", "markers"):
         if key not in doc:
             raise ValueError(f"{path} is missing key {key!r}")
-    records = cameras_from_dict(doc["camera"])
+    try:
+        records = cameras_from_dict(doc["camera"])
+    except ValueError as exc:
+        raise ValueError(f"{path}: camera: {exc}") from None
     if len(records) != 1:
         raise ValueError(f"{path}: camera must hold exactly one camera, got {len(records)}")
+    _member(path, directory, "dense_exr", doc["dense_exr"])
     markers = doc["markers"]
     if markers is not None:
+        if not isinstance(markers, dict):
+            raise ValueError(f"{path}: markers must be an object or null, got {type(markers).__name__}")
         if "centres" in markers and "centers" not in markers:  # the key's spelling before warpcam 0.1's rename
             markers["centers"] = markers.pop("centres")
         missing = [k for k in ("exr", "centers", "radii") if k not in markers]
         if missing:
             raise ValueError(f"{path}: markers is missing keys {missing}")
+        _member(path, directory, "markers.exr", markers["exr"])
     return doc, records[0]
+
+
+def _member(path: Path, directory, key: str, name) -> Path:
+    """``directory / name`` for a file name of ``inputs.json``, which must stay inside ``directory``."""
+    if not isinstance(name, str) or not name or "\0" in name:
+        raise ValueError(f"{path}: {key} must be a file name, got {name!r}")
+    directory = Path(directory)
+    target = directory / name
+    if Path(name).is_absolute() or ".." in Path(name).parts or not target.resolve().is_relative_to(
+            directory.resolve()):
+        raise ValueError(f"{path}: {key} {name!r} points outside the render-check directory {directory}")
+    return target
 
 
 def compare_render_dir(directory, out_dir=None, *, camera: Camera | OrthographicCamera | None = None,
@@ -104,8 +121,14 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
     """
     directory = Path(directory)
     out_dir = directory if out_dir is None else Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     doc, record = read_inputs(directory)
+    inputs = [directory / INPUTS_NAME, directory / doc["dense_exr"]]
+    if doc["markers"] is not None:
+        inputs.append(directory / doc["markers"]["exr"])
+    names = [REPORT_NAME, *([HEATMAP_NAME] if pictures else []),
+             *([MARKERS_NAME] if pictures and doc["markers"] is not None else [])]
+    # all report files are checked now and written together at the end (out_dir made only then)
+    outputs = AtomicFileSet([out_dir / n for n in names], inputs, make_parents=True)
     cam = record.camera if camera is None else camera
     backend = resolve_backend(backend)
     passes = read_render_passes(directory / doc["dense_exr"], ("position", "depth"), reader=reader)
@@ -113,8 +136,6 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
                                backend=backend)
     files = {"report": REPORT_NAME}
     if pictures:
-        write_error_heatmap(out_dir / HEATMAP_NAME, dense.error_px,
-                            title=f"{cam.name or 'camera'}: |P X − pixel centre| (Cycles Position pass)")
         files["heatmap"] = HEATMAP_NAME
     markers = None
     if doc["markers"] is not None:
@@ -125,8 +146,6 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
             threshold = 0.25 * float(intensity_from_rgba(combined).max()) or 1.0
         markers = marker_check(combined, cam, m["centers"], m["radii"], threshold=threshold)
         if pictures:
-            write_marker_overlay(out_dir / MARKERS_NAME, combined, markers.expected_px, markers.detected_px,
-                                 title=f"{cam.name or 'camera'}: analytic P X (+) and blob centroids (o)")
             files["markers"] = MARKERS_NAME
     marker_doc = None if markers is None else {**markers.to_dict(), "threshold": threshold}
     passed = dense.passed and (marker_doc is None or marker_doc["n_unmatched"] == 0)
@@ -134,7 +153,15 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
               "blender_version": doc.get("blender_version", ""), "blend": doc.get("blend"),
               "camera_overridden": camera is not None, "dense": dense.to_dict(), "markers": marker_doc,
               "passed": bool(passed), "render_seconds": doc.get("render_seconds", {}), "files": files}
-    write_json(out_dir / REPORT_NAME, report)
+    with outputs:
+        if pictures:
+            write_error_heatmap(outputs.path(out_dir / HEATMAP_NAME), dense.error_px,
+                                title=f"{cam.name or 'camera'}: |P X − pixel center| (Cycles Position pass)")
+        if pictures and markers is not None:
+            write_marker_overlay(outputs.path(out_dir / MARKERS_NAME), combined, markers.expected_px,
+                                 markers.detected_px,
+                                 title=f"{cam.name or 'camera'}: analytic P X (+) and blob centroids (o)")
+        write_json(outputs.path(out_dir / REPORT_NAME), report)
     return report
 
 
