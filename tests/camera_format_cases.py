@@ -46,3 +46,20 @@ def assert_same_P(a, b, rtol=1e-12):
     assert err <= rtol, f"P differs by {err:.3g} relative"
     assert (a.width, a.height) == (b.width, b.height)
     return err
+
+
+@st.composite
+def mutations(draw, data: bytes) -> bytes:
+    """``data`` with one to three random edits: a slice deleted, replaced by random bytes, or duplicated."""
+    out = bytearray(data)
+    for _ in range(draw(st.integers(1, 3))):
+        i = draw(st.integers(0, len(out)))
+        j = draw(st.integers(i, min(len(out), i + 12)))
+        kind = draw(st.sampled_from(["delete", "replace", "duplicate"]))
+        if kind == "delete":
+            del out[i:j]
+        elif kind == "replace":
+            out[i:j] = draw(st.binary(min_size=1, max_size=8))
+        else:
+            out[i:i] = out[i:j]
+    return bytes(out)

@@ -122,3 +122,18 @@ def test_nan_and_truncation(tmp_path):
         path.write_text(text[:cut])
         with pytest.raises(ValueError, match=r"scene_camera\.json"):
             read_bop(path)
+
+
+@given(st.data())
+def test_fuzzed_files_raise_only_value_error(tmp_path_factory, data):
+    """Random edits of a valid scene_camera.json: it reads, or ValueError names the file — nothing else."""
+    from camera_format_cases import mutations
+
+    path = tmp_path_factory.mktemp("fuzz") / "scene_camera.json"
+    path.write_bytes(data.draw(mutations(json.dumps({"0": GOOD, "7": GOOD}).encode())))
+    try:
+        records = read_bop(path, width_px=64, height_px=48)
+    except ValueError as exc:
+        assert str(path) in str(exc)
+    else:
+        assert all(np.all(np.isfinite(r.camera.P)) for r in records)

@@ -240,3 +240,33 @@ def test_not_a_model(tmp_path):
     (tmp_path / "cameras.txt").write_text(GOOD_CAM)
     with pytest.raises(ValueError, match=r"has no images\.txt"):
         read_colmap(tmp_path, binary=False)
+
+
+def _fuzz_source(binary):
+    import tempfile
+    from pathlib import Path
+
+    d = Path(tempfile.mkdtemp())
+    write_colmap(d, cameras(2), binary=binary)
+    ext = "bin" if binary else "txt"
+    return {n: (d / f"{n}.{ext}").read_bytes() for n in ("cameras", "images")}
+
+
+_FUZZ = {False: _fuzz_source(False), True: _fuzz_source(True)}
+
+
+@given(st.data(), st.booleans(), st.sampled_from(["cameras", "images"]))
+def test_fuzzed_models_raise_only_value_error(tmp_path_factory, data, binary, which):
+    """Random edits of a valid model: it reads, or ValueError names the file — never another exception."""
+    from camera_format_cases import mutations
+
+    d = tmp_path_factory.mktemp("fuzz")
+    ext = "bin" if binary else "txt"
+    for name, content in _FUZZ[binary].items():
+        (d / f"{name}.{ext}").write_bytes(data.draw(mutations(content)) if name == which else content)
+    try:
+        records = read_colmap(d, binary=binary)
+    except ValueError as exc:
+        assert str(d) in str(exc)
+    else:
+        assert all(np.all(np.isfinite(r.camera.P)) for r in records)

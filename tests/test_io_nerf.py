@@ -185,3 +185,22 @@ def test_many_points_per_camera_through_points_in_front(tmp_path):
     (back,) = read_nerf(write_nerf(tmp_path / "transforms.json", [cam]))
     X = points_in_front(cam, 500, rng)
     np.testing.assert_allclose(wc.project_points(back.camera.P, X), wc.project_points(cam.P, X), rtol=0, atol=1e-6)
+
+
+_SOURCE = json.dumps({**_doc(k1=0.0), "frames": [_doc()["frames"][0], {"file_path": "b.png", "fl_x": 500.0,
+                      "transform_matrix": np.eye(4).tolist(), "warpcam": {"camera": "b", "frame": 3}}]}).encode()
+
+
+@given(st.data())
+def test_fuzzed_files_raise_only_value_error(tmp_path_factory, data):
+    """Random edits of a valid transforms.json: it reads, or ValueError names the file — nothing else."""
+    from camera_format_cases import mutations
+
+    path = tmp_path_factory.mktemp("fuzz") / "transforms.json"
+    path.write_bytes(data.draw(mutations(_SOURCE)))
+    try:
+        records = read_nerf(path)
+    except ValueError as exc:
+        assert str(path) in str(exc)
+    else:
+        assert all(np.all(np.isfinite(r.camera.P)) for r in records)

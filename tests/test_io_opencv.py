@@ -207,3 +207,35 @@ def test_hostile_json(tmp_path):
     path.write_text(json.dumps(doc))
     with pytest.raises(ValueError, match=r"camera_matrix is missing key 'rows'"):
         read_opencv(path)
+
+
+_YAML_SOURCE = (GOOD + "R: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 1., 0., 0., 0., 1., 0., 0., "
+                "0., 1. ]\nt: [ 0.5, 0., 2. ]\ncamera_name: \"left\"\nboard: { width: 9, size: [ 1, 2 ] }\n"
+                "tags:\n   - 1\n   - two\n").encode()
+
+
+@given(st.data(), st.sampled_from(["yml", "json"]))
+def test_fuzzed_files_raise_only_value_error(tmp_path_factory, data, kind):
+    """Random edits of valid YAML / JSON calibration files: they read, or ValueError names the file."""
+    from camera_format_cases import mutations
+
+    d = tmp_path_factory.mktemp("fuzz")
+    source = _YAML_SOURCE
+    if kind == "json":
+        source = write_opencv(d / "src.json", random_camera(np.random.default_rng(1), "j")).read_bytes()
+    path = d / f"calib.{kind}"
+    path.write_bytes(data.draw(mutations(source)))
+    try:
+        (rec,) = read_opencv(path)
+    except ValueError as exc:
+        assert str(path) in str(exc)
+    else:
+        assert np.all(np.isfinite(rec.camera.P))
+
+
+def test_source_of_the_fuzz_reads(tmp_path):
+    path = tmp_path / "calib.yml"
+    path.write_bytes(_YAML_SOURCE)
+    (rec,) = read_opencv(path)
+    assert rec.camera.name == "left"
+    np.testing.assert_array_equal(rec.camera.C, [-0.5, 0.0, -2.0])
