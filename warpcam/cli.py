@@ -188,28 +188,12 @@ def cmd_terrain(args) -> int:
     return 0
 
 
-def _write_visible_csv(path: Path, res, progress: bool) -> None:
-    """The visible set as CSV, in blocks of rows (with a progress bar over them)."""
-    n = len(res.point_index)
-    step = 200_000
-    blocks = range(0, n, step)
-    if progress and n > step:
-        from tqdm.auto import tqdm
-
-        blocks = tqdm(blocks, desc=f"writing {path.name}", unit="block")
-    with open(path, "w", encoding="ascii", newline="\n") as fh:
-        fh.write("camera,point,u_px,v_px,depth\n")
-        for s in blocks:
-            rows = np.column_stack([res.camera_index[s:s + step], res.point_index[s:s + step], res.uv[s:s + step],
-                                    res.depth[s:s + step]])
-            np.savetxt(fh, rows, delimiter=",", fmt=["%d", "%d", "%.6f", "%.6f", "%.9g"])
-
-
 def cmd_project(args) -> int:
     from .engine import project
     from .io.atomic import AtomicFileSet
     from .io.camera_formats import read_cameras
     from .io.points import read_points
+    from .io.tables import write_visible_csv, write_visible_npz
 
     out = Path(args.out)
     if out.suffix.lower() not in (".npz", ".csv"):
@@ -233,11 +217,9 @@ def cmd_project(args) -> int:
     with files:
         tmp = files.path(out)
         if out.suffix.lower() == ".npz":
-            with open(tmp, "wb") as fh:
-                np.savez(fh, camera_index=res.camera_index, point_index=res.point_index, uv=res.uv, depth=res.depth,
-                         counts=res.counts, offsets=res.offsets, camera_names=names)
+            write_visible_npz(tmp, res, names)
         else:
-            _write_visible_csv(tmp, res, args.progress)
+            write_visible_csv(tmp, res, progress=args.progress)
     info = {"points": len(pts), "cameras": len(cams), "visible (all cameras)": int(res.counts.sum()),
             "per camera": res.counts.tolist(), "project s": t, "device": device, "out": str(out)}
     if invalid:

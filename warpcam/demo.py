@@ -52,6 +52,7 @@ def render_stars(opt, out_path: Path, truth_path: Path | None = None) -> dict:
     """
     from .io.atomic import AtomicFileSet
     from .io.images import check_image_path, write_image
+    from .io.tables import write_star_truth_csv
     from .render import Sensor, render_starfield
 
     out_path = check_image_path(out_path)
@@ -71,9 +72,7 @@ def render_stars(opt, out_path: Path, truth_path: Path | None = None) -> dict:
         description = f"stars RA {opt.ra} Dec {opt.dec} roll {opt.roll} FOV {opt.fov}"
         write_image(files.path(out_path), image, attributes={"Software": "warpcam", "ImageDescription": description})
         if truth_path is not None:
-            rows = np.column_stack([sf.x_px, sf.y_px, sf.mag, sf.ids, sf.flux_e])
-            np.savetxt(files.path(truth_path), rows, delimiter=",", header="x_px,y_px,mag,id,flux_e", comments="",
-                       fmt=["%.6f", "%.6f", "%.4f", "%d", "%.3f"])
+            write_star_truth_csv(files.path(truth_path), sf.x_px, sf.y_px, sf.mag, sf.ids, sf.flux_e)
     return {"catalog stars": len(catalog), "stars on the image": len(sf.x_px), "catalog load s": t_cat,
             "render s": t_render, "image": str(out_path)}
 
