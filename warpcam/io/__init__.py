@@ -1,4 +1,7 @@
-"""Readers and writers: camera files (warpcam, COLMAP, NeRF, OpenCV, BOP). No math is hidden here; no bpy, no Warp."""
+"""Readers and writers, the only layer that touches files: camera files (warpcam, COLMAP, NeRF, OpenCV, BOP),
+points and bare P (:mod:`.points`), images (:mod:`.images`, :mod:`.png`), EXR render passes (:mod:`.exr`,
+:mod:`.openexr`), height maps (:mod:`.heightmaps`), the commands' tables (:mod:`.tables`), strict JSON
+(:mod:`.jsonfile`), all written through :mod:`.atomic`. No math is hidden here; no bpy, no Warp."""
 
 from .bop import read_bop, write_bop
 from .camera_formats import FORMATS, guess_format, read_cameras, write_cameras
