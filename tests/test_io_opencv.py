@@ -172,6 +172,7 @@ distortion_coefficients: !!opencv-matrix
     (GOOD + "image_width: 3\n", r":16: key 'image_width' appears twice"),
     (GOOD.replace("%YAML:1.0", "%YAML 1.2"), None),
     ("image_width: 3\n", r":1: an OpenCV FileStorage YAML file starts with '%YAML:1.0'"),
+    (GOOD + 'camera_name: "a\\qb"\n', r":16: bad string .*Invalid \\escape"),
 ])
 def test_hostile_yaml(tmp_path, text, match):
     path = tmp_path / "calib.yml"

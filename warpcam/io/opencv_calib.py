@@ -139,7 +139,12 @@ def _scalar(text: str, lines: _Lines, n: int):
     if text[:1] in "\"'":
         if len(text) < 2 or text[-1] != text[0]:
             raise lines.error(n, f"unterminated string {text!r}")
-        return json.loads(text) if text[0] == '"' else text[1:-1]
+        if text[0] == "'":
+            return text[1:-1]
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise lines.error(n, f"bad string {text!r}: {exc.msg}") from None
     if re.fullmatch(r"[-+]?\d+", text):
         return int(text)
     if _NUMBER.match(text):
