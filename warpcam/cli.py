@@ -104,17 +104,8 @@ def cmd_decompose(args) -> int:
 
     if args.P == "-":
         P = P_from_text(sys.stdin.read(1_000_001), "P on stdin")
-    elif args.P.lower().endswith((".txt", ".npy")):
+    elif args.P.lower().endswith((".txt", ".json", ".npy")):
         P = P_from_file(args.P)
-    elif args.P.lower().endswith(".json"):
-        path = Path(args.P)
-        if path.stat().st_size > 1_000_000:
-            raise ValueError(f"{path}: {path.stat().st_size} bytes is not a 3x4 P")
-        try:
-            text = path.read_bytes().decode("utf-8-sig")
-        except UnicodeDecodeError as exc:
-            raise ValueError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
-        P = P_from_text(text, str(path))
     else:
         P = P_from_text(args.P, "P")
     d = describe_P(P)

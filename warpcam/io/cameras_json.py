@@ -227,8 +227,8 @@ def write_cameras_npz(path, records) -> Path:
 
 
 def P_from_file(path) -> np.ndarray:
-    """(3, 4) float64 camera matrix from a bare ``.npy`` or a ``.txt`` file (12 numbers, JSON or a Python list:
-    :func:`warpcam.io.points.P_from_text`).
+    """(3, 4) float64 camera matrix from a bare ``.npy``, or a ``.txt`` / ``.json`` file (12 numbers, JSON or a
+    Python list: :func:`warpcam.io.points.P_from_text`).
 
     Raises
     ------
@@ -242,7 +242,7 @@ def P_from_file(path) -> np.ndarray:
             P = load_npy(path, "P", (4,))
         except ValueError as exc:
             raise ValueError(f"{path}: cannot read a 3×4 P: {str(exc).removeprefix(f'{path}: ')}") from None
-    elif suffix == ".txt":
+    elif suffix in (".txt", ".json"):
         if path.stat().st_size > 100_000:
             raise ValueError(f"{path}: {path.stat().st_size} bytes is not a 3×4 P")
         try:
@@ -251,5 +251,5 @@ def P_from_file(path) -> np.ndarray:
             raise ValueError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
         P = P_from_text(text, f"{path}: cannot read a 3×4 P")
     else:
-        raise ValueError(f"a bare P must be a .npy or .txt file, got {path.name!r}")
+        raise ValueError(f"a bare P must be a .npy or .txt file (or .json), got {path.name!r}")
     return as_P(f"P in {path.name}", P)
