@@ -1,15 +1,11 @@
 """One entry point for every camera file warpcam reads and writes, the format guessed from the name.
 
-=============  =================================================  ==========================================
-format         files                                              module
-=============  =================================================  ==========================================
-``warpcam``    ``*.json`` (``warpcam.cameras/1``), ``*.npz`` (w)  :mod:`warpcam.io.cameras_json`
-``colmap``     model directory with ``cameras.txt``, ``images.txt``  :mod:`warpcam.io.colmap`
-``colmap-bin`` model directory with ``cameras.bin``, ``images.bin``  :mod:`warpcam.io.colmap`
-``nerf``       ``transforms*.json``                               :mod:`warpcam.io.nerf`
-``opencv``     ``*.yml`` / ``*.yaml``, a ``*.json`` with ``camera_matrix``  :mod:`warpcam.io.opencv_calib`
-``bop``        ``scene_camera*.json``                              :mod:`warpcam.io.bop`
-=============  =================================================  ==========================================
+- ``warpcam``: ``*.json`` (``warpcam.cameras/1``), ``*.npz`` (writing only): :mod:`warpcam.io.cameras_json`;
+- ``colmap`` / ``colmap-bin``: a model directory with ``cameras.txt`` + ``images.txt`` / ``cameras.bin`` +
+  ``images.bin`` (or one of its files): :mod:`warpcam.io.colmap`;
+- ``nerf``: ``transforms*.json``: :mod:`warpcam.io.nerf`;
+- ``opencv``: ``*.yml`` / ``*.yaml``, or a ``*.json`` with ``camera_matrix``: :mod:`warpcam.io.opencv_calib`;
+- ``bop``: ``scene_camera*.json``: :mod:`warpcam.io.bop`.
 
 Reading guesses from the path and, for ``.json``, from the content (the ``format`` tag, ``frames``,
 ``camera_matrix``, image-id keys). Writing guesses from the name only; a COLMAP directory needs

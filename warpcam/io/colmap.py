@@ -157,6 +157,7 @@ def _fmt(value: float) -> str:
 
 
 def cameras_text(cameras: dict[int, ColmapCamera]) -> str:
+    """``cameras.txt``: COLMAP's header comments, then ``CAMERA_ID MODEL WIDTH HEIGHT PARAMS[]`` per camera."""
     lines = ["# Camera list with one line of data per camera:", "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]",
              f"# Number of cameras: {len(cameras)}"]
     for cid, c in cameras.items():
@@ -165,6 +166,7 @@ def cameras_text(cameras: dict[int, ColmapCamera]) -> str:
 
 
 def images_text(images: list[ColmapImage]) -> str:
+    """``images.txt``: per image ``IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME`` and an empty POINTS2D line."""
     lines = ["# Image list with two lines of data per image:",
              "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME", "#   POINTS2D[] as (X, Y, POINT3D_ID)",
              f"# Number of images: {len(images)}, mean observations per image: 0"]
@@ -358,6 +360,7 @@ def read_images_binary(path) -> list[ColmapImage]:
 
 
 def cameras_binary(cameras: dict[int, ColmapCamera]) -> bytes:
+    """``cameras.bin`` (layout in the module docstring)."""
     out = [struct.pack("<Q", len(cameras))]
     for cid, c in cameras.items():
         out.append(struct.pack("<IiQQ", cid, COLMAP_MODELS[c.model][0], c.width, c.height))
@@ -366,6 +369,7 @@ def cameras_binary(cameras: dict[int, ColmapCamera]) -> bytes:
 
 
 def images_binary(images: list[ColmapImage]) -> bytes:
+    """``images.bin`` without 2-D points (layout in the module docstring)."""
     out = [struct.pack("<Q", len(images))]
     for im in images:
         out.append(struct.pack("<IdddddddI", im.image_id, *im.qvec, *im.tvec, im.camera_id))
