@@ -61,9 +61,10 @@ def _integer(name: str, value, lo: int, hi: int) -> int:
     """``value`` as a Python int within Blender's ``[lo, hi]``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
+    value = int(value)
     if not lo <= value <= hi:
         raise ValueError(f"{name} must lie in Blender's range [{lo}, {hi}], got {value}")
-    return int(value)
+    return value
 
 
 def _choice(name: str, value, choices: tuple[str, ...]) -> str:

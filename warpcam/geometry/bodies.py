@@ -40,7 +40,7 @@ class Ellipsoid:
 
     @classmethod
     def sphere(cls, center, radius: float, name: str | None = None) -> Ellipsoid:
-        return cls(center, [radius] * 3, name=name)
+        return cls(np.asarray(center, dtype=np.float64), np.full(3, float(radius)), name=name)
 
     @property
     def S(self) -> np.ndarray:
@@ -54,7 +54,7 @@ class Ellipsoid:
 
 
 #: WGS-84 Earth (ECEF, metres): a = 6378137, f = 1/298.257223563.
-WGS84 = Ellipsoid([0.0, 0.0, 0.0], [6378137.0, 6378137.0, 6378137.0 * (1 - 1 / 298.257223563)], name="WGS-84")
+WGS84 = Ellipsoid(np.zeros(3), np.array([6378137.0, 6378137.0, 6378137.0 * (1 - 1 / 298.257223563)]), name="WGS-84")
 #: The Moon as a sphere of IAU mean radius 1737.4 km (metres).
 MOON = Ellipsoid.sphere([0.0, 0.0, 0.0], 1737400.0, name="Moon")
 

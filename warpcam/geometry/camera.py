@@ -242,7 +242,7 @@ class Camera(_CameraFields):
             raise ValueError("target must differ from eye")
         z = z / np.linalg.norm(z)
         x = np.cross(z, up)
-        if np.linalg.norm(x) < 1e-12 * max(np.linalg.norm(up), 1e-300):
+        if np.linalg.norm(x) < 1e-12 * max(float(np.linalg.norm(up)), 1e-300):
             raise ValueError(f"up {up} must not be parallel to the viewing direction {z}")
         x = x / np.linalg.norm(x)
         y = np.cross(z, x)

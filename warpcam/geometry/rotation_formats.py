@@ -86,9 +86,8 @@ def quaternion_from_R(R) -> np.ndarray:
     else:
         z = 0.5 * np.sqrt(1.0 + 2 * R[2, 2] - t)
         q = [(R[1, 0] - R[0, 1]) / (4 * z), (R[0, 2] + R[2, 0]) / (4 * z), (R[1, 2] + R[2, 1]) / (4 * z), z]
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    return -q if q[0] < 0 else q
+    unit = np.array(q) / np.linalg.norm(q)
+    return -unit if unit[0] < 0 else unit
 
 
 def R_from_rotvec(rvec) -> np.ndarray:
@@ -119,8 +118,8 @@ def rotvec_from_R(R) -> np.ndarray:
     Computed from the quaternion (``θ = 2 atan2(|v|, w)``, ``a = v / |v|``), which stays accurate near
     θ = 0 and θ = π.
     """
-    w, *v = quaternion_from_R(R)
-    v = np.array(v)
+    q = quaternion_from_R(R)
+    w, v = q[0], q[1:]
     s = np.linalg.norm(v)
     if s < 1e-300:
         return np.zeros(3)

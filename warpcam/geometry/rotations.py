@@ -28,7 +28,7 @@ _AXES = {"x": 0, "y": 1, "z": 2}
 GIMBAL_TOL = 1e-12
 
 
-def _parse_order(order: str) -> tuple[tuple[int, int, int], bool]:
+def _parse_order(order: str) -> tuple[tuple[int, ...], bool]:
     if not isinstance(order, str) or len(order) != 3 or not (order.isupper() or order.islower()):
         raise ValueError("order must be three axis letters, all upper case (intrinsic) or all lower case "
                          f"(extrinsic), got {order!r}")

@@ -38,10 +38,11 @@ from .points import P_from_text, load_npy
 
 CAMERAS_FORMAT = "warpcam.cameras/1"
 PIXEL_CONVENTION = "top-left corner origin, pixel centres at +0.5"
-_TYPES = {Camera: "perspective", OrthographicCamera: "orthographic"}
-_CLASSES = {v: k for k, v in _TYPES.items()}
+_TYPES: dict[type[Camera] | type[OrthographicCamera], str] = {Camera: "perspective",
+                                                              OrthographicCamera: "orthographic"}
+_CLASSES: dict[str, type[Camera] | type[OrthographicCamera]] = {v: k for k, v in _TYPES.items()}
 #: Also read: Blender's enum values, which this format's documentation once showed for ``type``.
-_LEGACY_TYPES = {"PERSP": Camera, "ORTHO": OrthographicCamera}
+_LEGACY_TYPES: dict[str, type[Camera] | type[OrthographicCamera]] = {"PERSP": Camera, "ORTHO": OrthographicCamera}
 _REQUIRED = ("name", "frame", "width", "height", "type", "K", "R", "C", "P")
 
 

@@ -66,8 +66,8 @@ class ColmapImage:
     """One image of ``images.txt``: world → camera quaternion (w, x, y, z) and translation, camera id, name."""
 
     image_id: int
-    qvec: tuple[float, float, float, float]
-    tvec: tuple[float, float, float]
+    qvec: tuple[float, ...]
+    tvec: tuple[float, ...]
     camera_id: int
     name: str
 

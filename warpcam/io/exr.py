@@ -57,7 +57,7 @@ class RenderPasses:
         """``(H, W)`` in pixels."""
         for a in (self.depth, self.position, self.combined):
             if a is not None:
-                return a.shape[:2]
+                return a.shape[0], a.shape[1]
         raise ValueError("RenderPasses holds no pass")
 
     @property
@@ -186,7 +186,7 @@ def read_render_passes(path, passes=("position", "depth"), *, layer: str | None 
             raise ValueError(f"{path}: {found} with a {PASS_CHANNELS[passes[0]][0]} channel; pass layer= "
                              f"(channels found: {sorted(channels)})")
         layer = layers[0]
-    out = {}
+    out: dict[str, np.ndarray | None] = {}
     for name, suffixes in PASS_CHANNELS.items():
         full = [f"{layer}.{s}" for s in suffixes]
         missing = [c for c in full if c not in channels]

@@ -49,6 +49,8 @@ def calibration_from_record(rec: CameraRecord) -> dict:
     """The file's fields: ``image_width``, ``image_height``, ``camera_matrix`` (OpenCV pixel convention),
     ``distortion_coefficients`` (five zeros), ``R``, ``t`` (3×1), plus ``camera_name`` when named."""
     cam = rec.camera
+    if not isinstance(cam, Camera):
+        raise ValueError(f"OpenCV's camera model is a pinhole: {type(cam).__name__} {cam.name!r} has no OpenCV form")
     out = {"image_width": cam.width, "image_height": cam.height,
            "camera_matrix": K_from_K_pixel_convention(cam.K, "corner", "opencv"),
            "distortion_coefficients": np.zeros((1, 5)), "R": cam.R.copy(), "t": cam.t.reshape(3, 1)}
@@ -297,7 +299,7 @@ def _flat(key: str, value) -> tuple[np.ndarray, tuple[int, int] | None]:
             raise ValueError(f"{key}.data must hold rows × cols = {rows * cols} numbers, got {count}")
         return np.array([number(f"{key}.data[{i}]", v) for i, v in enumerate(data)]), (rows, cols)
     if isinstance(value, list):
-        flat = []
+        flat: list = []
         stack = [value]
         while stack:
             item = stack.pop()

@@ -28,7 +28,7 @@ COMPRESSION = {0: "NONE", 1: "RLE", 2: "ZIPS", 3: "ZIP", 4: "PIZ", 5: "PXR24", 6
 #: Lines of pixels per chunk for the codecs read here.
 LINES_PER_CHUNK = {"NONE": 1, "ZIPS": 1, "ZIP": 16}
 #: Pixel type code → little-endian NumPy dtype.
-PIXEL_DTYPES = {0: np.dtype("<u4"), 1: np.dtype("<f2"), 2: np.dtype("<f4")}
+PIXEL_DTYPES: dict[int, np.dtype] = {0: np.dtype("<u4"), 1: np.dtype("<f2"), 2: np.dtype("<f4")}
 _TILED, _LONG_NAMES, _DEEP, _MULTIPART = 0x200, 0x400, 0x800, 0x1000
 #: Largest image read (pixels per channel), so a lying header cannot ask for terabytes.
 MAX_PIXELS = 1 << 30
@@ -68,7 +68,7 @@ class _Reader:
 
 def _channels(value: bytes, r: _Reader) -> list[tuple[str, int]]:
     sub = _Reader(value, r.path)
-    out = []
+    out: list[tuple[str, int]] = []
     while True:
         name = sub.cstring()
         if not name:
