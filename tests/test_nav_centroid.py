@@ -128,6 +128,13 @@ def test_background_on_a_gradient():
     assert np.median(b.std / sd_ref) == pytest.approx(1.0, abs=0.03)
 
 
+def test_empty_sky_gives_no_stars():
+    img, _ = apply_sensor(np.full((128, 128), 50.0, np.float32), Sensor(read_noise_e=5.0), exposure_s=1.0, seed=0,
+                          device="cpu")
+    assert len(detect_stars(img, k_sigma=6.0)) == 0
+    assert len(detect_stars(np.zeros((64, 64)))) == 0
+
+
 def test_bad_input():
     with pytest.raises(ValueError, match="non-empty"):
         detect_stars(np.zeros(5))

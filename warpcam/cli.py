@@ -387,6 +387,9 @@ def build_parser() -> argparse.ArgumentParser:
     device(s)
     s.set_defaults(func=cmd_project)
 
+    from .nav.cli import add_parsers as add_nav_parsers
+
+    add_nav_parsers(sub)  # solve-attitude, solve-position (warpcam.nav.cli)
     # listed for --help; main() hands `compare ...` to warpcam.compare.cli before this parser runs
     sub.add_parser("compare", add_help=False, help="render a .blend camera with Cycles and check the camera model "
                    "pixel by pixel (warpcam compare --help)")

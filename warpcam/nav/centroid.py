@@ -283,6 +283,10 @@ def detect_stars(image, *, k_sigma: float = 5.0, min_pixels: int = 3, tile: int 
     keep = keep[np.argsort(-tot[keep], kind="stable")]
     if max_stars is not None:
         keep = keep[: int(max_stars)]
+    if len(keep) == 0:
+        f0, i0 = np.zeros(0), np.zeros(0, np.int64)
+        return Stars(x_px=f0, y_px=f0, sigma_x_px=f0, sigma_y_px=f0, x_moment_px=f0, y_moment_px=f0, flux=f0,
+                     psf_sigma_px=f0, peak=f0, n_pixels=i0, flags=np.zeros(0, np.uint8))
     # peak pixel of each kept region (largest signal)
     order = np.lexsort((-sval, inv))
     first = np.searchsorted(inv[order], np.arange(len(roots)))
@@ -319,7 +323,7 @@ def detect_stars(image, *, k_sigma: float = 5.0, min_pixels: int = 3, tile: int 
     dy2 = (yc[:, :, None] - ym[:, None, None]) ** 2
     sxm = np.sqrt(np.where(inside, dx2 * var, 0.0).sum(axis=(1, 2))) / Fs
     sym = np.sqrt(np.where(inside, dy2 * var, 0.0).sum(axis=(1, 2))) / Fs
-    if method == "moments" or S == 0:
+    if method == "moments":
         x, y, sx, sy, flux, psf = xm, ym, sxm, sym, F, np.full(S, np.nan)
     else:
         x, y, sx, sy, flux, psf = _fit_gaussians(win, sig_b, use, ii, jj, xm, ym, F, float(psf_sigma_px),

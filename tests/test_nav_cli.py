@@ -1,0 +1,85 @@
+"""`warpcam solve-attitude` and `warpcam solve-position` through subprocess, on files the other commands write."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from warpcam.geometry import Camera, K_from_params, R_from_radec_roll
+from warpcam.io.cameras_json import CameraRecord, write_cameras_json
+from warpcam.io.images import write_image
+from warpcam.nav.wahba import attitude_error_rad
+
+ARCSEC = np.pi / 180 / 3600
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "warpcam", *args], capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def star_image(tmp_path_factory):
+    d = tmp_path_factory.mktemp("stars")
+    r = run("stars", "--out", str(d / "s.png"), "--truth", str(d / "t.csv"), "--ra", "250", "--dec", "-40",
+            "--roll", "-35", "--device", "cpu")
+    assert r.returncode == 0, r.stderr
+    return d
+
+
+def test_solve_attitude_lost_in_space_then_tracking(star_image):
+    db, out = star_image / "db.npz", star_image / "r.json"
+    r = run("solve-attitude", str(star_image / "s.png"), "--mag-limit", "5.5", "--database", str(db), "--out",
+            str(out), "--gain-e-per-adu", str(20000 / 255))
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out.read_text())
+    assert doc["status"] == "solved" and doc["mode"] == "lost-in-space" and doc["fov_deg"] == 20.0
+    e = attitude_error_rad(np.array(doc["R"]), R_from_radec_roll(250, -40, -35))
+    assert np.hypot(e[0], e[1]) < 5 * ARCSEC and abs(e[2]) < 30 * ARCSEC
+    assert db.is_file() and len(doc["matches"]) >= 10
+    out2 = star_image / "r2.json"
+    r = run("solve-attitude", str(star_image / "s.png"), "--mag-limit", "5.5", "--database", str(db),
+            "--prior", "250.6", "-40.5", "-34.2", "--out", str(out2))
+    assert r.returncode == 0, r.stderr
+    doc2 = json.loads(out2.read_text())
+    assert doc2["mode"] == "tracking"
+    e = attitude_error_rad(np.array(doc2["R"]), R_from_radec_roll(250, -40, -35))
+    assert np.hypot(e[0], e[1]) < 5 * ARCSEC
+
+
+def test_solve_attitude_too_few_stars_exits_2(tmp_path):
+    img = tmp_path / "dark.png"
+    write_image(img, np.zeros((256, 256), np.uint8))
+    out = tmp_path / "r.json"
+    r = run("solve-attitude", str(img), "--fov", "20", "--out", str(out))
+    assert r.returncode == 2
+    assert "0 star(s) detected" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+    r = run("solve-attitude", str(img), "--out", str(out))  # no FOV in a foreign image's header
+    assert r.returncode == 2 and "--fov" in r.stderr
+    r = run("solve-attitude", str(img), "--fov", "20", "--out", str(tmp_path / "r.txt"))
+    assert r.returncode == 2 and ".json" in r.stderr
+
+
+def test_solve_position_from_landmarks(tmp_path):
+    rng = np.random.default_rng(0)
+    K = K_from_params(1200.0, cx_px=640.0, cy_px=480.0)
+    C = np.array([1000.0, -2000.0, 7000.0])
+    cam = Camera.look_at(C, [0, 0, 0], [0, 0, 1], K, 1280, 960)
+    X = rng.normal(scale=800.0, size=(12, 3))
+    p = (X - C) @ cam.R.T @ K.T
+    x = p[:, :2] / p[:, 2:]
+    cams = tmp_path / "cam.json"
+    write_cameras_json(cams, [CameraRecord(Camera(K, cam.R, np.zeros(3), 1280, 960))])  # C unknown
+    lm = tmp_path / "lm.csv"
+    rows = [",".join(f"{v:.12g}" for v in (*a, *b)) for a, b in zip(x, X, strict=True)]
+    lm.write_text("x_px,y_px,X,Y,Z\n" + "\n".join(rows) + "\n")
+    out = tmp_path / "pos.json"
+    r = run("solve-position", "--camera", str(cams), "--landmarks", str(lm), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    np.testing.assert_allclose(json.loads(out.read_text())["C"], C, atol=1e-5)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x_px,y_px,X,Y,Z\n1,2,3,4,5\n1,2,x,4,5\n")
+    r = run("solve-position", "--camera", str(cams), "--landmarks", str(bad), "--out", str(tmp_path / "p2.json"))
+    assert r.returncode == 2 and "line 3" in r.stderr and not (tmp_path / "p2.json").exists()

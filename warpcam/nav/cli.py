@@ -1,0 +1,275 @@
+"""``warpcam solve-attitude`` and ``warpcam solve-position``: the navigation solvers on the files the other
+commands write (``warpcam stars`` images, camera files, landmark tables). Registered by
+:func:`add_parsers` in :func:`warpcam.cli.build_parser`; bad input raises ValueError (exit 2 there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: Exit status when the image was read but no attitude was found.
+EXIT_NO_SOLUTION = 3
+ARCSEC = math.pi / 180 / 3600
+
+
+def read_star_image(path) -> tuple[np.ndarray, dict]:
+    """(H, W) float32 pixel values as stored (ADU for PNG, electrons for TIFF/EXR) and header attributes
+    (``ImageDescription``, ``dtype``, ``max_code`` for integer images), through OpenImageIO."""
+    from ..io.oiio import import_oiio
+
+    oiio = import_oiio("reading star images")
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"image {path} does not exist or is not a file")
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise ValueError(f"cannot read image {path}: {oiio.geterror() or 'unreadable image'}")
+    try:
+        spec = inp.spec()
+        pixels = inp.read_image(0, 0, 0, 1)  # channel 0, in the file's own type (no 0..1 scaling)
+        if pixels is None:
+            raise ValueError(f"cannot read the pixels of {path}: {inp.geterror()}")
+        desc = spec.getattribute("ImageDescription") or ""
+    finally:
+        inp.close()
+    arr = np.asarray(pixels)
+    arr = arr.reshape(spec.height, spec.width, -1)[:, :, 0]
+    info = {"ImageDescription": str(desc), "dtype": str(arr.dtype)}
+    if np.issubdtype(arr.dtype, np.integer):
+        info["max_code"] = int(np.iinfo(arr.dtype).max)
+    img = arr.astype(np.float32)
+    if not np.all(np.isfinite(img)):
+        raise ValueError(f"image {path} holds NaN or inf pixels")
+    return img, info
+
+
+def _fov_from_description(desc: str) -> float | None:
+    m = re.search(r"FOV\s+([-+0-9.eE]+)", desc)
+    return float(m.group(1)) if m else None
+
+
+def _catalog(name: str):
+    from .. import data
+
+    if name == "hipparcos":
+        return data.load_hipparcos()
+    if name.endswith(".csv"):
+        return data.catalog_from_csv(name)
+    if name.endswith(".npz"):
+        return data.catalog_from_tetra3(name)
+    raise ValueError(f"--catalog must be hipparcos, a .csv or a tetra3 .npz, got {name!r}")
+
+
+def _database(args, fov: float):
+    from .starid import PatternDatabase, build_pattern_database
+
+    if args.database and Path(args.database).is_file():
+        db = PatternDatabase.load(args.database)
+        if abs(db.fov_deg - fov) > 1e-6 * fov or db.mag_limit != args.mag_limit:
+            raise ValueError(f"{args.database}: pattern database for FOV {db.fov_deg}° and mag {db.mag_limit}, "
+                             f"but the image needs FOV {fov}° and --mag-limit {args.mag_limit}")
+        return db
+    db = build_pattern_database(_catalog(args.catalog), fov, args.mag_limit, epoch_jyear=args.epoch)
+    if args.database:
+        db.save(args.database)
+    return db
+
+
+def _write_json(path: Path, doc: dict) -> None:
+    from ..io._records import dump_json
+    from ..io.atomic import atomic_write
+
+    data = dump_json(doc)
+    atomic_write(path, lambda f: f.write(data))
+
+
+def _check_out(path: str, inputs: list) -> Path:
+    from ..io.atomic import check_outputs
+
+    out = Path(path)
+    if out.suffix.lower() != ".json":
+        raise ValueError(f"--out must be a .json file, got {out.name!r}")
+    check_outputs([out], inputs=inputs)
+    return out
+
+
+def cmd_solve_attitude(args) -> int:
+    """Detect and centroid the stars of an image, identify them (lost in space, or tracking from ``--prior``),
+    and write the attitude with its covariance."""
+    from ..geometry.attitude import R_from_radec_roll, radec_roll_from_R, star_tracker_camera
+    from .centroid import detect_stars
+    from .starid import solve_lost_in_space, track
+
+    out = _check_out(args.out, [args.image, args.database])
+    t0 = time.perf_counter()
+    img, info = read_star_image(args.image)
+    H, W = img.shape
+    fov = args.fov if args.fov is not None else _fov_from_description(info["ImageDescription"])
+    if fov is None:
+        raise ValueError(f"{args.image}: the field of view is not in the image's description; pass --fov DEG")
+    if not 0.5 <= fov <= 90:
+        raise ValueError(f"--fov must lie in [0.5, 90] degrees, got {fov}")
+    K = star_tracker_camera(fov, W, H, 5.5, 0.0, 0.0, 0.0).K  # the pitch does not enter K in pixels
+    saturation = args.saturation if args.saturation is not None else info.get("max_code")
+    stars = detect_stars(img, k_sigma=args.k_sigma, gain_e_per_adu=args.gain_e_per_adu, saturation=saturation,
+                         psf_sigma_px=args.psf_sigma_px, max_stars=args.max_stars, device=args.device)
+    if len(stars) < args.min_stars:
+        raise ValueError(f"{args.image}: only {len(stars)} star(s) detected above {args.k_sigma} σ; at least "
+                         f"{args.min_stars} are needed to solve an attitude")
+    db = _database(args, fov)
+    if args.prior is not None:
+        ra, dec, roll = args.prior
+        sol = track(stars.xy, K, W, H, db.star_vectors, R_from_radec_roll(ra, dec, roll),
+                    prior_sigma_deg=args.prior_sigma_deg)
+        mode = "tracking"
+    else:
+        sol = solve_lost_in_space(stars.xy, K, W, H, db, timeout_s=args.timeout_s)
+        mode = "lost-in-space"
+    doc = {"format": "warpcam.attitude/1", "image": str(args.image), "width": W, "height": H, "fov_deg": fov,
+           "mode": mode, "status": sol.status, "stars_detected": len(stars), "time_s": time.perf_counter() - t0,
+           "frame": "ICRS → camera (x right, y down, z forward)"}
+    if sol.R is not None:
+        ra, dec, roll = radec_roll_from_R(sol.R)
+        sig = np.sqrt(np.diag(sol.covariance_rad2)) / ARCSEC
+        doc.update({"ra_deg": ra, "dec_deg": dec, "roll_deg": roll, "R": sol.R.tolist(),
+                    "covariance_rad2": sol.covariance_rad2.tolist(),
+                    "sigma_cross_boresight_arcsec": float(math.hypot(sig[0], sig[1])),
+                    "sigma_roll_arcsec": float(sig[2]), "residual_rms_arcsec": sol.residual_rms_rad / ARCSEC,
+                    "matches": [{"x_px": float(stars.x_px[i]), "y_px": float(stars.y_px[i]),
+                                 "catalog_id": int(db.star_ids[j])}
+                                for i, j in zip(sol.matched_image, sol.matched_catalog, strict=True)]})
+    _write_json(out, doc)
+    if sol.R is None:
+        print(f"warpcam solve-attitude: {args.image}: no attitude found ({sol.status}); wrote {out}")
+        return EXIT_NO_SOLUTION
+    print(f"RA {doc['ra_deg']:.6f}°  Dec {doc['dec_deg']:.6f}°  roll {doc['roll_deg']:.6f}°  "
+          f"(±{doc['sigma_cross_boresight_arcsec']:.2f}″ cross-boresight, ±{doc['sigma_roll_arcsec']:.2f}″ roll; "
+          f"{len(doc['matches'])} stars, {mode}) → {out}")
+    return 0
+
+
+def read_landmarks_csv(path) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) pixels and (N, 3) world points from a CSV with a header ``x_px,y_px,X,Y,Z``."""
+    path = Path(path)
+    want = ["x_px", "y_px", "X", "Y", "Z"]
+    rows = []
+    with open(path, newline="", encoding="utf-8") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None or [h.strip() for h in header] != want:
+            raise ValueError(f"{path}: line 1 must be the header {','.join(want)}, got {header}")
+        for line, row in enumerate(reader, start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) != 5:
+                raise ValueError(f"{path}: line {line} has {len(row)} fields, expected 5 ({','.join(want)})")
+            try:
+                vals = [float(c) for c in row]
+            except ValueError:
+                raise ValueError(f"{path}: line {line}: not numbers: {row}") from None
+            if not all(math.isfinite(v) for v in vals):
+                raise ValueError(f"{path}: line {line}: values must be finite, got {row}")
+            rows.append(vals)
+    if not rows:
+        raise ValueError(f"{path}: no landmarks")
+    a = np.array(rows)
+    return a[:, :2], a[:, 2:]
+
+
+def cmd_solve_position(args) -> int:
+    """Camera position from landmarks or from the limb in an image, the attitude and K from a camera file."""
+    from ..geometry import MOON, WGS84
+    from ..io.camera_formats import read_cameras
+    from .landmarks import C_from_landmarks
+    from .limb import C_from_limb, limb_points_from_image
+
+    out = _check_out(args.out, [args.camera, args.landmarks, args.limb])
+    records = read_cameras(args.camera)
+    if not 0 <= args.camera_index < len(records):
+        raise ValueError(f"{args.camera}: --camera-index {args.camera_index} out of range (0..{len(records) - 1})")
+    cam = records[args.camera_index].camera
+    if not hasattr(cam, "K"):
+        raise ValueError(f"{args.camera}: camera {args.camera_index} is not a pinhole camera")
+    t0 = time.perf_counter()
+    if (args.landmarks is None) == (args.limb is None):
+        raise ValueError("give exactly one of --landmarks CSV and --limb IMAGE")
+    if args.landmarks is not None:
+        x, X = read_landmarks_csv(args.landmarks)
+        if len(x) < 2:
+            raise ValueError(f"{args.landmarks}: {len(x)} landmark; position needs 2 or more (one landmark fixes only "
+                             "a ray)")
+        sol = C_from_landmarks(cam.K, cam.R, x, X, sigma_px=args.sigma_px)
+        method, n = "landmarks (linear + Gauss–Newton)", len(x)
+    else:
+        if args.sun is None:
+            raise ValueError("--limb needs --sun X Y Z, the direction to the sun in world coordinates")
+        body = {"wgs84": WGS84, "moon": MOON}[args.body]
+        img, _ = read_star_image(args.limb)
+        if img.shape != (cam.height, cam.width):
+            raise ValueError(f"{args.limb} is {img.shape[1]}×{img.shape[0]}, the camera {cam.width}×{cam.height}")
+        pts = limb_points_from_image(img, cam.R @ np.asarray(args.sun, float), cam.K)
+        if len(pts) < 10:
+            raise ValueError(f"{args.limb}: found only {len(pts)} limb points; is the sunlit limb in view?")
+        sol = C_from_limb(cam.K, cam.R, pts, body, sigma_px=args.sigma_px)
+        method, n = f"limb (Christian–Robinson, {body.name})", len(pts)
+    doc = {"format": "warpcam.position/1", "method": method, "points": n, "C": sol.C.tolist(),
+           "covariance": sol.covariance.tolist(), "sigma": np.sqrt(np.diag(sol.covariance)).tolist(),
+           "rms_px": sol.rms_px, "time_s": time.perf_counter() - t0}
+    _write_json(out, doc)
+    print(f"C = {np.array2string(sol.C, precision=3)} (±{np.array2string(np.array(doc['sigma']), precision=3)}), "
+          f"{n} points, {method} → {out}")
+    return 0
+
+
+def add_parsers(sub) -> None:
+    """Add ``solve-attitude`` and ``solve-position`` to an argparse subparsers object."""
+
+    def finite(s):
+        v = float(s)
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"must be finite, got {s}")
+        return v
+
+    s = sub.add_parser("solve-attitude", help="attitude from a star image (lost in space, or tracking with --prior)")
+    s.add_argument("image", help="star image (.png ADU, .tif/.exr electrons), e.g. from `warpcam stars`")
+    s.add_argument("--fov", type=finite, default=None, help="horizontal FOV, degrees (default: from the image header)")
+    s.add_argument("--catalog", default="hipparcos", help="hipparcos, a .csv (ra_deg,dec_deg,mag[,id]), a tetra3 .npz")
+    s.add_argument("--mag-limit", type=finite, default=6.0, help="faintest catalog star in the pattern database")
+    s.add_argument("--epoch", type=finite, default=2026.0, help="Julian year for proper motion")
+    s.add_argument("--database", default=None, help="pattern database .npz: loaded if it exists, else built and saved")
+    s.add_argument("--prior", type=finite, nargs=3, metavar=("RA", "DEC", "ROLL"), default=None,
+                   help="prior attitude, degrees: tracking mode")
+    s.add_argument("--prior-sigma-deg", type=finite, default=1.0)
+    s.add_argument("--gain-e-per-adu", type=finite, default=1.0)
+    s.add_argument("--saturation", type=finite, default=None, help="default: the integer type's top code")
+    s.add_argument("--psf-sigma-px", type=finite, default=1.1)
+    s.add_argument("--k-sigma", type=finite, default=5.0, help="detection threshold, background σ")
+    s.add_argument("--max-stars", type=int, default=80)
+    s.add_argument("--min-stars", type=int, default=4)
+    s.add_argument("--timeout-s", type=finite, default=10.0)
+    s.add_argument("--device", default="cpu")
+    s.add_argument("--out", required=True, help="result .json")
+    s.set_defaults(func=cmd_solve_attitude)
+
+    s = sub.add_parser("solve-position", help="camera position from landmarks or the limb (attitude known)")
+    s.add_argument("--camera", required=True, help="camera file (warpcam.cameras/1 JSON, ...) with K and R")
+    s.add_argument("--camera-index", type=int, default=0)
+    s.add_argument("--landmarks", default=None, help="CSV x_px,y_px,X,Y,Z (world units of the camera file)")
+    s.add_argument("--limb", default=None, help="image of a sunlit body on a dark sky")
+    s.add_argument("--body", choices=("wgs84", "moon"), default="wgs84")
+    s.add_argument("--sun", type=finite, nargs=3, metavar=("X", "Y", "Z"), default=None,
+                   help="direction to the sun, world coordinates (with --limb)")
+    s.add_argument("--sigma-px", type=finite, default=0.2, help="pixel noise σ of the points, for the covariance")
+    s.add_argument("--out", required=True, help="result .json")
+    s.set_defaults(func=cmd_solve_position)
+
+
+__all__ = ["EXIT_NO_SOLUTION", "add_parsers", "cmd_solve_attitude", "cmd_solve_position", "read_landmarks_csv",
+           "read_star_image"]
