@@ -414,7 +414,7 @@ def missing_extra_message(exc: ImportError) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns its exit status (0 done, 2 bad input, 3 a failed compare, 128 + N on signal N)."""
-    from .io.atomic import signals_interrupt
+    from .io.atomic import received_signal, signals_interrupt
 
     argv = sys.argv[1:] if argv is None else list(argv)
     command = argv[0] if argv and not argv[0].startswith("-") else "warpcam"
@@ -423,7 +423,8 @@ def main(argv: list[str] | None = None) -> int:
             if argv[:1] == ["compare"]:  # its own parser, options included (see warpcam.compare.cli)
                 from .compare.cli import main_compare
 
-                return main_compare(argv[1:])
+                code = main_compare(argv[1:])
+                return _interrupted(command, received_signal()) if received_signal() is not None else code
             args = build_parser().parse_args(argv)
             return args.func(args)
         except BrokenPipeError:  # stdout closed early (`warpcam ... | head`): stop quietly
@@ -432,19 +433,23 @@ def main(argv: list[str] | None = None) -> int:
             os.close(devnull)
             return 1
         except KeyboardInterrupt as exc:
-            signum = getattr(exc, "signum", signal.SIGINT)
-            print(f"warpcam {command}: interrupted by {signal.Signals(signum).name}; no output was changed",
-                  file=sys.stderr)
-            return 128 + signum
+            return _interrupted(command, getattr(exc, "signum", signal.SIGINT))
         except ImportError as exc:
-            print(f"warpcam {command}: error: {missing_extra_message(exc)}", file=sys.stderr)
-            return 2
+            message = missing_extra_message(exc)
         except MemoryError as exc:
-            print(f"warpcam {command}: error: {exc or 'out of memory'}", file=sys.stderr)
-            return 2
+            message = str(exc) or "out of memory"
         except (ValueError, TypeError, OSError) as exc:
-            print(f"warpcam {command}: error: {exc}", file=sys.stderr)
-            return 2
+            message = str(exc)
+        if received_signal() is not None:  # a library turned the interruption into another error
+            return _interrupted(command, received_signal())
+        print(f"warpcam {command}: error: {message}", file=sys.stderr)
+        return 2
+
+
+def _interrupted(command: str, signum: int) -> int:
+    print(f"warpcam {command}: interrupted by {signal.Signals(signum).name}; no output was changed",
+          file=sys.stderr)
+    return 128 + signum
 
 
 if __name__ == "__main__":

@@ -27,6 +27,8 @@ SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP"
 
 _live: set[Path] = set()  # temporary files and directories that exist right now
 _lock = threading.RLock()
+_received: list[int] = []  # signals taken by the handler since the outermost signals_interrupt() began
+_held = {"depth": 0, "pending": None}  # inside _signals_blocked(): the handler only records the signal
 
 
 class Interrupted(KeyboardInterrupt):
@@ -55,7 +57,25 @@ def remove_temporaries() -> None:
         _live.clear()
 
 
+def received_signal() -> int | None:
+    """The signal the handler took inside the current :func:`signals_interrupt` block, if any.
+
+    Code that catches exceptions broadly (an extension module's import wrapping what it hit in an
+    ImportError, say) may turn the :class:`Interrupted` into another error; callers check this to report the
+    interruption as what it was.
+    """
+    return _received[-1] if _received else None
+
+
 def _handler(signum, frame):
+    _received.append(signum)
+    if _held["depth"]:  # a critical section (create + register, rename + forget): act when it ends
+        _held["pending"] = signum
+        return
+    _act_on(signum)
+
+
+def _act_on(signum: int):
     remove_temporaries()
     if signum == getattr(signal, "SIGINT", None):
         raise KeyboardInterrupt
@@ -72,6 +92,9 @@ def signals_interrupt() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    outermost = all(signal.getsignal(sig) is not _handler for sig in SIGNALS)
+    if outermost:
+        _received.clear()
     previous = {}
     for sig in SIGNALS:
         old = signal.getsignal(sig)
@@ -87,15 +110,26 @@ def signals_interrupt() -> Iterator[None]:
 
 @contextmanager
 def _signals_blocked() -> Iterator[None]:
-    """Hold SIGINT/SIGTERM/SIGHUP until the block ends (they are delivered then), where the OS allows it."""
-    if not hasattr(signal, "pthread_sigmask"):
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    """Hold SIGINT/SIGTERM/SIGHUP until the block ends, then act on them.
+
+    The process may have other threads (Warp's CPU pool, OpenImageIO's) that the OS hands a signal to; its
+    Python handler still runs in the main thread at the next bytecode, inside the block. So the handler only
+    records a signal while a block is open, and the outermost block acts on it as it closes. (The thread's
+    own mask is set too, where the OS allows it, so the signal also waits at the OS level.)
+    """
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS) if hasattr(signal, "pthread_sigmask") else None
+    _held["depth"] += 1
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        _held["depth"] -= 1
+        pending = None
+        if _held["depth"] == 0:
+            pending, _held["pending"] = _held["pending"], None
+        if old is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a signal the OS held is handled from here on
+        if pending is not None:
+            _act_on(pending)
 
 
 def _register(path: Path) -> None:
