@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry._checks import as_float_array, as_rotation
 from ..geometry.bodies import Ellipsoid
 from ..geometry.camera import as_K
+from ..geometry.checks import as_float_array, as_rotation
 from .wahba import cross_matrix
 
 

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry._checks import as_float_array, as_rotation
 from ..geometry.camera import as_K
+from ..geometry.checks import as_float_array, as_rotation
 from ..geometry.decompose import KRC_from_P
 from .wahba import _R_svd, cross_matrix, rotation_vector_from_R
 

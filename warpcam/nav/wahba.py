@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry._checks import as_float_array, as_rotation
+from ..geometry.checks import as_float_array, as_rotation
 
 METHODS = ("svd", "q-method", "quest")
 
