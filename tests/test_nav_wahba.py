@@ -12,7 +12,6 @@ from warpcam.nav import (
     R_from_quaternion,
     attitude_covariance,
     attitude_error_rad,
-    rotation_vector_from_R,
 )
 
 METHODS = ["svd", "q-method", "quest"]
@@ -67,14 +66,6 @@ def test_quaternion_convention_is_the_transpose_of_scipy_active_matrix():
     rng = np.random.default_rng(0)
     for q in rng.normal(size=(20, 4)):
         np.testing.assert_allclose(R_from_quaternion(q), Rotation.from_quat(q).as_matrix().T, atol=1e-12)
-
-
-@given(seed=st.integers(0, 2**32 - 1), angle=st.floats(0.0, np.pi - 1e-6))
-def test_rotation_vector_matches_scipy(seed, angle):
-    rng = np.random.default_rng(seed)
-    axis = _unit(rng, 1)[0]
-    rv = axis * angle
-    np.testing.assert_allclose(rotation_vector_from_R(Rotation.from_rotvec(rv).as_matrix()), rv, atol=1e-7)
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -11,7 +11,6 @@ from .wahba import (
     R_from_quaternion,
     attitude_covariance,
     attitude_error_rad,
-    rotation_vector_from_R,
 )
 
 __all__ = [
@@ -21,5 +20,4 @@ __all__ = [
     "R_from_quaternion",
     "attitude_covariance",
     "attitude_error_rad",
-    "rotation_vector_from_R",
 ]

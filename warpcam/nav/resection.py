@@ -22,7 +22,8 @@ import numpy as np
 from ..geometry.camera import as_K
 from ..geometry.checks import as_float_array, as_rotation
 from ..geometry.decompose import KRC_from_P
-from .wahba import _R_svd, cross_matrix, rotation_vector_from_R
+from ..geometry.rotation_formats import R_from_rotvec
+from .wahba import _R_svd, cross_matrix
 
 
 def _correspondences(x_px, X, n_min: int) -> tuple[np.ndarray, np.ndarray]:
@@ -214,7 +215,7 @@ def refine_pose(K, R, C, x_px, X, *, sigma_px: float | None = None, max_iteratio
         H = J.T @ J
         g = J.T @ r
         step = -np.linalg.solve(H + lam * np.diag(np.diag(H)), g)
-        dR = _rotation_from_vector(step[:3])
+        dR = R_from_rotvec(step[:3])
         R_new, C_new = dR @ R, C + step[3:]
         r_new, J_new = _residuals_and_jacobian(K, R_new, C_new, x, X)
         c_new = r_new @ r_new
@@ -232,15 +233,6 @@ def refine_pose(K, R, C, x_px, X, *, sigma_px: float | None = None, max_iteratio
     if sigma_px is not None:
         cov = float(sigma_px) ** 2 * np.linalg.inv(J.T @ J)
     return PoseSolution(R=R, C=C, covariance=cov, rms_px=float(np.sqrt(cost / len(x))), iterations=it)
-
-
-def _rotation_from_vector(w: np.ndarray) -> np.ndarray:
-    """exp([w]ₓ) by Rodrigues' formula."""
-    t = float(np.linalg.norm(w))
-    W = cross_matrix(w)
-    if t < 1e-12:
-        return np.eye(3) + W
-    return np.eye(3) + np.sin(t) / t * W + (1 - np.cos(t)) / t**2 * (W @ W)
 
 
 def pose_from_correspondences(K, x_px, X, *, sigma_px: float | None = None) -> PoseSolution:
@@ -284,5 +276,4 @@ __all__ = [
     "pose_from_correspondences",
     "poses_from_three_points",
     "refine_pose",
-    "rotation_vector_from_R",
 ]

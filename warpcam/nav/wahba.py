@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.checks import as_float_array, as_rotation
+from ..geometry.rotation_formats import R_from_quaternion as R_from_hamilton_quaternion
+from ..geometry.rotation_formats import rotvec_from_R
 
 METHODS = ("svd", "q-method", "quest")
 
@@ -96,38 +98,20 @@ def cross_matrix(v) -> np.ndarray:
 
 
 def R_from_quaternion(q) -> np.ndarray:
-    """(3, 3) attitude matrix (world → camera) of a scalar-last unit quaternion ``(q1, q2, q3, q4)``.
+    """(3, 3) attitude matrix (world → camera) of a scalar-last unit quaternion ``(q1, q2, q3, q4)``, the
+    convention of Davenport's K matrix and QUEST (normalised here).
 
     .. math:: A(q) = (q_4^2 - |\\mathbf q|^2) I + 2 \\mathbf q \\mathbf q^T - 2 q_4 [\\mathbf q]_\\times
 
-    (Shuster's convention, Markley & Crassidis eq. 2.125.)
+    (Shuster's convention, Markley & Crassidis eq. 2.125): the transpose of the Hamilton matrix of
+    ``(w, x, y, z) = (q4, q1, q2, q3)``, :func:`warpcam.geometry.rotation_formats.R_from_quaternion`.
     """
     q = as_float_array("q", q, (4,))
     n = np.linalg.norm(q)
     if n == 0.0:
         raise ValueError("q must be a non-zero quaternion, got (0, 0, 0, 0)")
     q = q / n
-    v, s = q[:3], q[3]
-    return (s * s - v @ v) * np.eye(3) + 2.0 * np.outer(v, v) - 2.0 * s * cross_matrix(v)
-
-
-def rotation_vector_from_R(E) -> np.ndarray:
-    """(3,) rotation vector θ·axis of a rotation E (``E = exp([θ]ₓ)``), robust near 0 and π."""
-    E = as_rotation("E", E, atol=1e-6)
-    c = np.clip((np.trace(E) - 1.0) / 2.0, -1.0, 1.0)
-    w = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]]) / 2.0  # sin θ · axis
-    s = np.linalg.norm(w)
-    theta = math.atan2(s, c)
-    if s < 1e-6 and c > 0:  # small angle: θ/sin θ → 1
-        return w * (1.0 + theta * theta / 6.0)
-    if c < -0.99:  # near π: axis from the symmetric part
-        S = (E + E.T) / 2.0 - c * np.eye(3)
-        k = int(np.argmax(np.diag(S)))
-        axis = S[k] / np.linalg.norm(S[k])
-        if axis @ w < 0:
-            axis = -axis
-        return theta * axis
-    return w * (theta / s)
+    return R_from_hamilton_quaternion([q[3], q[0], q[1], q[2]]).T
 
 
 def attitude_error_rad(R_est, R_true) -> np.ndarray:
@@ -137,7 +121,7 @@ def attitude_error_rad(R_est, R_true) -> np.ndarray:
     """
     R_est = as_rotation("R_est", R_est, atol=1e-6)
     R_true = as_rotation("R_true", R_true, atol=1e-6)
-    return rotation_vector_from_R(R_est @ R_true.T)
+    return rotvec_from_R(R_est @ R_true.T)
 
 
 def attitude_covariance(b_cam, sigma_rad) -> np.ndarray:
