@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..resources import check_memory
 from .atomic import atomic_path
 from .oiio import have_oiio, import_oiio
 
@@ -127,6 +128,9 @@ def _read_channels(path: Path, reader: str = "auto") -> dict[str, np.ndarray]:
             elif size != (spec.height, spec.width):
                 raise ValueError(f"{path}: subimage {sub} is {spec.width}×{spec.height}, subimage 0 is "
                                  f"{size[1]}×{size[0]}")
+            check_memory(12.0 * spec.width * spec.height * spec.nchannels,  # the pixels and two float32 copies
+                         f"{path} subimage {sub} ({spec.width}×{spec.height}, {spec.nchannels} channels)",
+                         "render at a lower resolution")
             pixels = inp.read_image(sub, 0, 0, spec.nchannels, "float")
             if pixels is None:
                 raise ValueError(f"{path} subimage {sub} could not be read: {inp.geterror()}")
