@@ -151,9 +151,11 @@ def test_stars_bad_numbers(capsys, tmp_path, option, value, match):
     assert code == 2 and match in err and listing(tmp_path) == []
 
 
-def test_stars_huge_image_is_a_message(capsys, tmp_path):
+def test_stars_huge_sizes_are_a_message(capsys, tmp_path):
     code, _, err = cli(capsys, *STARS, "--width", "1000000", "--height", "1000000", "--out", tmp_path / "s.png")
     assert code == 2 and "1000000 x 1000000" in err and "smaller --width/--height" in err
+    code, _, err = cli(capsys, *STARS, "--synthetic-n", str(10**15), "--out", tmp_path / "s.png")
+    assert code == 2 and f"a synthetic sky of {10**15} stars needs" in err and "--synthetic-n" in err
     assert listing(tmp_path) == []
 
 

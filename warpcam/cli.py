@@ -158,8 +158,13 @@ def _check_image_memory(width: int, height: int, bytes_per_pixel: int, what: str
 
 
 def cmd_stars(args) -> int:
+    from .resources import check_memory
+
     device = _device_name(args.device)
     _check_image_memory(args.width, args.height, 48, "star-field image and its noise buffers")
+    if args.catalog == "synthetic":  # eight float64 columns, directions and the projection: ~200 bytes a star
+        check_memory(200.0 * args.synthetic_n, f"a synthetic sky of {args.synthetic_n} stars",
+                     "use a smaller --synthetic-n (or --synthetic-radius-deg to fill only the view)")
     info = render_stars(args, Path(args.out), Path(args.truth) if args.truth else None)
     info["device"] = device
     _print_table("stars", info)
