@@ -182,3 +182,8 @@ def test_no_warp_cuda_warning_on_cpu_runs(tmp_path):
                        text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "Warp CUDA warning" not in r.stderr and r.stderr == ""
+    r = subprocess.run([sys.executable, "-m", "warpcam", "compare", "--from-render", str(tmp_path)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.splitlines() == [f"warpcam compare: error: {tmp_path / 'inputs.json'} does not exist: not a "
+                                     "render-check directory"]

@@ -125,14 +125,17 @@ def _init_warp_quietly() -> None:
     The C library prints it straight to file descriptor 2, so the descriptor is redirected for the call;
     anything else the initialisation prints is passed on.
     """
-    import warp as wp
-
+    try:
+        import warp as wp
+    except ImportError:
+        return  # the command says what it needs, if it needs Warp
     sys.stderr.flush()
     saved = os.dup(2)
     with tempfile.TemporaryFile() as captured:
         os.dup2(captured.fileno(), 2)
         try:
             wp.config.quiet = True
+            wp.config.log_level = wp.LOG_WARNING  # Warp 1.20 prints its banner at LOG_INFO, quiet or not
             wp.init()
         finally:
             os.dup2(saved, 2)
@@ -428,9 +431,12 @@ def main(argv: list[str] | None = None) -> int:
             if argv[:1] == ["compare"]:  # its own parser, options included (see warpcam.compare.cli)
                 from .compare.cli import main_compare
 
+                _init_warp_quietly()
                 code = main_compare(argv[1:])
                 return _interrupted(command, received_signal()) if received_signal() is not None else code
             args = build_parser().parse_args(argv)
+            if args.command not in ("decompose",):  # every other command may start Warp
+                _init_warp_quietly()
             return args.func(args)
         except BrokenPipeError:  # stdout closed early (`warpcam ... | head`): stop quietly
             devnull = os.open(os.devnull, os.O_WRONLY)
