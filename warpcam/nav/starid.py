@@ -258,7 +258,10 @@ class StarSolution:
 
 
 def _bearings(K: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    b = np.linalg.solve(K, np.column_stack([xy, np.ones(len(xy))]).T).T
+    """Unit camera-frame directions of pixels, ``K⁻¹ x̃`` by back-substitution (K upper triangular)."""
+    y = (xy[:, 1] - K[1, 2]) / K[1, 1]
+    x = (xy[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
+    b = np.column_stack([x, y, np.ones(len(xy))])
     return b / np.linalg.norm(b, axis=1, keepdims=True)
 
 

@@ -134,10 +134,12 @@ def attitude_covariance(b_cam, sigma_rad) -> np.ndarray:
     b = _unit_rows("b_cam", b_cam)
     s = _sigma(sigma_rad, len(b))
     F = np.eye(3) * np.sum(s**-2) - np.einsum("i,ij,ik->jk", s**-2, b, b)
-    ev = np.linalg.eigvalsh(F)
-    if ev[0] <= 1e-12 * ev[-1]:
+    # closed-form 3 × 3 inverse (adjugate / det): LAPACK's per-call overhead dominates in tracking loops
+    adj = np.stack([np.cross(F[1], F[2]), np.cross(F[2], F[0]), np.cross(F[0], F[1])], axis=1)
+    det = float(F[0] @ adj[:, 0])
+    if det <= 1e-12 * np.trace(F) ** 3:
         raise ValueError("the directions do not determine the attitude: fewer than two non-parallel vectors")
-    return np.linalg.inv(F)
+    return adj / det
 
 
 def _profile_matrix(b, r, w) -> np.ndarray:
