@@ -393,6 +393,16 @@ def test_camera_json_duplicate_deep_huge(tmp_path, camera_doc):
         read_cameras_json(path)
 
 
+def test_camera_json_overflowing_camera(tmp_path, camera_doc):
+    """Finite K and C whose P = K R [I | -C] overflows float64: refused, not a RuntimeWarning and an inf P."""
+    doc = json.loads(json.dumps(camera_doc))
+    doc["cameras"][0]["K"][0][0] = doc["cameras"][0]["K"][1][1] = 1e300
+    doc["cameras"][0]["C"] = [1e300, 0.0, 0.0]
+    (tmp_path / "c.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=r"cameras\[0\]: P = K R \[I \| -C\] overflows float64"):
+        read_cameras_json(tmp_path / "c.json")
+
+
 @pytest.mark.parametrize("key", ["name", "frame", "width", "height", "type", "K", "R", "C", "P"])
 def test_camera_json_missing_key_named(tmp_path, camera_doc, key):
     doc = json.loads(json.dumps(camera_doc))

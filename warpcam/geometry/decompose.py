@@ -48,12 +48,22 @@ def P_from_KRC(K, R, C) -> np.ndarray:
     Returns
     -------
     P : (3, 4) float64 ndarray
+
+    Raises
+    ------
+    ValueError
+        A non-finite input, R not a rotation, or a P whose entries overflow float64.
     """
     K = as_float_array("K", K, (3, 3))
     R = as_rotation("R", R)
     C = as_float_array("C", C, (3,))
-    M = K @ R
-    return np.hstack([M, (-M @ C)[:, None]])
+    with np.errstate(over="ignore", invalid="ignore"):
+        M = K @ R
+        P = np.hstack([M, (-M @ C)[:, None]])
+    if not np.all(np.isfinite(P)):
+        raise ValueError(f"P = K R [I | -C] overflows float64 (max |K| {np.abs(K).max():.3g}, max |C| "
+                         f"{np.abs(C).max():.3g}): express K or the world in smaller units")
+    return P
 
 
 def _givens_zero(a_keep: float, a_zero: float) -> tuple[float, float]:

@@ -119,9 +119,10 @@ def _record_from_dict(i: int, entry) -> CameraRecord:
         C = as_float_array(f"{where}.C", entry["C"], (3,))
         P = as_float_array(f"{where}.P", entry["P"], (3, 4))
         cam = cls(K, R, C, entry["width"], entry["height"], name)
+        # P at any scale, no overflow in the products; a K, R, C whose P overflows is refused here
+        P, P_cam = unit_scale_P(P), unit_scale_P(cam.P)
     except (TypeError, ValueError) as exc:
         raise ValueError(str(exc) if str(exc).startswith(where) else f"{where}: {exc}") from exc
-    P, P_cam = unit_scale_P(P), unit_scale_P(cam.P)  # P at any scale; no overflow in the products
     scale = float(np.vdot(P, P_cam) / np.vdot(P_cam, P_cam))
     err = np.abs(P - scale * P_cam).max() / np.abs(P_cam).max()
     if scale == 0 or err > 1e-9:
