@@ -83,3 +83,31 @@ def test_solve_position_from_landmarks(tmp_path):
     bad.write_text("x_px,y_px,X,Y,Z\n1,2,3,4,5\n1,2,x,4,5\n")
     r = run("solve-position", "--camera", str(cams), "--landmarks", str(bad), "--out", str(tmp_path / "p2.json"))
     assert r.returncode == 2 and "line 3" in r.stderr and not (tmp_path / "p2.json").exists()
+
+
+def test_solve_position_from_a_limb_image(tmp_path):
+    from limb_scene import render_ellipsoid
+    from scipy.spatial.transform import Rotation
+
+    from warpcam.geometry import WGS84, K_from_fov
+
+    C = np.array([0.6, -0.5, 0.4])
+    C *= (WGS84.radii[0] + 7.0e6) / np.linalg.norm(C)
+    K = K_from_fov(70.0, 384, 384)
+    cam = Camera.look_at(C, [0, 0, 0], [0, 0, 1], K, 384, 384)
+    view = -C / np.linalg.norm(C)
+    ax = np.cross(view, [0, 0, 1.0])
+    sun = Rotation.from_rotvec(ax / np.linalg.norm(ax) * np.radians(50)).apply(-view)
+    img = render_ellipsoid(K, cam.R, C, WGS84, sun, 384, 384, supersample=3).astype(np.float32)
+    write_image(tmp_path / "earth.exr", img)
+    cams = tmp_path / "cam.json"
+    write_cameras_json(cams, [CameraRecord(cam)])
+    out = tmp_path / "pos.json"
+    r = run("solve-position", "--camera", str(cams), "--limb", str(tmp_path / "earth.exr"), "--body", "wgs84",
+            "--sun", *map(str, sun), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    got = np.array(json.loads(out.read_text())["C"])
+    assert np.linalg.norm(got - C) / np.linalg.norm(C) < 1e-3
+    r = run("solve-position", "--camera", str(cams), "--limb", str(tmp_path / "earth.exr"), "--out",
+            str(tmp_path / "p2.json"))
+    assert r.returncode == 2 and "--sun" in r.stderr
