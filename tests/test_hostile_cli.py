@@ -62,8 +62,14 @@ def test_version(capsys):
     assert code == 0 and out.strip() == f"warpcam {wc.__version__}"
 
 
-@pytest.mark.parametrize("command", [[], ["demo"], ["decompose"], ["stars"], ["terrain"], ["project"],
-                                     ["compare"]])
+def _commands() -> list[list[str]]:
+    import argparse
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return [[], *([name] for name in sub.choices)]
+
+
+@pytest.mark.parametrize("command", _commands(), ids=lambda c: " ".join(c) or "warpcam")
 def test_help_has_no_restructuredtext(capsys, command):
     code, out, _ = cli(capsys, *command, "--help")
     assert code == 0 and "usage: warpcam" in out
@@ -478,3 +484,11 @@ def test_parser_types_reject_non_finite_everywhere():
             assert action.type is not float, f"{name} {action.option_strings} takes nan/inf"
             if name in ("demo", "decompose", "stars", "terrain", "project"):  # sizes and counts: checked ranges
                 assert action.type is not int, f"{name} {action.option_strings}: use a checked integer type"
+
+
+def test_demo_hostile(capsys, tmp_path):
+    (tmp_path / "file").write_text("x")
+    code, _, err = cli(capsys, "demo", "--out", tmp_path / "file")
+    assert code == 2 and "file" in err and (tmp_path / "file").read_text() == "x"
+    code, out, _ = cli(capsys, "demo", "--quick", "--out", tmp_path / "unused")
+    assert code == 0 and "Wilibus" in out and listing(tmp_path) == ["file"]
