@@ -43,6 +43,8 @@ def R_from_quaternion(q) -> np.ndarray:
         Wrong shape, non-finite entries, or a norm differing from 1 by more than 1e-6.
     """
     q = as_float_array("quaternion (w, x, y, z)", q, (4,))
+    if np.abs(q).max() > 2.0:                  # far from unit norm; and |q|² could overflow
+        raise ValueError(f"quaternion (w, x, y, z) must have unit norm, got {q.tolist()}")
     norm = np.linalg.norm(q)
     if abs(norm - 1.0) > 1e-6:
         raise ValueError(f"quaternion (w, x, y, z) must have unit norm, got norm {norm:.9g} for {q.tolist()}")

@@ -331,7 +331,7 @@ def record_from_calibration(doc: dict) -> CameraRecord:
     w, h = integer("image_width", doc["image_width"]), integer("image_height", doc["image_height"])
     K_cv = _matrix("camera_matrix", doc["camera_matrix"], (3, 3))
     if K_cv[0, 1] != 0.0:
-        raise ValueError(f"camera_matrix has skew {K_cv[0, 1]!r} at [0, 1], which OpenCV's camera model ignores "
+        raise ValueError(f"camera_matrix has skew {float(K_cv[0, 1])!r} at [0, 1], which OpenCV's camera model ignores "
                          "(cv2.projectPoints uses fx, fy, cx, cy only)")
     if "distortion_coefficients" in doc:
         d, _ = _flat("distortion_coefficients", doc["distortion_coefficients"])
