@@ -118,7 +118,7 @@ def project_points(P, X) -> np.ndarray:
     Parameters
     ----------
     P : (3, 4) array_like
-        Camera matrix of rank 3, finite or affine.
+        Camera matrix of rank 3, finite or at infinity (orthographic).
     X : (N, 3) or (N, 4) array_like
         Euclidean points (w = 1) or homogeneous points; w = 0 rows are directions at infinity (stars,
         vanishing points) and project to their vanishing point.

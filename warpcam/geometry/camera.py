@@ -177,8 +177,8 @@ def _set_camera_fields(cam, P_from) -> None:
     set_(cam, "P", readonly(P_from(cam.K, cam.R, cam.C)))
 
 
-def _affine_P_from_KRC(K, R, C) -> np.ndarray:
-    """(3, 4) affine P of an orthographic camera: ``(u, v) = K (x_cam, y_cam, 1)``, last row (0, 0, 0, 1)."""
+def _orthographic_P_from_KRC(K, R, C) -> np.ndarray:
+    """(3, 4) P of an orthographic camera: ``(u, v) = K (x_cam, y_cam, 1)``, last row (0, 0, 0, 1) (an affine P)."""
     Rt = np.hstack([R, (-R @ C)[:, None]])
     return np.vstack([K[:2, :2] @ Rt[:2] + np.outer(K[:2, 2], [0, 0, 0, 1]), [0.0, 0.0, 0.0, 1.0]])
 
@@ -324,7 +324,7 @@ class Camera(_CameraFields):
 
 @dataclass(frozen=True, eq=False)
 class OrthographicCamera(_CameraFields):
-    """An affine (orthographic) camera: a camera at infinity, e.g. Blender's ORTHO camera.
+    """An orthographic camera: a camera at infinity (its P is affine), e.g. Blender's ``'ORTHO'`` camera.
 
     ``x_cam = R (X − C)``; the image is ``u = fx x + s y + cx``, ``v = fy y + cy`` (K's entries, pixels
     per world unit), whatever the depth ``z``. C is a point on the camera's plane (Blender: the camera
@@ -341,7 +341,7 @@ class OrthographicCamera(_CameraFields):
     width, height : int
     """
 
-    _P_from_KRC = staticmethod(_affine_P_from_KRC)
+    _P_from_KRC = staticmethod(_orthographic_P_from_KRC)
 
     @property
     def direction(self) -> np.ndarray:

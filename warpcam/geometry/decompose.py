@@ -10,13 +10,13 @@ import numpy as np
 from .checks import as_float_array, as_P, as_rotation
 
 #: Relative size of M's smallest singular value below which a camera counts as "at infinity".
-AFFINE_RTOL = 1e-12
+AT_INFINITY_RTOL = 1e-12
 
 
 def is_at_infinity(P) -> bool:
-    """Whether P is a camera at infinity (orthographic, or any affine P): ``M = P[:, :3]`` is singular.
+    """Whether P is a camera at infinity (an orthographic camera's, or any affine P): ``M = P[:, :3]`` singular.
 
-    The one test the package uses: ``|det M| ≤ AFFINE_RTOL · ‖M‖₂³`` (scale-free, so P at any scale).
+    The one test the package uses: ``|det M| ≤ AT_INFINITY_RTOL · ‖M‖₂³`` (scale-free, so P at any scale).
 
     Parameters
     ----------
@@ -28,7 +28,7 @@ def is_at_infinity(P) -> bool:
     (True, False)
     """
     M = as_float_array("P", P, (3, 4))[:, :3]
-    return bool(abs(np.linalg.det(M)) <= AFFINE_RTOL * np.linalg.norm(M, 2) ** 3)
+    return bool(abs(np.linalg.det(M)) <= AT_INFINITY_RTOL * np.linalg.norm(M, 2) ** 3)
 
 
 def P_from_KRC(K, R, C) -> np.ndarray:
@@ -120,7 +120,7 @@ def rq3(M, *, method: str = "givens") -> tuple[np.ndarray, np.ndarray]:
     """
     M = as_float_array("M", M, (3, 3))
     s = np.linalg.svd(M, compute_uv=False)
-    if s[0] == 0.0 or s[2] <= AFFINE_RTOL * s[0]:
+    if s[0] == 0.0 or s[2] <= AT_INFINITY_RTOL * s[0]:
         raise ValueError(f"M must be non-singular for an RQ decomposition into K R, got singular values {s}")
     if method == "givens":
         K, R = _rq3_givens(M)
@@ -184,8 +184,8 @@ def KRC_from_P(P) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     P = as_P("P", unit_scale_P(P))
     if is_at_infinity(P):
         raise ValueError(
-            "P is not a finite camera: M = P[:, :3] is singular (a camera at infinity, e.g. affine or "
-            "orthographic); use center_from_P(P) for its center (d, 0)"
+            "P is not a finite camera: M = P[:, :3] is singular (a camera at infinity, e.g. an "
+            "OrthographicCamera's P); use center_from_P(P) for its center (d, 0)"
         )
     P = P * np.sign(np.linalg.det(P[:, :3]))
     M = P[:, :3]
@@ -194,7 +194,7 @@ def KRC_from_P(P) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return K / K[2, 2], R, C
 
 
-def center_from_P(P, *, rtol: float = AFFINE_RTOL) -> np.ndarray:
+def center_from_P(P, *, rtol: float = AT_INFINITY_RTOL) -> np.ndarray:
     """Camera center as the right null space of P, homogeneous.
 
     Parameters
