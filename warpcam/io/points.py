@@ -354,6 +354,11 @@ def P_from_text(text: str, source: str = "P") -> np.ndarray:
             if set(obj) != {"P"}:
                 raise ValueError(f"{source}: a JSON object must hold exactly the key 'P', got keys {sorted(obj)}")
             obj = obj["P"]
+        inner, depth = obj, 0
+        while isinstance(inner, (list, tuple)) and inner and depth <= 2:
+            inner, depth = inner[0], depth + 1
+        if isinstance(inner, (list, tuple)):        # (Python 3.13's json parses 5000 levels without a RecursionError)
+            raise ValueError(f"{source}: neither JSON nor a Python list of numbers: nested deeper than a 3 × 4 matrix")
     else:
         rows = [[f for f in re.split(r"[\s,;]+", line) if f] for line in s.splitlines()]
         rows = [r for r in rows if r]
