@@ -25,7 +25,7 @@ from hypothesis.extra import numpy as hnp
 from warpcam.compare.run import INPUTS_NAME, inputs_document, read_inputs
 from warpcam.data import catalog_from_csv, catalog_from_tetra3, load_hipparcos
 from warpcam.geometry import KRC_from_P, center_from_P
-from warpcam.io.cameras_json import CameraRecord, P_from_file, cameras_to_dict, read_cameras_json
+from warpcam.io.cameras_json import CameraRecord, P_from_file, dict_from_cameras, read_cameras_json
 from warpcam.io.heightmaps import heightmap_from_image
 from warpcam.io.images import write_image
 from warpcam.io.jsonfile import loads_strict
@@ -359,7 +359,7 @@ def camera_doc():
 
     cams = [wc.Camera(wc.geometry.K_from_fov(60, 640, 480), np.eye(3), [0.0, 0.0, -5.0], 640, 480, "a"),
             wc.Camera(wc.geometry.K_from_fov(40, 320, 240), np.eye(3), [1.0, 0.0, -5.0], 320, 240, "b")]
-    return cameras_to_dict([CameraRecord(c, i) for i, c in enumerate(cams)])
+    return dict_from_cameras([CameraRecord(c, i) for i, c in enumerate(cams)])
 
 
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -383,7 +383,10 @@ def test_camera_json_duplicate_deep_huge(tmp_path, camera_doc):
     with pytest.raises(ValueError, match=r"duplicate key\(s\) \['name'\]"):
         read_cameras_json(path)
     path.write_text('{"format": ' + "[" * 100_000 + "]" * 100_000 + "}")
-    with pytest.raises(ValueError, match="nested too deeply"):
+    with pytest.raises(ValueError, match="nested deeper than 100 levels"):
+        read_cameras_json(path)
+    path.write_text('{"format": ' + "[" * 101 + "]" * 101 + "}")  # parses everywhere; refused all the same
+    with pytest.raises(ValueError, match="nested deeper than 100 levels"):
         read_cameras_json(path)
     path.write_text(text.replace('"width": 640', '"width": ' + "9" * 5000))
     with pytest.raises(ValueError, match="5000 digits"):

@@ -14,6 +14,8 @@ from pathlib import Path
 
 from ..resources import check_memory
 
+#: Deepest nesting accepted (a camera file needs 5 levels).
+MAX_DEPTH = 100
 #: Longest integer literal accepted (Python's own limit is 4300 digits).
 MAX_INT_DIGITS = 30
 
@@ -43,16 +45,18 @@ def _int(text: str):
 
 
 def _check(obj, where: str) -> None:
-    stack = [(obj, where)]
+    stack = [(obj, where, 0)]
     while stack:
-        value, at = stack.pop()
+        value, at, depth = stack.pop()
+        if depth > MAX_DEPTH:  # Python 3.13's json parses deep documents that repr() and NumPy then choke on
+            raise ValueError(f"nested deeper than {MAX_DEPTH} levels")
         if isinstance(value, _NonFinite):
             raise ValueError(f"{at or 'the document'} is {value.text}, not a finite number (Python's json writes "
                              f"NaN/Infinity for non-finite floats; they are refused)")
         if isinstance(value, dict):
-            stack.extend((v, f"{at}.{k}" if at else k) for k, v in value.items())
+            stack.extend((v, f"{at}.{k}" if at else k, depth + 1) for k, v in value.items())
         elif isinstance(value, list):
-            stack.extend((v, f"{at}[{i}]") for i, v in enumerate(value))
+            stack.extend((v, f"{at}[{i}]", depth + 1) for i, v in enumerate(value))
 
 
 def loads_strict(text: str):
@@ -68,7 +72,7 @@ def loads_strict(text: str):
         obj = json.loads(text, object_pairs_hook=_pairs, parse_float=_float, parse_int=_int,
                          parse_constant=_NonFinite)
     except RecursionError:
-        raise ValueError("nested too deeply") from None
+        raise ValueError(f"nested deeper than {MAX_DEPTH} levels") from None
     _check(obj, "")
     return obj
 
