@@ -16,7 +16,7 @@ from warpcam.io.cameras_json import (
     CameraRecord,
     P_from_file,
     cameras_from_dict,
-    cameras_to_dict,
+    dict_from_cameras,
     read_cameras_json,
     write_cameras_json,
     write_cameras_npz,
@@ -66,7 +66,7 @@ def test_round_trip_is_exact(tmp_path):
 @given(intrinsics(), rotations(), centers)
 def test_round_trip_random_cameras(K, R, C):
     recs = [CameraRecord(wc.Camera(K, R, C, 1280, 720, "c"), 1)]
-    assert_same_records(recs, cameras_from_dict(json.loads(json.dumps(cameras_to_dict(recs)))))
+    assert_same_records(recs, cameras_from_dict(json.loads(json.dumps(dict_from_cameras(recs)))))
 
 
 def test_projection_from_file_matches_camera(tmp_path):
@@ -94,7 +94,7 @@ def test_npz(tmp_path):
 # -- hostile files ---------------------------------------------------------------------------------
 
 def good_doc():
-    return json.loads(json.dumps(cameras_to_dict(records())))
+    return json.loads(json.dumps(dict_from_cameras(records())))
 
 
 def mutate(fn):
@@ -164,7 +164,7 @@ def test_missing_file(tmp_path):
 
 def test_bad_records():
     with pytest.raises(TypeError, match=r"records\[0\] must be a CameraRecord"):
-        cameras_to_dict([np.eye(3, 4)])
+        dict_from_cameras([np.eye(3, 4)])
     with pytest.raises(TypeError, match="camera must be a Camera"):
         CameraRecord(np.eye(3, 4))
     with pytest.raises(TypeError, match="frame must be an int"):
@@ -240,7 +240,7 @@ def test_pixel_convention_string_is_the_readme_one():
 
 def test_blender_enum_type_values_are_read_as_their_classes():
     # the format's documentation once showed Blender's "PERSP" / "ORTHO" for "type": such files still read
-    doc = cameras_to_dict(records())
+    doc = dict_from_cameras(records())
     doc["cameras"][0]["type"], doc["cameras"][1]["type"] = "PERSP", "ORTHO"
     got = cameras_from_dict(doc)
     assert [type(r.camera) for r in got] == [wc.Camera, wc.OrthographicCamera, wc.Camera]

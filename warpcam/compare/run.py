@@ -20,7 +20,7 @@ from pathlib import Path
 
 from ..geometry.camera import Camera, OrthographicCamera
 from ..io.atomic import AtomicFileSet
-from ..io.cameras_json import CameraRecord, cameras_from_dict, cameras_to_dict
+from ..io.cameras_json import CameraRecord, cameras_from_dict, dict_from_cameras
 from ..io.exr import read_render_passes
 from ..io.jsonfile import read_json
 from .dense import TOL_DEPTH_REL, TOL_PX, reprojection_check, resolve_backend
@@ -38,7 +38,7 @@ def inputs_document(record: CameraRecord, *, dense_exr: str = "dense.exr", marke
                     blender_version: str = "", blend: str | None = None, render_seconds: dict | None = None) -> dict:
     """The ``inputs.json`` document (see the module docstring) for one camera record."""
     return {"format": INPUTS_FORMAT, "blender_version": blender_version, "blend": blend,
-            "camera": cameras_to_dict([record]), "dense_exr": dense_exr, "markers": markers,
+            "camera": dict_from_cameras([record]), "dense_exr": dense_exr, "markers": markers,
             "render_seconds": render_seconds or {}}
 
 

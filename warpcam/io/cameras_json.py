@@ -74,7 +74,7 @@ class CameraRecord:
             raise TypeError(f"blender must be BlenderCameraParams or None, got {type(self.blender).__name__}")
 
 
-def cameras_to_dict(records) -> dict:
+def dict_from_cameras(records) -> dict:
     """The ``warpcam.cameras/1`` document (plain dicts and lists) of a sequence of :class:`CameraRecord`."""
     records = list(records)
     for i, rec in enumerate(records):
@@ -181,7 +181,7 @@ def write_cameras_json(path, records) -> Path:
     pathlib.Path
         ``path``.
     """
-    text = json.dumps(cameras_to_dict(records), indent=1, allow_nan=False) + "\n"
+    text = json.dumps(dict_from_cameras(records), indent=1, allow_nan=False) + "\n"
     return atomic_write(path, lambda f: f.write(text.encode("utf-8")))
 
 
@@ -211,7 +211,7 @@ def write_cameras_npz(path, records) -> Path:
     Arrays: ``K, R`` (N, 3, 3), ``C`` (N, 3), ``P`` (N, 3, 4), ``width, height, frame`` (N,) int64
     (frame −1 for a still), ``orthographic`` (N,) bool, ``name`` (N,) unicode, ``format`` () unicode.
     """
-    records = list(cameras_from_dict(cameras_to_dict(records)))
+    records = list(cameras_from_dict(dict_from_cameras(records)))
     cams = [r.camera for r in records]
     arrays = {
         "format": np.array(CAMERAS_FORMAT),
