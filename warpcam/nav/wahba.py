@@ -121,7 +121,7 @@ def attitude_error_rad(R_est, R_true) -> np.ndarray:
     """
     R_est = as_rotation("R_est", R_est, atol=1e-6)
     R_true = as_rotation("R_true", R_true, atol=1e-6)
-    return rotvec_from_R(R_est @ R_true.T)
+    return rotvec_from_R(_R_svd(R_est @ R_true.T))  # nearest rotation: inputs are checked to 1e-6 only
 
 
 def attitude_covariance(b_cam, sigma_rad) -> np.ndarray:
