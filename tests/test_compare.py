@@ -25,6 +25,7 @@ from warpcam.compare import (
     label_components,
     marker_check,
     pixel_centers,
+    read_inputs,
     read_render_passes,
     reprojection_check,
     sphere_image_center,
@@ -306,3 +307,17 @@ def test_compare_render_dir_and_cli(tmp_path, capsys):
 
 def test_background_constant():
     assert BACKGROUND_DEPTH == 1e9
+
+
+def test_inputs_markers_key_spelled_centres_is_still_read(tmp_path):
+    # inputs.json files written before the spelling was unified name the marker centers "centres"
+    cam = camera()
+    d = _render_dir(tmp_path / "old", cam, cam)
+    c = [[0.0, 0.0, 5.0], [1.0, -1.0, 6.0]]
+    write_render_passes(d / "markers.exr", combined=np.zeros((cam.height, cam.width, 4), np.float32))
+    for key in ("centres", "centers"):
+        write_json(d / "inputs.json", inputs_document(CameraRecord(cam, 1), markers={
+            "exr": "markers.exr", "names": ["a", "b"], key: c, "radii": [0.1, 0.1]}))
+        doc, record = read_inputs(d)
+        assert doc["markers"]["centers"] == c and "centres" not in doc["markers"]
+        assert record.camera.name == cam.name
