@@ -8,7 +8,7 @@ from .geometry import *  # noqa: F403
 from .geometry import __all__ as _geometry_all
 
 __version__ = "0.1.0"
-_ENGINE = ("CULL_BITS", "CompactProjection", "Projection", "project")
+_ENGINE = ("CULL_BITS", "CompactProjection", "Projection", "Projector", "project")
 _RENDER = ("Sensor", "StarField", "apply_sensor", "render_starfield", "splat_gaussians")
 _DATA = ("StarCatalog", "catalog_from_csv", "catalog_from_tetra3", "load_hipparcos", "synthetic_catalog")
 __all__ = [*_geometry_all, *_DATA, *_ENGINE, *_RENDER, "write_image"]  # noqa: F405 (lazy names: __getattr__)

@@ -34,6 +34,15 @@ def wrap(a: np.ndarray, dtype=None) -> wp.array:
     return wp.array(a, dtype=dtype, device="cpu", copy=False)
 
 
+def host_points(pts: PointsIn, device: str) -> None:
+    """Make ``pts.host`` what a CPU kernel reads (C-contiguous (N, width) rows): device points copied to the
+    host for a CPU call."""
+    if pts.device_array is not None and device == "cpu":
+        pts.host = pts.device_array.numpy().reshape(pts.n, pts.width)
+    if device == "cpu" and not pts.host.flags.c_contiguous:
+        pts.host = np.ascontiguousarray(pts.host)
+
+
 def progress_over(items, enabled: bool, desc: str):
     """``items``, under a tqdm progress bar when ``enabled``."""
     if not enabled:
@@ -47,15 +56,15 @@ class Buffers:
     """Where each chunk's points and outputs live on the launch device; ``chunks`` lists the (start, end) point
     ranges (one empty range for no points)."""
 
-    def __init__(self, pts: PointsIn, m: int, device: str, chunk: int):
+    def __init__(self, pts: PointsIn, m: int, device: str, chunk: int, out: Projection | None = None):
         self.pts, self.m, self.device = pts, m, device
-        self.chunks = [(s, min(s + chunk, pts.n)) for s in range(0, pts.n, chunk)] or [(0, 0)]
+        self.chunks = self.chunk_ranges(pts.n, chunk)
         self.on_device = pts.device_array is not None and device != "cpu"
         self.streamed = device != "cpu" and not self.on_device  # host data through a CUDA device
-        if pts.device_array is not None and device == "cpu":
-            pts.host = pts.device_array.numpy().reshape(pts.n, pts.width)
-        if device == "cpu":
-            pts.host = np.ascontiguousarray(pts.host)  # the CPU kernel reads (N, width) rows through a pointer
+        host_points(pts, device)
+        if out is not None:
+            self.reuse(out)
+            return
         n = pts.n
         if self.on_device:
             self.uv = wp.empty((m, n), dtype=wp.vec2, device=device)
@@ -66,18 +75,29 @@ class Buffers:
             self.depth = np.empty((m, n), np.float32)
             self.culled = np.empty((m, n), np.uint8)
 
+    @staticmethod
+    def chunk_ranges(n: int, chunk: int) -> list[tuple[int, int]]:
+        """(start, end) ranges of ``chunk`` points over ``n`` (one empty range for none)."""
+        return [(s, min(s + chunk, n)) for s in range(0, n, chunk)] or [(0, 0)]
+
     def reuse(self, out: Projection) -> None:
-        """Write into a previous result's host arrays (saves allocating and first-touching fresh memory)."""
+        """Write into a previous result's arrays (saves allocating and first-touching fresh memory): the arrays
+        the engine wrote for it (host NumPy, or Warp arrays on this call's device)."""
         if not isinstance(out, Projection):
             raise TypeError(f"out must be a Projection from an earlier call, got {type(out).__name__}")
-        arrays = (out.uv, out.depth, out.culled)
-        want = ((self.m, self.pts.n, 2), (self.m, self.pts.n), (self.m, self.pts.n))
-        dtypes = (np.float32, np.float32, np.uint8)
-        ok = all(isinstance(a, np.ndarray) and a.shape == w and a.dtype == t and a.flags.c_contiguous
-                 and a.flags.writeable for a, w, t in zip(arrays, want, dtypes, strict=True))
-        if self.on_device or not ok:
-            raise ValueError("out must be a Projection of host NumPy arrays with this call's shapes "
-                             f"(M, N) = ({self.m}, {self.pts.n})")
+        m, n = self.m, self.pts.n
+        arrays = out._dense if out._dense is not None else (out.uv, out.depth, out.culled)
+        if self.on_device:
+            ok = all(isinstance(a, wp.array) and str(a.device) == self.device and a.shape == (m, n) and a.dtype == t
+                     for a, t in zip(arrays, (wp.vec2, wp.float32, wp.uint8), strict=True))
+        else:
+            want = ((m, n, 2), (m, n), (m, n))
+            ok = all(isinstance(a, np.ndarray) and a.shape == w and a.dtype == t and a.flags.c_contiguous
+                     and a.flags.writeable for a, w, t in zip(arrays, want, (np.float32, np.float32, np.uint8),
+                                                             strict=True))
+        if not ok:
+            where = f"Warp arrays on {self.device}" if self.on_device else "host NumPy arrays"
+            raise ValueError(f"out must be a Projection of {where} with this call's shapes (M, N) = ({m}, {n})")
         self.uv, self.depth, self.culled = arrays
 
     def points(self, s: int, e: int) -> wp.array:

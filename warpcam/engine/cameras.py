@@ -124,9 +124,15 @@ def camera_specs(cameras, image_size=None) -> list[CameraSpec]:
     return specs
 
 
-def _per_camera(name: str, value, m: int, default: float) -> np.ndarray:
+def _per_camera(name: str, value, m: int, default: float):
+    """A per-camera setting as a float (the same for every camera) or an (m,) float64 array."""
     if value is None:
-        return np.full(m, default)
+        return default
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = float(value)
+        if value != value:
+            raise ValueError(f"{name} must not be NaN")
+        return value
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim == 0:
         arr = np.full(m, float(arr))
@@ -137,15 +143,18 @@ def _per_camera(name: str, value, m: int, default: float) -> np.ndarray:
     return arr
 
 
+_BIG = float(np.finfo(np.float32).max)
+
+
 def camera_data(specs: list[CameraSpec], near, far, margin_px, body: Ellipsoid | None, body_tol) -> np.ndarray:
     """The kernels' camera table: an (M,) structured array of :data:`CAMERA_DTYPE` (host side, float64)."""
     m = len(specs)
     near = _per_camera("near", near, m, -np.inf)
     far = _per_camera("far", far, m, np.inf)
     margin = _per_camera("margin_px", margin_px, m, 0.0)
-    if np.any(near > far):
+    if np.any(np.greater(near, far)):
         raise ValueError(f"near must not exceed far, got near={near}, far={far}")
-    if np.any(margin < 0) or not np.all(np.isfinite(margin)):
+    if np.any(np.less(margin, 0)) or not np.all(np.isfinite(margin)):
         raise ValueError(f"margin_px must be finite and non-negative, got {margin}")
     if body is not None and not isinstance(body, Ellipsoid):
         raise TypeError(f"body must be a warpcam Ellipsoid (e.g. wc.WGS84, wc.MOON), got {type(body).__name__}")
@@ -153,20 +162,28 @@ def camera_data(specs: list[CameraSpec], near, far, margin_px, body: Ellipsoid |
         body_tol = 1e-7 * float(body.radii.max()) if body_tol is None else float(body_tol)
         if not body_tol >= 0:
             raise ValueError(f"body_tol must be non-negative, got {body_tol}")
-    big = float(np.finfo(np.float32).max)
     t = np.zeros(m, dtype=CAMERA_DTYPE)
     if m == 0:
         return t
-    K = np.stack([s.K for s in specs])
-    C = np.stack([s.C for s in specs])
-    t["R"] = np.stack([s.R for s in specs])
-    t["C"] = C
+    if m == 1:  # the common small call: no stacking
+        s = specs[0]
+        K = s.K[None]
+        C = s.C[None]
+        t["R"][0] = s.R
+        t["C"][0] = s.C
+        widths, heights = s.width, s.height
+    else:
+        K = np.stack([s.K for s in specs])
+        C = np.stack([s.C for s in specs])
+        t["R"] = np.stack([s.R for s in specs])
+        t["C"] = C
+        widths, heights = [s.width for s in specs], [s.height for s in specs]
     t["fx"], t["fy"], t["skew"], t["cx"], t["cy"] = K[:, 0, 0], K[:, 1, 1], K[:, 0, 1], K[:, 0, 2], K[:, 1, 2]
     t["affine"] = [int(s.affine) for s in specs]
-    t["u_lo"], t["v_lo"] = -margin, -margin
-    t["u_hi"] = [s.width for s in specs] + margin
-    t["v_hi"] = [s.height for s in specs] + margin
-    t["near"], t["far"] = np.clip(near, -big, big), np.clip(far, -big, big)
+    t["u_lo"], t["v_lo"] = np.negative(margin), np.negative(margin)
+    t["u_hi"] = np.add(widths, margin)
+    t["v_hi"] = np.add(heights, margin)
+    t["near"], t["far"] = np.clip(near, -_BIG, _BIG), np.clip(far, -_BIG, _BIG)
     if body is not None:
         c = (C - body.center) @ body.S.T
         t["has_body"] = 1

@@ -9,11 +9,15 @@ and merges the chunks.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import warp as wp
 
+from . import kernels as _k
+from .arrays import PointsIn
+from .kernels import CameraData, body_bits, homogeneous, project_one
 from .pool import on_pool
 
 if TYPE_CHECKING:
@@ -72,6 +76,51 @@ def write_kernel(
 def visible_kernel(culled: wp.array2d(dtype=wp.uint8), visible: wp.array2d(dtype=wp.bool)):
     m, i = wp.tid()
     visible[m, i] = culled[m, i] == wp.uint8(0)
+
+
+@wp.kernel
+def count_project_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), block: int,
+                         counts: wp.array(dtype=wp.int64)):
+    """GPU count pass of compaction without the dense result. Launch dim (M, blocks): thread (m, b) projects
+    the ``block`` points of block b through camera m and stores how many are visible at ``counts[m·nb + b]``."""
+    m, b = wp.tid()
+    n = points.shape[0]
+    nb = (n + block - 1) // block
+    cam = cams[m]
+    start = b * block
+    end = wp.min(start + block, n)
+    c = wp.int64(0)
+    for i in range(start, end):
+        X = homogeneous(points[i])
+        _u, _v, _z, bits = project_one(X, cam)
+        if body_bits(X, cam, bits) == wp.uint8(0):
+            c += wp.int64(1)
+    counts[m * nb + b] = c
+
+
+@wp.kernel
+def write_project_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), block: int,
+                         offsets: wp.array(dtype=wp.int64), point_base: wp.int64,
+                         cam_index: wp.array(dtype=wp.int32), point_index: wp.array(dtype=wp.int64),
+                         out_uv: wp.array(dtype=wp.vec2), out_depth: wp.array(dtype=wp.float32)):
+    """GPU write pass: thread (m, b) projects its block again and writes the visible points in index order from
+    ``offsets[m·nb + b]`` (the exclusive scan of :func:`count_project_kernel`'s counts, camera-major)."""
+    m, b = wp.tid()
+    n = points.shape[0]
+    nb = (n + block - 1) // block
+    cam = cams[m]
+    start = b * block
+    end = wp.min(start + block, n)
+    o = offsets[m * nb + b]
+    for i in range(start, end):
+        X = homogeneous(points[i])
+        u, v, z, bits = project_one(X, cam)
+        if body_bits(X, cam, bits) == wp.uint8(0):
+            cam_index[o] = m
+            point_index[o] = point_base + wp.int64(i)
+            out_uv[o] = wp.vec2(u, v)
+            out_depth[o] = z
+            o += wp.int64(1)
 
 
 def compact_visible(buf: Buffers, threads: int) -> tuple[tuple, np.ndarray, np.ndarray]:
@@ -148,3 +197,175 @@ def _merge_by_camera(parts, m: int, dev: str, total: int):
                     wp.copy(dst, src, dest_offset=pos, src_offset=start, count=k)
                 pos += k
     return outs
+
+
+CPU_COMPACT_BLOCK = 4096  # points per CPU compaction task (its scratch: 13 bytes a point, in L2)
+GPU_COMPACT_BLOCK = 256  # points per GPU compaction thread
+
+
+@dataclass
+class CompactStorage:
+    """Output arrays of a compaction with room for ``capacity`` visible points (``out=`` reuses them)."""
+
+    device: str
+    capacity: int
+    arrays: tuple  # camera_index (C,) int32, point_index (C,) int64, uv (C, 2) float32, depth (C,) float32
+
+
+def _storage(dev: str, host: bool, total: int, out: CompactStorage | None) -> CompactStorage:
+    """Room for ``total`` visible points: ``out`` when it is on this side and large enough, else new arrays
+    (with 1/8 headroom, so a loop whose visible count grows a little keeps reusing them)."""
+    where = "host" if host else dev
+    if out is not None and out.device == where and out.capacity >= total:
+        return out
+    cap = total + total // 8 if out is not None else total
+    if host:
+        arrays = (np.empty(cap, np.int32), np.empty(cap, np.int64), np.empty((cap, 2), np.float32),
+                  np.empty(cap, np.float32))
+    else:
+        arrays = (wp.empty(cap, dtype=wp.int32, device=dev), wp.empty(cap, dtype=wp.int64, device=dev),
+                  wp.empty(cap, dtype=wp.vec2, device=dev), wp.empty(cap, dtype=wp.float32, device=dev))
+    return CompactStorage(where, cap, arrays)
+
+
+def _cpu_pass(host: np.ndarray, s: int, e: int, cams, threads: int, write: bool, slots: np.ndarray,
+              point_base: int, arrays=None) -> None:
+    """One CPU pass (count, or write from the offsets ``slots``) over points [s, e) of ``host``, the blocks split
+    into disjoint ranges on the pool; ``slots`` is the (M, nb) int64 array the pass reads or fills."""
+    kernel = _k.compact_block_kernels[(host.shape[1], host.dtype, write)]
+    block = CPU_COMPACT_BLOCK
+    n = e - s
+    nb = slots.shape[1]
+    ptr = host.ctypes.data + s * host.strides[0]
+    outs = [0, 0, 0, 0] if arrays is None else [a.ctypes.data for a in arrays]
+
+    def run(b0: int, b1: int) -> None:
+        scratch = (np.empty(2 * block, np.float32), np.empty(block, np.float32), np.empty(block, np.uint8))
+        wp.launch(kernel, dim=b1 - b0, inputs=[ptr, n, cams, block, b0, nb, *(a.ctypes.data for a in scratch),
+                                               slots.ctypes.data, wp.int64(point_base), *outs], device="cpu")
+
+    k = min(threads, nb) if threads > 1 else 1
+    on_pool((kernel, "compact"), run, np.linspace(0, nb, k + 1).astype(np.int64), threads)
+
+
+def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, threads: int, streamed: bool,
+                    out: CompactStorage | None = None) -> tuple[tuple, np.ndarray, np.ndarray, CompactStorage]:
+    """The visible points of ``pts`` through the cameras of ``table``, camera-major then by point index, without
+    the dense (M, N) result: a count pass projects every block of points and counts its visible ones per camera,
+    an exclusive scan of the counts gives each (camera, block) its output offset, and a write pass projects the
+    blocks again and writes their visible points there. Memory: the K visible points plus M × N / block counts.
+
+    Returns
+    -------
+    arrays : (camera_index (K,) int32, point_index (K,) int64, uv (K, 2) float32, depth (K,) float32)
+        NumPy arrays for host data (CPU, or streamed through a CUDA device), else Warp arrays on the device
+        (views of ``storage``).
+    counts : (M,) int64 ndarray
+    offsets : (M + 1,) int64 ndarray
+    storage : CompactStorage
+        The arrays the result lives in (pass it back as ``out`` to reuse them).
+    """
+    m = len(table)
+    host_out = dev == "cpu" or streamed
+    chunks = [(s, e) for s, e in chunks if e > s] if m else []
+    if dev == "cpu":
+        from . import launch  # (imported here: launch → buffers → results → this module)
+
+        limit = launch.MAX_SLICE  # int32 point counts per launch
+        chunks = [(a, min(a + limit, e)) for s, e in chunks for a in range(s, e, limit)]
+        cams = wp.array(ptr=table.ctypes.data, dtype=CameraData, shape=(m,), device="cpu")
+        cams._ref = table
+        host = pts.host
+    else:
+        raw = wp.array(np.frombuffer(table.tobytes(), np.uint8), dtype=wp.uint8, device=dev)  # the table's bytes
+        cams = wp.array(ptr=raw.ptr, dtype=CameraData, shape=(m,), device=dev) if m else None
+        if m:
+            cams._ref = raw
+
+    def device_points(s: int, e: int) -> wp.array:
+        if pts.device_array is not None:
+            return pts.device_array[s:e]
+        return wp.array(pts.host[s:e], dtype=pts.vec, device=dev)
+
+    block = CPU_COMPACT_BLOCK if dev == "cpu" else GPU_COMPACT_BLOCK
+    nbs = [-(-(e - s) // block) for s, e in chunks]
+    if dev != "cpu" and len(chunks) == 1 and not streamed:  # all on the device: one scan there, one sync
+        s, e = chunks[0]
+        points = device_points(s, e)
+        counts_d = wp.empty(m * nbs[0], dtype=wp.int64, device=dev)
+        wp.launch(count_project_kernel, dim=(m, nbs[0]), inputs=[points, cams, block], outputs=[counts_d],
+                  device=dev)
+        offs_d = wp.empty_like(counts_d)
+        wp.utils.array_scan(counts_d, offs_d, inclusive=False)
+        first = offs_d.numpy()[::nbs[0]]  # each camera's first offset (and the last block's count below)
+        total = int(offs_d[-1:].numpy()[0] + counts_d[-1:].numpy()[0])
+        store = _storage(dev, False, total, out)
+        if total:
+            wp.launch(write_project_kernel, dim=(m, nbs[0]), inputs=[points, cams, block, offs_d, wp.int64(s)],
+                      outputs=list(store.arrays), device=dev)
+        offsets = np.append(first, total).astype(np.int64)
+        return _views(store, total), np.diff(offsets), offsets, store
+
+    # count pass per chunk, then one host scan over (camera, chunk, block) and the write pass per chunk
+    slots = [np.zeros((m, nb), np.int64) for nb in nbs]
+    for (s, e), sl in zip(chunks, slots, strict=True):
+        if dev == "cpu":
+            _cpu_pass(host, s, e, cams, threads, False, sl, s)
+        else:
+            points = device_points(s, e)
+            counts_d = wp.empty(sl.size, dtype=wp.int64, device=dev)
+            wp.launch(count_project_kernel, dim=sl.shape, inputs=[points, cams, block], outputs=[counts_d],
+                      device=dev)
+            sl[:] = counts_d.numpy().reshape(sl.shape)
+    allc = np.concatenate(slots, axis=1) if slots else np.zeros((m, 0), np.int64)
+    counts = allc.sum(axis=1).astype(np.int64)
+    total = int(counts.sum())
+    flat = np.cumsum(allc.ravel()) - allc.ravel()  # exclusive scan, camera-major, chunks in order within a camera
+    offs = flat.reshape(allc.shape)
+    store = _storage(dev, host_out, total, out)
+    col = 0
+    if total:
+        for (s, e), nb in zip(chunks, nbs, strict=True):
+            sl = np.ascontiguousarray(offs[:, col:col + nb])
+            col += nb
+            if dev == "cpu":
+                _cpu_pass(host, s, e, cams, threads, True, sl, s, store.arrays)
+                continue
+            points = device_points(s, e)
+            part = int(allc[:, col - nb:col].sum())
+            if not part:
+                continue
+            if streamed:  # write this chunk's points into device arrays, then into the host outputs at their rows
+                base = sl.ravel()
+                local = np.cumsum(allc[:, col - nb:col].ravel()) - allc[:, col - nb:col].ravel()
+                tmp = (wp.empty(part, dtype=wp.int32, device=dev), wp.empty(part, dtype=wp.int64, device=dev),
+                       wp.empty(part, dtype=wp.vec2, device=dev), wp.empty(part, dtype=wp.float32, device=dev))
+                wp.launch(write_project_kernel, dim=sl.shape,
+                          inputs=[points, cams, block, wp.array(local, dtype=wp.int64, device=dev), wp.int64(s)],
+                          outputs=list(tmp), device=dev)
+                got = [t.numpy() for t in tmp]
+                # the chunk's rows per camera are contiguous in the output: copy camera by camera
+                per_cam = allc[:, col - nb:col].sum(axis=1)
+                src = np.concatenate([[0], np.cumsum(per_cam)])
+                for cam_m in np.nonzero(per_cam)[0]:
+                    dst0, k, src0 = int(base[cam_m * nb]), int(per_cam[cam_m]), int(src[cam_m])
+                    for dst, a in zip(store.arrays, got, strict=True):
+                        dst[dst0:dst0 + k] = a[src0:src0 + k]
+                continue
+            wp.launch(write_project_kernel, dim=sl.shape,
+                      inputs=[points, cams, block, wp.array(sl.ravel(), dtype=wp.int64, device=dev), wp.int64(s)],
+                      outputs=list(store.arrays), device=dev)
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    return _views(store, total), counts, offsets, store
+
+
+def _views(store: CompactStorage, total: int) -> tuple:
+    """The first ``total`` rows of the storage: NumPy views, or Warp views with uv as (K, 2) float32."""
+    cam_i, pt_i, o_uv, o_d = store.arrays
+    if isinstance(cam_i, np.ndarray):
+        return cam_i[:total], pt_i[:total], o_uv[:total], o_d[:total]
+    dev = cam_i.device
+    uv2 = wp.array(ptr=o_uv.ptr, dtype=wp.float32, shape=(total, 2), device=dev) if total else \
+        wp.empty((0, 2), dtype=wp.float32, device=dev)
+    uv2._ref = o_uv
+    return cam_i[:total], pt_i[:total], uv2, o_d[:total]

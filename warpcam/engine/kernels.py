@@ -362,3 +362,104 @@ def point_w(p: wp.vec4) -> wp.float32:  # noqa: F811
 @wp.func
 def point_w(p: wp.vec4d) -> wp.float32:  # noqa: F811
     return wp.float32(p[3])
+
+
+def _make_compact_block_kernel(width: int, dtype, write: bool):
+    """The CPU kernels of compaction without the dense result, for points of ``width`` and ``dtype``.
+
+    Launch dim = the blocks [b0, b0 + dim) of ``block`` points (one CPU launch runs its tasks in order on one
+    thread, so each launch owns one ``scratch`` region of ``block`` uv/depth/culled values). Task t projects its
+    block through every camera (camera-outer) into the scratch with the vectorised loop of
+    :func:`_make_project_block_kernel`, then — ``write`` False — stores the number of visible points of camera m
+    at ``counts[m·nb + b]``, or — ``write`` True — writes them, in point order, from ``offsets[m·nb + b]`` on
+    (``offsets``: the exclusive scan of the counts, camera-major: the order of ``np.nonzero``)."""
+
+    itemsize = wp.types.type_size_in_bytes(dtype)
+
+    @wp.kernel(name=f"compact_block_kernel_{width}_{wp.types.type_repr(dtype)}_{int(write)}")
+    def compact_block_kernel(
+        points_ptr: wp.uint64,
+        count: int,
+        cams: wp.array(dtype=CameraData),
+        block: int,
+        b0: int,
+        nb: int,
+        scratch_uv: wp.uint64,
+        scratch_depth: wp.uint64,
+        scratch_culled: wp.uint64,
+        counts_ptr: wp.uint64,
+        point_base: wp.int64,
+        cam_ptr: wp.uint64,
+        index_ptr: wp.uint64,
+        uv_ptr: wp.uint64,
+        depth_ptr: wp.uint64,
+    ):
+        t = wp.tid()
+        b = b0 + t
+        start = b * block
+        end = wp.min(start + block, count)
+        if start < 0:
+            return  # never taken (non-negative indices for the vectoriser)
+        k = end - start
+        points = wp.array(ptr=points_ptr + wp.uint64(start) * wp.uint64(wp.static(width * itemsize)),
+                          shape=(k * width,), dtype=dtype)
+        uv = wp.array(ptr=scratch_uv, shape=(2 * block,), dtype=wp.float32)
+        depth = wp.array(ptr=scratch_depth, shape=(block,), dtype=wp.float32)
+        culled = wp.array(ptr=scratch_culled, shape=(block,), dtype=wp.uint8)
+        counts = wp.array(ptr=counts_ptr, shape=(cams.shape[0] * nb,), dtype=wp.int64)
+        for m in range(cams.shape[0]):
+            cam = cams[m]
+            j = wp.int32(0)
+            while j < k:
+                X = wp.vec4d(wp.float64(points[width * j]), wp.float64(points[width * j + 1]),
+                             wp.float64(points[width * j + 2]), wp.float64(1.0))
+                if wp.static(width == 4):
+                    X[3] = wp.float64(points[width * j + 3])
+                u, v, z, bits = project_one(X, cam)
+                uv[2 * j] = u
+                uv[2 * j + 1] = v
+                depth[j] = z
+                culled[j] = bits
+                j += 1
+            if cam.has_body != 0:
+                j = wp.int32(0)
+                while j < k:
+                    X = wp.vec4d(wp.float64(points[width * j]), wp.float64(points[width * j + 1]),
+                                 wp.float64(points[width * j + 2]), wp.float64(1.0))
+                    if wp.static(width == 4):
+                        X[3] = wp.float64(points[width * j + 3])
+                    culled[j] = body_bits(X, cam, culled[j])
+                    j += 1
+            slot = m * nb + b
+            if wp.static(not write):
+                c = wp.int32(0)
+                j = wp.int32(0)
+                while j < k:
+                    c += wp.where(culled[j] == wp.uint8(0), 1, 0)
+                    j += 1
+                counts[slot] = wp.int64(c)
+            else:
+                o = wp.uint64(counts[slot])  # this block's first output row (64-bit pointer offsets)
+                cam_i = wp.array(ptr=cam_ptr + o * wp.uint64(4), shape=(k,), dtype=wp.int32)
+                pt_i = wp.array(ptr=index_ptr + o * wp.uint64(8), shape=(k,), dtype=wp.int64)
+                out_uv = wp.array(ptr=uv_ptr + o * wp.uint64(8), shape=(2 * k,), dtype=wp.float32)
+                out_depth = wp.array(ptr=depth_ptr + o * wp.uint64(4), shape=(k,), dtype=wp.float32)
+                q = wp.int32(0)
+                j = wp.int32(0)
+                while j < k:
+                    if culled[j] == wp.uint8(0):
+                        cam_i[q] = m
+                        pt_i[q] = point_base + wp.int64(start + j)
+                        out_uv[2 * q] = uv[2 * j]
+                        out_uv[2 * q + 1] = uv[2 * j + 1]
+                        out_depth[q] = depth[j]
+                        q += 1
+                    j += 1
+
+    return compact_block_kernel
+
+
+#: CPU kernels of compaction without the dense result, by (point width, dtype, write pass)
+compact_block_kernels = {(w, np.dtype(t), write): _make_compact_block_kernel(w, wt, write)
+                         for w in (3, 4) for t, wt in ((np.float32, wp.float32), (np.float64, wp.float64))
+                         for write in (False, True)}

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import numpy as np
+import threading
+
 import warp as wp
 
 from . import kernels as _k
 from .buffers import Buffers
-from .pool import on_pool
+from .pool import _WARMED, cpu_pool
 
 CPU_BLOCK = 4096  # points per CPU task: one camera's data stays in registers over this run
 MAX_SLICE = 1 << 28  # points per CPU launch (int32 indices)
@@ -25,19 +26,9 @@ def project_chunk(buf: Buffers, cams, s: int, e: int, threads: int) -> None:
     dev = buf.device
     if dev == "cpu":
         host = buf.pts.host
-        kernel = _k.project_block_kernels[(buf.pts.width, host.dtype)]
-        n = buf.pts.n
         bases = (buf.uv.ctypes.data, buf.depth.ctypes.data, buf.culled.ctypes.data)
-
-        def run(a: int, b: int) -> None:
-            # pointers to point a and to camera 0's output a; the kernel adds 64-bit row offsets per camera
-            wp.launch(kernel, dim=(b - a + CPU_BLOCK - 1) // CPU_BLOCK,
-                      inputs=[host.ctypes.data + a * host.strides[0], b - a, cams, CPU_BLOCK,
-                              bases[0] + 8 * a, bases[1] + 4 * a, bases[2] + a, n], device="cpu")
-
-        k = min(2 * threads, max(1, (e - s) // CPU_BLOCK)) if threads > 1 else 1
-        k = max(k, -(-(e - s) // MAX_SLICE))  # at most 2^28 points a launch: the kernel's int32 indices stay in range
-        on_pool(kernel, run, np.linspace(s, e, k + 1).astype(np.int64), threads)
+        project_cpu(cpu_launches(_k.project_block_kernels[(buf.pts.width, host.dtype)], cams, _LOCAL.__dict__),
+                    host, s, e, bases, buf.pts.n, threads)
         return
     outs = buf.outputs(s, e)
     points = buf.points(s, e)
@@ -50,3 +41,99 @@ def project_chunk(buf: Buffers, cams, s: int, e: int, threads: int) -> None:
         wp.launch(_k.project_camera_kernel, dim=e - s, inputs=[points, cams], outputs=[o[0] for o in outs],
                   block_dim=GPU_CAMERA_BLOCK, device=dev)
     buf.download(s, e, outs)
+
+
+class CpuLaunch:
+    """One recorded CPU launch of a ``project_block_kernel`` (``wp.launch(..., record_cmd=True)``) whose pointer
+    and count parameters are rewritten in place: a replay skips :func:`warp.launch`'s argument packing and
+    validation (most of a small call's cost). Not for concurrent use: each pool slice has its own."""
+
+    __slots__ = ("cams", "cmd", "params", "tasks")
+
+    def __init__(self, kernel, cams: wp.array):
+        self.cmd = wp.launch(kernel, dim=1, inputs=[0, 0, cams, CPU_BLOCK, 0, 0, 0, 0], device="cpu",
+                             record_cmd=True)
+        self.params = self.cmd.params  # [bounds, points_ptr, count, cams, block, uv, depth, culled, row] as ctypes
+        self.tasks = 1
+        self.cams = cams
+
+    def set_cameras(self, cams: wp.array) -> None:
+        if cams is not self.cams:
+            self.params[3] = cams.__ctype__()
+            self.cams = cams
+
+    def __call__(self, points_ptr: int, count: int, uv_ptr: int, depth_ptr: int, culled_ptr: int, row: int) -> None:
+        tasks = (count + CPU_BLOCK - 1) // CPU_BLOCK
+        if tasks != self.tasks:
+            self.cmd.set_dim(tasks)
+            self.tasks = tasks
+        p = self.params
+        p[1].value = points_ptr
+        p[2].value = count
+        p[5].value = uv_ptr
+        p[6].value = depth_ptr
+        p[7].value = culled_ptr
+        p[8].value = row
+        self.cmd.launch()
+
+
+_LOCAL = threading.local()  # each calling thread's recorded launches, by (kernel, slice)
+
+
+def cpu_launches(kernel, cams: wp.array, cache: dict) -> _LaunchSet:
+    """The recorded launches of ``kernel`` in ``cache`` (created on first use), set to ``cams``."""
+    launches = cache.get(kernel)
+    if launches is None:
+        launches = cache[kernel] = _LaunchSet(kernel)
+    launches.cams = cams
+    return launches
+
+
+class _LaunchSet:
+    """Recorded launches of one kernel, one per slice, created when first needed (on the calling thread: Warp
+    loads the module there, so pool threads never race on a first launch)."""
+
+    def __init__(self, kernel):
+        self.kernel = kernel
+        self.items: list[CpuLaunch] = []
+        self.cams = None
+
+    def get(self, k: int) -> list[CpuLaunch]:
+        while len(self.items) < k:
+            self.items.append(CpuLaunch(self.kernel, self.cams))
+            _WARMED.add(self.kernel)
+        for item in self.items[:k]:
+            item.set_cameras(self.cams)
+        return self.items[:k]
+
+
+def project_cpu(launches: _LaunchSet, host, s: int, e: int, bases: tuple[int, int, int], row: int,
+                threads: int) -> None:
+    """Project points [s, e) of ``host`` (C-contiguous (N, width)) into the outputs at ``bases`` (uv, depth,
+    culled of C-contiguous (M, row, ...) arrays): one slice here with one thread, else ``threads`` slices of
+    whole CPU_BLOCKs (and at most MAX_SLICE points each), one of them on this thread and the rest on the pool."""
+    n = e - s
+    k = min(threads, max(1, n // CPU_BLOCK)) if threads > 1 else 1
+    k = max(k, -(-n // MAX_SLICE))  # at most 2^28 points a launch: the kernel's int32 indices stay in range
+    items = launches.get(k)
+    stride = host.strides[0]
+    p0 = host.ctypes.data
+    if k == 1:
+        items[0](p0 + s * stride, n, bases[0] + 8 * s, bases[1] + 4 * s, bases[2] + s, row)
+        return
+    step = -(-n // k)
+    step = -(-step // CPU_BLOCK) * CPU_BLOCK if k * CPU_BLOCK <= n else step  # whole blocks where possible
+    jobs = []
+    for j, item in enumerate(items):
+        a, b = s + j * step, min(s + (j + 1) * step, e)
+        if b > a:
+            jobs.append((item, (p0 + a * stride, b - a, bases[0] + 8 * a, bases[1] + 4 * a, bases[2] + a, row)))
+    if threads > 1 and len(jobs) > 1:
+        pool = cpu_pool(threads)
+        futures = [pool.submit(item, *args) for item, args in jobs[1:]]
+        jobs[0][0](*jobs[0][1])
+        for f in futures:
+            f.result()
+    else:
+        for item, args in jobs:
+            item(*args)

@@ -2,8 +2,9 @@
 
 Steps: validate the call into a :class:`ProjectRequest` → each camera as :class:`~warpcam.engine.cameras.CameraData`
 (prepared in float64) → the projection kernel over (camera × point), chunk by chunk (:mod:`.launch`) → optional
-z-buffer (:mod:`.zbuffer`) → optional compaction (:mod:`.compact`) → results in the caller's array kind
-(:mod:`.results`). See README, "Engine".
+z-buffer (:mod:`.zbuffer`) → optional compaction (:mod:`.compact`; without the z-buffer it projects in a count
+and a write pass and never holds the dense result) → results in the caller's array kind (:mod:`.results`).
+:class:`~warpcam.engine.projector.Projector` keeps the validated cameras for repeated calls. See README, "Engine".
 """
 
 from __future__ import annotations
@@ -16,14 +17,17 @@ import warp as wp
 from ..geometry.bodies import Ellipsoid
 from ..resources import check_memory
 from .arrays import PointsIn, points_in, to_kind
-from .buffers import Buffers, chunk_points, progress_over
+from .buffers import Buffers, chunk_points, host_points, progress_over
 from .cameras import CameraSpec, camera_data, camera_specs, device_cameras
-from .compact import compact_visible
+from .compact import compact_project, compact_visible
 from .device import caller_stream, resolve_device
 from .launch import project_chunk
-from .pool import cpu_threads
+from .pool import call_threads
 from .results import CompactProjection, Projection
 from .zbuffer import zbuffer_cull
+
+#: below this many bytes of outputs the memory estimate (a read of /proc/meminfo) is skipped
+CHECK_MEMORY_ABOVE = 1 << 28
 
 
 @dataclass(frozen=True)
@@ -40,7 +44,21 @@ class ProjectRequest:
     chunk: int  # points per chunk
     threads: int  # CPU threads
     progress: bool
-    out: Projection | None  # an earlier dense result to write into
+    out: Projection | CompactProjection | None  # an earlier result to write into
+    cams: object = None  # device_cameras(table, device), when the caller keeps them (Projector)
+
+
+def check_flags(zbuffer, return_depth_image, compact, out) -> None:
+    """Validate the result options of a call (the same for :func:`project` and a Projector)."""
+    if not isinstance(zbuffer, bool) or not isinstance(compact, bool):
+        raise TypeError("zbuffer and compact must be bool")
+    if return_depth_image and not zbuffer:
+        raise ValueError("return_depth_image needs zbuffer=True")
+    if out is not None:
+        want = CompactProjection if compact else Projection
+        if not isinstance(out, want):
+            raise TypeError(f"out must be a {want.__name__} from an earlier call with compact={compact}, "
+                            f"got {type(out).__name__}")
 
 
 def project(
@@ -60,7 +78,7 @@ def project(
     chunk_size: int | None = None,
     threads: int | None = None,
     progress: bool = False,
-    out: Projection | None = None,
+    out: Projection | CompactProjection | None = None,
 ) -> Projection | CompactProjection:
     """Project and cull points (w = 1) and directions (w = 0) through one or many cameras.
 
@@ -90,17 +108,24 @@ def project(
     return_depth_image : bool
         With ``zbuffer``: also return each camera's (H, W) depth image.
     compact : bool
-        Return a :class:`CompactProjection` with the visible points only (``.to_dataframe()``: pandas).
+        Return a :class:`CompactProjection` with the visible points only (``.to_dataframe()``: pandas). Without
+        the z-buffer the dense (M, N) result is never held: a count pass projects the points and counts the
+        visible ones per camera and block of points, a write pass projects them again and writes the visible
+        ones at their offsets (memory: the visible points plus one count per camera and block). With the z-buffer
+        the dense result is needed (each pixel's nearest point) and compacted afterwards.
     chunk_size : int, optional
         Points per chunk: host data larger than device memory streams through a CUDA device in chunks
         (default: as many as fit in ~1 GiB of outputs).
     threads : int, optional
-        CPU threads (default: all cores).
+        CPU threads (default: one for calls below :data:`~warpcam.engine.pool.SMALL_CALL` camera × points,
+        where handing slices to a pool costs more than it saves; all cores above).
     progress : bool
         Show a progress bar over chunks.
-    out : Projection, optional
-        An earlier dense CPU result with the same (M, N): its arrays are overwritten instead of
-        allocating new ones (for loops over frames; fresh memory costs a page fault per 4 KiB).
+    out : Projection or CompactProjection, optional
+        An earlier result of the same kind (dense with the same (M, N) on the same device; or compact, whose
+        arrays are reused when they have room for this call's visible points): its arrays are overwritten
+        instead of allocating new ones (for loops over frames; fresh memory costs a page fault per 4 KiB). Its
+        z-buffer pixels are reused too. The earlier result's arrays then hold this call's values.
 
     Returns
     -------
@@ -109,19 +134,21 @@ def project(
     pts = points_in(points)
     specs = camera_specs(cameras, image_size)
     dev = resolve_device(device, pts.device)
-    if not isinstance(zbuffer, bool) or not isinstance(compact, bool):
-        raise TypeError("zbuffer and compact must be bool")
-    if return_depth_image and not zbuffer:
-        raise ValueError("return_depth_image needs zbuffer=True")
-    if out is not None and compact:
-        raise ValueError("out is for dense results; compact=True allocates its own")
+    check_flags(zbuffer, return_depth_image, compact, out)
+    table = camera_data(specs, near, far, margin_px, body, body_tol)
     request = ProjectRequest(
-        points=pts, cameras=specs, table=camera_data(specs, near, far, margin_px, body, body_tol), device=dev,
-        zbuffer=zbuffer, return_depth_image=bool(return_depth_image), compact=compact,
-        threads=cpu_threads(threads), chunk=chunk_points(chunk_size, len(specs), pts.n, dev, progress),
-        progress=progress, out=out)
-    stream = caller_stream(points, pts.kind, dev)
-    if stream is not None:  # work on the caller's framework stream: ordered with its producers and consumers
+        points=pts, cameras=specs, table=table, device=dev, zbuffer=zbuffer,
+        return_depth_image=bool(return_depth_image), compact=compact,
+        threads=call_threads(threads, len(specs) * pts.n, dev),
+        chunk=chunk_points(chunk_size, len(specs), pts.n, dev, progress), progress=progress, out=out)
+    return run_on_stream(points, request)
+
+
+def run_on_stream(points, request: ProjectRequest) -> Projection | CompactProjection:
+    """:func:`run`, on the caller's framework stream for PyTorch and CuPy device inputs (ordered with its
+    producers and consumers)."""
+    stream = caller_stream(points, request.points.kind, request.device)
+    if stream is not None:
         with wp.ScopedStream(stream):
             return run(request)
     return run(request)
@@ -130,33 +157,45 @@ def project(
 def run(request: ProjectRequest) -> Projection | CompactProjection:
     """Carry out a validated call: allocate, project chunk by chunk, z-buffer, compact, hand back."""
     m, n, dev = len(request.cameras), request.points.n, request.device
+    kind = request.points.kind
+    out = request.out
+    if request.compact and not request.zbuffer:  # never the dense result: count pass, scan, write pass
+        host_points(request.points, dev)
+        chunks = Buffers.chunk_ranges(n, request.chunk)
+        streamed = dev != "cpu" and request.points.device_array is None
+        arrays, counts, offsets, storage = compact_project(request.points, request.table, dev, chunks,
+                                                           request.threads, streamed,
+                                                           None if out is None else out._storage)
+        return CompactProjection(*(to_kind(a, kind) for a in arrays), counts, offsets, request.cameras, None,
+                                 storage)
     # dense (M, N) outputs, 13 bytes per camera and point, and z-buffers, 12 bytes per pixel: refused with a message
-    check_memory(13.0 * m * n + 12.0 * request.zbuffer * sum(float(s.width) * s.height for s in request.cameras),
-                 f"projecting {n} points through {m} camera(s)", "pass fewer points or cameras per call, or use "
-                 "smaller images for the z-buffer")
-    buf = Buffers(request.points, m, dev, request.chunk)
-    if request.out is not None:
-        buf.reuse(request.out)
-    cams = device_cameras(request.table, dev) if m else None
+    need = 13.0 * m * n * (out is None or request.compact) + 12.0 * request.zbuffer * sum(
+        float(s.width) * s.height for s in request.cameras)
+    if need > CHECK_MEMORY_ABOVE:
+        check_memory(need, f"projecting {n} points through {m} camera(s)", "pass fewer points or cameras per "
+                     "call, use compact=True without the z-buffer, or use smaller images for the z-buffer")
+    dense_out = out if isinstance(out, Projection) else None
+    buf = Buffers(request.points, m, dev, request.chunk, dense_out)
+    cams = request.cams if request.cams is not None else device_cameras(request.table, dev) if m else None
     if m and n:
         for s, e in progress_over(buf.chunks, request.progress, "project"):
             project_chunk(buf, cams, s, e, request.threads)
 
-    depth_images = None
+    depth_images, zbuffers = None, None
     if request.zbuffer and m and n:
-        depth_images = zbuffer_cull(buf, request.cameras, request.return_depth_image, request.progress,
-                                    request.threads)
+        depth_images, zbuffers = zbuffer_cull(buf, request.cameras, request.return_depth_image, request.progress,
+                                              request.threads, None if out is None else out._zbuffers)
     elif request.zbuffer and request.return_depth_image:
         depth_images = [np.full((s.height, s.width), np.inf, np.float32) for s in request.cameras]
 
-    kind = request.points.kind
     if request.compact:
         arrays, counts, offsets = compact_visible(buf, request.threads)
-        return CompactProjection(*(to_kind(a, kind) for a in arrays), counts, offsets, request.cameras, depth_images)
+        return CompactProjection(*(to_kind(a, kind) for a in arrays), counts, offsets, request.cameras, depth_images,
+                                 None, zbuffers)
     uv, depth, culled = buf.uv, buf.depth, buf.culled
     if isinstance(uv, wp.array):
         uv = wp.array(ptr=uv.ptr, dtype=wp.float32, shape=(m, n, 2), device=dev) if m * n else \
             wp.empty((m, n, 2), dtype=wp.float32, device=dev)
         uv._ref = buf.uv
     return Projection(to_kind(uv, kind), to_kind(depth, kind), to_kind(culled, kind), request.cameras,
-                      depth_images)
+                      depth_images, (buf.uv, buf.depth, buf.culled), zbuffers)

@@ -35,6 +35,19 @@ def cpu_threads(threads) -> int:
     return int(threads)
 
 
+#: camera × point pairs below which a CPU call runs on one thread by default: handing slices to the pool costs
+#: ~30-60 µs here, the time one thread needs for ~10⁴-10⁵ pairs (measured on a 2-core VM, benchmarks/run.py)
+SMALL_CALL = 1 << 16
+
+
+def call_threads(threads, work: int, device: str) -> int:
+    """The threads of one engine call: ``threads`` validated (:func:`cpu_threads`), or by default one for a
+    CPU call of fewer than :data:`SMALL_CALL` camera × point pairs and every core above."""
+    if threads is None and (device != "cpu" or work < SMALL_CALL):
+        return 1
+    return cpu_threads(threads)
+
+
 def cpu_pool(threads: int) -> ThreadPoolExecutor:
     """The long-lived pool of ``threads`` workers (one per thread count, created on first use)."""
     if threads not in _POOLS:

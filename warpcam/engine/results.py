@@ -35,6 +35,9 @@ class Projection:
     culled: object
     cameras: list[CameraSpec] = field(repr=False)
     depth_images: list | None = None
+    #: the arrays the engine wrote (NumPy or Warp (M, N) arrays) and its z-buffer pixels: ``out=`` reuses them
+    _dense: tuple | None = field(default=None, repr=False, compare=False)
+    _zbuffers: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def visible(self):
@@ -75,6 +78,9 @@ class CompactProjection:
     offsets: np.ndarray
     cameras: list[CameraSpec] = field(repr=False)
     depth_images: list | None = None
+    #: where the arrays live, with room to spare (:class:`~warpcam.engine.compact.CompactStorage`): ``out=``
+    _storage: object = field(default=None, repr=False, compare=False)
+    _zbuffers: tuple | None = field(default=None, repr=False, compare=False)
 
     def to_dataframe(self):
         """The visible points as a pandas DataFrame, one row per (camera, point), in this result's order.

@@ -141,14 +141,19 @@ def zcull_kernel(
 
 
 def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool, progress: bool,
-                 threads: int) -> list[np.ndarray] | None:
+                 threads: int, reuse: tuple | None = None) -> tuple[list[np.ndarray] | None, tuple]:
     """Give every visible point that a nearer one (or an as near one with a lower index) hides in its pixel the
     ZBUFFER bit, in ``buf``'s culled outputs, over all its chunks.
 
+    ``reuse``: the ``(zdepth, zidx)`` pixel buffers of an earlier call with the same image sizes and device, filled
+    again instead of allocated.
+
     Returns
     -------
-    list of (H, W) float32 ndarray, or None
+    depth_images : list of (H, W) float32 ndarray, or None
         With ``return_depth_image``: each camera's nearest depth per pixel, +inf where no point landed.
+    zbuffers : (zdepth, zidx)
+        The pixel buffers (for ``reuse`` by a later call).
     """
     dev = buf.device
     widths = np.array([s.width for s in specs], np.int32)
@@ -156,8 +161,14 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
     offsets = np.concatenate([[0], np.cumsum(widths.astype(np.int64) * heights)]).astype(np.int64)
     w_a, h_a = wp.array(widths, device=dev), wp.array(heights, device=dev)
     off_a = wp.array(offsets[:-1], device=dev)
-    zdepth = wp.full(int(offsets[-1]), float(np.finfo(np.float32).max), dtype=wp.float32, device=dev)
-    zidx = wp.full(int(offsets[-1]), NO_POINT_INDEX, dtype=wp.int64, device=dev)
+    pixels = int(offsets[-1])
+    if reuse is not None and reuse[0].shape == (pixels,) and str(reuse[0].device) == dev:
+        zdepth, zidx = reuse
+        zdepth.fill_(float(np.finfo(np.float32).max))
+        zidx.fill_(NO_POINT_INDEX)
+    else:
+        zdepth = wp.full(pixels, float(np.finfo(np.float32).max), dtype=wp.float32, device=dev)
+        zidx = wp.full(pixels, NO_POINT_INDEX, dtype=wp.int64, device=dev)
     m = len(specs)
     if dev == "cpu":
         _zbuffer_cpu(buf, (w_a, h_a, off_a), int(heights.max()), zdepth, zidx, threads, progress)
@@ -177,10 +188,11 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
                       outputs=[outs[2]], device=dev)
             buf.download(s, e, outs, which=(2,))
     if not return_depth_image:
-        return None
+        return None, (zdepth, zidx)
     flat = zdepth.numpy()
     flat = np.where(flat >= np.finfo(np.float32).max, np.float32(np.inf), flat)
-    return [flat[offsets[i]:offsets[i + 1]].reshape(specs[i].height, specs[i].width) for i in range(m)]
+    return [flat[offsets[i]:offsets[i + 1]].reshape(specs[i].height, specs[i].width) for i in range(m)], \
+        (zdepth, zidx)
 
 
 def _zbuffer_cpu(buf: Buffers, sizes, max_height: int, zdepth, zidx, threads: int, progress: bool) -> None:

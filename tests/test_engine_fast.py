@@ -1,0 +1,184 @@
+"""The engine's fast paths: wc.Projector (prepared cameras, recorded launches), compaction without the dense result
+(count pass → scan → write pass), and out= reuse of every result kind — each against wc.project's dense result and
+the float64 reference."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from strategies import intrinsics, rotations
+from test_engine import _check_against_reference, _mixed_points, _random_camera
+
+import warpcam as wc
+
+
+def _cams(rng, m, W=240, H=160):
+    return [wc.Camera.look_at(rng.normal(size=3) * 5, rng.normal(size=3) * 0.3, [0, 0, 1], wc.K_from_fov(70, W, H),
+                              W, H) for _ in range(m)]
+
+
+def _assert_same(a, b):
+    for f in ("uv", "depth", "culled"):
+        np.testing.assert_array_equal(np.asarray(getattr(a, f)), np.asarray(getattr(b, f)))
+
+
+def _assert_compact_is_nonzero_of(c, dense):
+    """``c`` holds exactly the visible entries of ``dense``, in np.nonzero order (camera-major, then point)."""
+    vis = np.asarray(dense.culled) == 0
+    cam_i, pt_i = np.nonzero(vis)
+    np.testing.assert_array_equal(np.asarray(c.camera_index), cam_i)
+    np.testing.assert_array_equal(np.asarray(c.point_index), pt_i)
+    np.testing.assert_array_equal(np.asarray(c.uv), np.asarray(dense.uv)[cam_i, pt_i])
+    np.testing.assert_array_equal(np.asarray(c.depth), np.asarray(dense.depth)[cam_i, pt_i])
+    np.testing.assert_array_equal(c.counts, vis.sum(axis=1))
+    np.testing.assert_array_equal(c.offsets, np.concatenate([[0], np.cumsum(vis.sum(axis=1))]))
+
+
+@settings(max_examples=30, deadline=None)
+@given(intrinsics(), rotations(), st.integers(0, 2**32 - 1), st.booleans(),
+       st.sampled_from([np.float32, np.float64]), st.sampled_from([3, 4]), st.sampled_from([None, 1, 2]),
+       st.integers(1, 9000))
+def test_projector_equals_project_equals_reference(K, R, seed, inside, dtype, width, threads, n):
+    rng = np.random.default_rng(seed)
+    cam = _random_camera(K, R, rng, inside)
+    Xh = _mixed_points(rng, max(n, 4))[:n]
+    X = (Xh[Xh[:, 3] == 1, :3] if width == 3 else Xh).astype(dtype)
+    proj = wc.Projector(cam, device="cpu", threads=threads)
+    got = proj(X)
+    _assert_same(got, wc.project(X, cam, device="cpu", threads=threads))
+    _check_against_reference(got.uv[0], got.depth[0], got.culled[0], X.astype(np.float64), cam)
+    _assert_same(proj(X), got)  # the recorded launches replay the same
+
+
+def test_projector_many_cameras_options_and_every_path():
+    """Many cameras with near/far, margin and a body; dense, compact, z-buffer and strided input through one
+    Projector equal wc.project with the same options."""
+    rng = np.random.default_rng(3)
+    cams = _cams(rng, 5)
+    X = rng.normal(size=(30_001, 4)) * [2, 2, 2, 0]
+    X[:, 3] = rng.integers(0, 2, len(X))  # points and directions
+    opts = {"near": 0.5, "far": 9.0, "margin_px": 3.0, "body": wc.Ellipsoid.sphere([0.2, 0.0, 0.0], 1.0)}
+    proj = wc.Projector(cams, device="cpu", **opts)
+    _assert_same(proj(X), wc.project(X, cams, device="cpu", **opts))
+    _assert_same(proj(X[::2]), wc.project(X[::2], cams, device="cpu", **opts))  # strided view
+    for m, cam in enumerate(cams):
+        r = proj(X)
+        _check_against_reference(r.uv[m], r.depth[m], r.culled[m] & ~np.uint8(wc.CULL_BITS["body"]), X, cam,
+                                 near=0.5, far=9.0, margin=3.0)
+    zb, zp = proj(X, zbuffer=True), wc.project(X, cams, device="cpu", zbuffer=True, **opts)
+    _assert_same(zb, zp)
+    c = proj(X, compact=True)
+    _assert_compact_is_nonzero_of(c, wc.project(X, cams, device="cpu", **opts))
+    assert repr(proj).startswith("Projector(5 camera")
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("body", [False, True])
+def test_compaction_without_dense_is_nonzero_order(device, threads, body):
+    """The count/write passes over blocks (CPU: 4096 points a task, GPU: 256 a thread; the last block partial) give
+    np.nonzero(visible) of the dense result, many cameras and a body included."""
+    rng = np.random.default_rng(7)
+    cams = _cams(rng, 7)
+    X = rng.normal(size=(4096 * 3 + 17, 3)).astype(np.float32)
+    kw = {"body": wc.Ellipsoid.sphere([0.0, 0.3, 0.0], 1.2)} if body else {}
+    dense = wc.project(X, cams, device=device, threads=threads, **kw)
+    _assert_compact_is_nonzero_of(wc.project(X, cams, device=device, compact=True, threads=threads, **kw), dense)
+
+
+def test_compaction_in_chunks_and_launch_slices(device, monkeypatch):
+    """Chunks (one count pass each, one scan over (camera, chunk, block)) and the CPU's per-launch point limit
+    change nothing."""
+    from warpcam.engine import launch
+
+    rng = np.random.default_rng(9)
+    cams = _cams(rng, 3)
+    X = rng.normal(size=(50_000, 3))
+    dense = wc.project(X, cams, device=device)
+    _assert_compact_is_nonzero_of(wc.project(X, cams, device=device, compact=True, chunk_size=7_777), dense)
+    monkeypatch.setattr(launch, "MAX_SLICE", 10_000)
+    _assert_compact_is_nonzero_of(wc.project(X, cams, device=device, compact=True), dense)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 6), st.integers(0, 5000), st.sampled_from([None, 999]))
+def test_compaction_hypothesis(seed, m, n, chunk):
+    rng = np.random.default_rng(seed)
+    cams = _cams(rng, m)
+    X = rng.normal(size=(n, 4)) * rng.choice([0.0, 1.0, np.nan], size=(n, 4), p=[0.05, 0.9, 0.05])
+    X[:, 3] = rng.choice([0.0, 1.0, -2.0], size=n)
+    dense = wc.project(X, cams, device="cpu") if m else None
+    c = wc.project(X, cams, device="cpu", compact=True, chunk_size=chunk)
+    if m:
+        _assert_compact_is_nonzero_of(c, dense)
+    else:
+        assert len(c.camera_index) == 0 and c.counts.shape == (0,)
+
+
+def test_compact_out_reuses_its_arrays(device):
+    rng = np.random.default_rng(4)
+    cams = _cams(rng, 3)
+    X1, X2 = rng.normal(size=(2, 20_000, 3))
+    first = wc.project(X1, cams, device=device, compact=True)
+    big = wc.project(np.concatenate([X1, X1]), cams, device=device, compact=True)  # room for twice as many
+    again = wc.project(X2, cams, device=device, compact=True, out=big)
+    assert again._storage is big._storage  # written into the earlier arrays, no new ones
+    fresh = wc.project(X2, cams, device=device, compact=True)
+    for f in ("camera_index", "point_index", "uv", "depth", "counts", "offsets"):
+        np.testing.assert_array_equal(np.asarray(getattr(again, f)), np.asarray(getattr(fresh, f)))
+    grown = wc.project(np.concatenate([X1] * 3), cams, device=device, compact=True, out=first)  # too small: new
+    assert grown._storage is not first._storage
+    with pytest.raises(TypeError, match="CompactProjection"):
+        wc.project(X2, cams, device=device, compact=True, out=wc.project(X2, cams, device=device))
+
+
+def test_zbuffer_out_reuses_outputs_and_pixels(device):
+    rng = np.random.default_rng(6)
+    cams = _cams(rng, 2, 64, 48)
+    X1, X2 = rng.normal(size=(2, 30_000, 3))
+    first = wc.project(X1, cams, device=device, zbuffer=True, return_depth_image=True)
+    again = wc.project(X2, cams, device=device, zbuffer=True, return_depth_image=True, out=first)
+    assert again._zbuffers[0] is first._zbuffers[0] and again._dense[0] is first._dense[0]
+    fresh = wc.project(X2, cams, device=device, zbuffer=True, return_depth_image=True)
+    _assert_same(again, fresh)
+    for a, b in zip(again.depth_images, fresh.depth_images, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_projector_reuse_outputs_and_out():
+    rng = np.random.default_rng(2)
+    cams = _cams(rng, 2)
+    X1, X2 = rng.normal(size=(2, 5000, 3)).astype(np.float32)
+    proj = wc.Projector(cams, device="cpu", reuse_outputs=True)
+    a = proj(X1)
+    uv = a.uv
+    b = proj(X2)
+    assert b.uv is uv  # the same arrays, now holding X2's projection
+    _assert_same(b, wc.project(X2, cams, device="cpu"))
+    c = proj(X2[:100])  # another N: new arrays
+    assert c.uv.shape == (2, 100, 2)
+    _assert_same(c, wc.project(X2[:100], cams, device="cpu"))
+    plain = wc.Projector(cams, device="cpu")
+    d = plain(X1)
+    e = plain(X2, out=d)
+    assert e.uv is d.uv
+    _assert_same(e, wc.project(X2, cams, device="cpu"))
+    with pytest.raises(ValueError, match="shapes"):
+        plain(X2[:10], out=d)
+    cc = proj(X1, compact=True)
+    assert proj(X1, compact=True)._storage is cc._storage
+
+
+def test_projector_refuses_bad_input():
+    cam = wc.Camera(np.eye(3), np.eye(3), [0, 0, 0], 10, 10)
+    proj = wc.Projector(cam, device="cpu")
+    with pytest.raises(ValueError, match=r"\(N, 3\) or \(N, 4\)"):
+        proj(np.zeros((5, 2)))
+    with pytest.raises(TypeError, match="float32 or float64"):
+        proj(np.zeros((5, 3), np.float16))
+    with pytest.raises(ValueError, match="threads"):
+        wc.Projector(cam, device="cpu", threads=0)
+    with pytest.raises(TypeError, match="reuse_outputs"):
+        wc.Projector(cam, device="cpu", reuse_outputs=1)
+    with pytest.raises(ValueError, match="near must not exceed far"):
+        wc.Projector(cam, device="cpu", near=3, far=1)
+    assert proj(np.zeros((0, 3))).uv.shape == (1, 0, 2)

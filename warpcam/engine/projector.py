@@ -1,0 +1,138 @@
+"""``wc.Projector``: the cameras of :func:`~warpcam.engine.pipeline.project` validated once, for repeated calls.
+
+A tracking loop, a per-frame handler or an optimiser projects new points through the same cameras many times;
+for 10³ points one plain call spends most of its time on Python-side work that does not change between calls
+(validating the cameras, filling the camera table, packing the launch). A :class:`Projector` does that once: it
+holds the camera table, the cameras as the device's kernels take them, recorded CPU launches (``wp.launch(...,
+record_cmd=True)``, replayed with new pointers) and, with ``reuse_outputs=True``, the output arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.bodies import Ellipsoid
+from .arrays import points_in
+from .buffers import chunk_points
+from .cameras import camera_data, camera_specs, device_cameras
+from .device import resolve_device
+from .kernels import project_block_kernels
+from .launch import cpu_launches, project_cpu
+from .pipeline import ProjectRequest, check_flags, run_on_stream
+from .pool import call_threads, cpu_threads
+from .results import CompactProjection, Projection
+
+
+class Projector:
+    """Cameras prepared once for many :func:`warpcam.project` calls with the same cameras and options.
+
+    ``Projector(cameras, ...)(points)`` returns what ``wc.project(points, cameras, ...)`` returns, bit for bit.
+
+    Parameters
+    ----------
+    cameras : Camera, OrthographicCamera, a list of them, or (3, 4) / (M, 3, 4) finite P
+        As for :func:`warpcam.project` (a stack of P needs ``image_size``).
+    image_size, near, far, margin_px, body, body_tol
+        As for :func:`warpcam.project`; fixed for this projector.
+    device : {"cpu", "cuda", "cuda:N", None}
+        Where the cameras are prepared (None: CUDA when present, else CPU). Points of another device are
+        refused.
+    threads : int, optional
+        CPU threads (default as for :func:`warpcam.project`: one below ``SMALL_CALL`` camera × points).
+    reuse_outputs : bool
+        Write every dense call into the same output arrays (allocated on the first call, again when N
+        changes): no allocation per call, but each call's result is overwritten by the next one. Compact
+        calls reuse their arrays in the same way while the visible count fits.
+
+    Examples
+    --------
+    >>> proj = wc.Projector(cam, device="cpu")          # doctest: +SKIP
+    >>> for X in frames:                                # doctest: +SKIP
+    ...     uv = proj(X).uv[0]
+    """
+
+    def __init__(self, cameras, image_size=None, *, device: str | None = None, near=None, far=None, margin_px=0.0,
+                 body: Ellipsoid | None = None, body_tol: float | None = None, threads: int | None = None,
+                 reuse_outputs: bool = False):
+        self.cameras = camera_specs(cameras, image_size)
+        self.device = resolve_device(device)
+        self.table = camera_data(self.cameras, near, far, margin_px, body, body_tol)
+        if threads is not None:
+            cpu_threads(threads)  # validated now
+        if not isinstance(reuse_outputs, bool):
+            raise TypeError(f"reuse_outputs must be bool, got {reuse_outputs!r}")
+        self.threads = threads
+        self.reuse_outputs = reuse_outputs
+        self._cams = device_cameras(self.table, self.device) if len(self.table) else None
+        self._launches: dict = {}  # recorded CPU launches, by kernel
+        self._last: Projection | CompactProjection | None = None  # the reused result (reuse_outputs)
+        self._last_compact: CompactProjection | None = None
+
+    def __repr__(self) -> str:
+        return f"Projector({len(self.cameras)} camera(s), device={self.device!r})"
+
+    def __call__(self, points, *, zbuffer: bool = False, return_depth_image: bool = False, compact: bool = False,
+                 chunk_size: int | None = None, progress: bool = False,
+                 out: Projection | CompactProjection | None = None) -> Projection | CompactProjection:
+        """Project ``points`` ((N, 3) or (N, 4), float32 or float64, any kind) through the cameras.
+
+        The keywords are those of :func:`warpcam.project`; ``out`` overrides ``reuse_outputs`` for this call.
+        """
+        m = len(self.cameras)
+        if (type(points) is np.ndarray and self.device == "cpu" and not (zbuffer or compact or progress)
+                and chunk_size is None and points.ndim == 2 and points.dtype.type in (np.float32, np.float64)
+                and points.shape[1] in (3, 4) and m and points.shape[0]):
+            return self._dense_cpu(points, out)
+        pts = points_in(points)
+        if pts.device is not None and self.device != "cpu" and pts.device != self.device:
+            raise ValueError(f"points live on {pts.device}, this projector's cameras on {self.device}")
+        check_flags(zbuffer, return_depth_image, compact, out)
+        if out is None and self.reuse_outputs:
+            last = self._last_compact if compact else self._last
+            out = last if last is not None and (compact or _fits(last, m, pts.n)) else None
+        request = ProjectRequest(
+            points=pts, cameras=self.cameras, table=self.table, device=self.device, zbuffer=zbuffer,
+            return_depth_image=bool(return_depth_image), compact=compact,
+            threads=call_threads(self.threads, m * pts.n, self.device),
+            chunk=chunk_points(chunk_size, m, pts.n, self.device, progress), progress=progress, out=out,
+            cams=self._cams)
+        result = run_on_stream(points, request)
+        if self.reuse_outputs:
+            if compact:
+                self._last_compact = result
+            else:
+                self._last = result
+        return result
+
+    def _dense_cpu(self, points: np.ndarray, out: Projection | None) -> Projection:
+        """The lean path: host NumPy points, dense outputs, CPU."""
+        host = points if points.flags.c_contiguous else np.ascontiguousarray(points)
+        m, n = len(self.cameras), host.shape[0]
+        if out is None and self.reuse_outputs and self._last is not None and _fits(self._last, m, n):
+            out = self._last
+        if out is not None:
+            if not isinstance(out, Projection):
+                raise TypeError(f"out must be a Projection from an earlier call with compact=False, "
+                                f"got {type(out).__name__}")
+            uv, depth, culled = out._dense if out._dense is not None else (out.uv, out.depth, out.culled)
+            if not all(isinstance(a, np.ndarray) and a.shape == s and a.dtype == t and a.flags.c_contiguous
+                       and a.flags.writeable for a, s, t in ((uv, (m, n, 2), np.float32), (depth, (m, n), np.float32),
+                                                             (culled, (m, n), np.uint8))):
+                raise ValueError("out must be a Projection of host NumPy arrays with this call's shapes "
+                                 f"(M, N) = ({m}, {n})")
+        else:
+            uv, depth, culled = np.empty((m, n, 2), np.float32), np.empty((m, n), np.float32), \
+                np.empty((m, n), np.uint8)
+        kernel = project_block_kernels[(host.shape[1], host.dtype)]
+        threads = call_threads(self.threads, m * n, "cpu")
+        project_cpu(cpu_launches(kernel, self._cams, self._launches), host, 0, n,
+                    (uv.ctypes.data, depth.ctypes.data, culled.ctypes.data), n, threads)
+        result = Projection(uv, depth, culled, self.cameras, None, (uv, depth, culled))
+        if self.reuse_outputs:
+            self._last = result
+        return result
+
+
+def _fits(result: Projection | CompactProjection, m: int, n: int) -> bool:
+    """Whether an earlier dense result has this call's (M, N)."""
+    return isinstance(result, Projection) and result._dense is not None and result._dense[1].shape == (m, n)
