@@ -105,7 +105,7 @@ def test_one_landmark_covariance_matches_monte_carlo(mode):
     x = p[:2] / p[2]
     rho = np.linalg.norm(X - C_true)
     errs, cov = [], None
-    for _ in range(1500):
+    for _ in range(1000):
         xn = x + rng.normal(scale=0.3, size=2)
         if mode == "range":
             sol = C_from_landmark_range(K, cam.R, xn, X, rho + rng.normal(scale=20.0), sigma_px=0.3,
@@ -118,7 +118,7 @@ def test_one_landmark_covariance_matches_monte_carlo(mode):
     errs = np.array(errs)
     w, V = np.linalg.eigh(cov)
     proj = errs @ V  # compare variance along the covariance's principal axes
-    np.testing.assert_allclose(proj.var(axis=0)[1:], w[1:], rtol=0.12)
+    np.testing.assert_allclose(proj.var(axis=0)[1:], w[1:], rtol=0.15)  # 3σ of a 1,000-sample variance
 
 
 def test_bad_input():

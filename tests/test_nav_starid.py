@@ -81,7 +81,8 @@ def test_too_few_stars(db):
     assert solve_lost_in_space(np.zeros((3, 2)), cam.K, 1024, 1024, db).status == "too few stars"
 
 
-def test_database_round_trip_and_bad_files(db, tmp_path):
+def test_database_round_trip_and_bad_files(hip, tmp_path):
+    db = build_pattern_database(hip, 20.0, 4.0, epoch_jyear=2026.0)  # small: the round trip, not the solve
     p = db.save(tmp_path / "db.npz")
     back = PatternDatabase.load(p)
     for k in PatternDatabase._ARRAYS:

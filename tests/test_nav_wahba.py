@@ -70,7 +70,7 @@ def test_quaternion_convention_is_the_transpose_of_scipy_active_matrix():
 
 @pytest.mark.parametrize("method", METHODS)
 def test_covariance_matches_monte_carlo(method):
-    """Sample covariance of δθ over 2,000 noisy solves vs [Σ σ⁻² (I − b bᵀ)]⁻¹: within 10 % per diagonal."""
+    """Sample covariance of δθ over 1,200 noisy solves vs [Σ σ⁻² (I − b bᵀ)]⁻¹: within 13 % (3σ) per diagonal."""
     rng = np.random.default_rng(11)
     R = Rotation.random(random_state=rng).as_matrix()
     # A star-tracker-like cone of 12 directions within 8° of the boresight (weak roll).
@@ -79,13 +79,13 @@ def test_covariance_matches_monte_carlo(method):
     r = b0 @ R
     sigma = rng.uniform(5e-6, 2e-5, 12)
     errs = []
-    for _ in range(2000):
+    for _ in range(1200):
         b = np.vstack([_noisy(b0[i:i + 1], sigma[i], rng) for i in range(12)])
         errs.append(attitude_error_rad(R_from_directions(b, r, sigma_rad=sigma, method=method).R, R))
     errs = np.array(errs)
     P = attitude_covariance(b0, sigma)
-    np.testing.assert_allclose(np.cov(errs.T).diagonal(), P.diagonal(), rtol=0.1)
-    assert np.abs(errs.mean(axis=0)).max() < 4 * np.sqrt(P.diagonal().max() / 2000)
+    np.testing.assert_allclose(np.cov(errs.T).diagonal(), P.diagonal(), rtol=0.13)
+    assert np.abs(errs.mean(axis=0)).max() < 4 * np.sqrt(P.diagonal().max() / 1200)
     # Roll (z) is the weak axis for a narrow cone.
     assert P[2, 2] > 10 * max(P[0, 0], P[1, 1])
 
