@@ -1,0 +1,98 @@
+"""When :func:`warpcam.project` indexes on its own: the rule :func:`index_kind`, and :func:`auto_project`.
+
+The rule (pure; docs/scale.md):
+
+- only for ``compact=True`` on host NumPy points, without ``out`` (a dense result is M × N whatever the index,
+  and device arrays stay with the plain engine);
+- **directions** (every w = 0): a :class:`~warpcam.index.sky.SkyIndex` when N ≥ :data:`SKY_MIN_POINTS`,
+  M ≥ :data:`SKY_MIN_CAMERAS` and the estimated visible fraction — the mean over the cameras of the solid
+  angle of their field cone over 4π — is at most :data:`SKY_MAX_FRACTION`;
+- **points** (no w = 0): :class:`~warpcam.index.tiles.PointTiles` when M ≥ :data:`TILES_MIN_CAMERAS` and
+  N · M ≥ :data:`TILES_MIN_PAIRS` (building tiles sorts the points once, which brute force over that many
+  pairs costs several times over);
+- anything else (mixed w, few cameras, small catalogs, wide fields): the plain engine.
+
+An index built here serves one call; callers that project the same catalog again should keep their own
+(``wc.SkyIndex(directions)``, ``wc.PointTiles(points)``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .batch import is_plain_engine
+
+SKY_MIN_POINTS = 20_000
+SKY_MIN_CAMERAS = 8
+SKY_MAX_FRACTION = 0.05
+TILES_MIN_CAMERAS = 16
+TILES_MIN_PAIRS = 2e8
+
+
+def index_kind(n_points: int, n_cameras: int, *, all_directions: bool, no_directions: bool,
+               visible_fraction: float) -> str | None:
+    """Which index pays for one call: ``"sky"``, ``"tiles"`` or None (the plain engine).
+
+    Parameters
+    ----------
+    n_points, n_cameras : int
+    all_directions : bool
+        Every row has w = 0.
+    no_directions : bool
+        No row has w = 0.
+    visible_fraction : float
+        Estimated fraction of the directions a camera sees, in [0, 1] (for directions only).
+
+    Examples
+    --------
+    >>> index_kind(117955, 10000, all_directions=True, no_directions=False, visible_fraction=0.015)
+    'sky'
+    >>> index_kind(117955, 2, all_directions=True, no_directions=False, visible_fraction=0.015) is None
+    True
+    """
+    if all_directions:
+        if n_points >= SKY_MIN_POINTS and n_cameras >= SKY_MIN_CAMERAS and visible_fraction <= SKY_MAX_FRACTION:
+            return "sky"
+        return None
+    if no_directions and n_cameras >= TILES_MIN_CAMERAS and float(n_points) * n_cameras >= TILES_MIN_PAIRS:
+        return "tiles"
+    return None
+
+
+def visible_fraction_from_bounds(radius_rad: np.ndarray, perspective: np.ndarray) -> float:
+    """Mean over the cameras of ``(1 − cos r) / 2``, the solid angle of a field cone of half-angle r over 4π
+    (0 for affine cameras, which see no direction)."""
+    if len(radius_rad) == 0:
+        return 0.0
+    frac = np.where(perspective, (1.0 - np.cos(np.minimum(radius_rad, np.pi))) / 2.0, 0.0)
+    return float(frac.mean())
+
+
+def auto_project(points: np.ndarray, cameras, *, image_size=None, near=None, far=None, margin_px=0.0, body=None,
+                 body_tol=None, zbuffer: bool = False, return_depth_image: bool = False, device=None, threads=None):
+    """:func:`warpcam.project`'s ``compact=True`` through an index when :func:`index_kind` says it pays, else
+    None (the caller then runs the plain engine). Called by :func:`warpcam.project` on validated host points."""
+    if is_plain_engine() or len(points) < min(SKY_MIN_POINTS, TILES_MIN_PAIRS / max(TILES_MIN_CAMERAS, 1)):
+        return None
+    from ..engine.cameras import camera_specs
+    from .cones import field_bounds_from_specs
+
+    specs = camera_specs(cameras, image_size)
+    if len(specs) < min(SKY_MIN_CAMERAS, TILES_MIN_CAMERAS):
+        return None
+    w = points[:, 3] if points.shape[1] == 4 else None
+    n_dir = 0 if w is None else int(np.count_nonzero(w == 0))
+    margin = np.broadcast_to(np.asarray(margin_px, dtype=np.float64), (len(specs),))
+    bounds = field_bounds_from_specs(specs, margin) if n_dir == len(points) else None
+    frac = visible_fraction_from_bounds(bounds.radius_rad, bounds.perspective) if bounds is not None else 1.0
+    kind = index_kind(len(points), len(specs), all_directions=n_dir == len(points), no_directions=n_dir == 0,
+                      visible_fraction=frac)
+    if kind is None:
+        return None
+    from .sky import SkyIndex
+    from .tiles import PointTiles
+
+    index = SkyIndex(points) if kind == "sky" else PointTiles(points)
+    return index.project(cameras, image_size=image_size, near=near, far=far, margin_px=margin_px, body=body,
+                         body_tol=body_tol, zbuffer=zbuffer, return_depth_image=return_depth_image, device=device,
+                         threads=threads)
