@@ -122,7 +122,7 @@ IDENTITY = "[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]"
     ({"calib.yml": "%YAML:1.0\n---\nimage_width: 64\nimage_height: 64\ncamera_matrix: [ 1, 0, 1, 0, 1, 1, 0, 0 ]\n"},
      "calib.yml", r"calib\.yml: camera_matrix must be 3×3, got 8 numbers"),
     ({"scene_camera.json": '{"0": {"cam_K": [1, 0, 1, 0, 1, 1, 0, 0, 1], "cam_R_w2c": [1, 0, 0, 0, 1, 0, 0, 0, NaN]}}'},
-     "scene_camera.json", r"scene_camera\.json: NaN is not a number JSON allows"),
+     "scene_camera.json", r"scene_camera\.json: 0\.cam_R_w2c\[8\] is NaN, not a finite number"),
     ({"cams.json": '{"cameras": []'}, "cams.json", r"cams\.json: line 1 column \d+: not valid JSON"),
     ({"cams.json": '{"something": 1}'}, "cams.json", r"cams\.json: not a camera file warpcam knows"),
     ({"empty/": None}, "empty", r"empty is a directory without a COLMAP model"),

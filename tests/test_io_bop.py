@@ -116,7 +116,7 @@ def test_nan_and_truncation(tmp_path):
     path = tmp_path / "scene_camera.json"
     text = json.dumps({"0": GOOD})
     path.write_text(text.replace("500", "NaN"))
-    with pytest.raises(ValueError, match="NaN is not a number JSON allows"):
+    with pytest.raises(ValueError, match=r"scene_camera\.json: 0\.cam_(K|t_w2c)\[\d\] is NaN, not a finite number"):
         read_bop(path)
     for cut in range(1, len(text) - 1, 5):
         path.write_text(text[:cut])

@@ -171,7 +171,7 @@ def test_hostile(tmp_path, doc, match):
 def test_hostile_json_text(tmp_path):
     path = tmp_path / "transforms.json"
     path.write_text(json.dumps(_doc()).replace("500.0", "NaN", 1))
-    with pytest.raises(ValueError, match=r"transforms.json: NaN is not a number JSON allows"):
+    with pytest.raises(ValueError, match=r"transforms\.json: fl_x is NaN, not a finite number"):
         read_nerf(path)
     path.write_text(json.dumps(_doc())[:-10])
     with pytest.raises(ValueError, match=r"transforms.json: line 1 column \d+: not valid JSON"):

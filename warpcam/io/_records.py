@@ -15,6 +15,7 @@ from ..geometry.blender import skew_residual_px
 from ..geometry.camera import Camera, OrthographicCamera
 from .atomic import AtomicFileSet
 from .cameras_json import CameraRecord
+from .jsonfile import loads_strict
 
 #: Largest pixel error accepted from dropping K's skew where a format has none (effectively: no skew).
 SKEW_TOL_PX = 1e-9
@@ -81,19 +82,16 @@ def image_names(records, suffix: str = "") -> list[str]:
     return names
 
 
-def _refuse_constant(token: str):
-    raise ValueError(f"{token} is not a number JSON allows")
-
-
 def load_json(path):
-    """Parse a JSON file strictly (NaN / Infinity refused); ``ValueError`` names the file, line and column."""
+    """Parse a JSON file strictly (:func:`warpcam.io.jsonfile.loads_strict`); ``ValueError`` names the file and
+    the line and column or the key."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise ValueError(f"{path} is not UTF-8 text: {exc}") from exc
     try:
-        return json.loads(text, parse_constant=_refuse_constant)
+        return loads_strict(text)  # NaN/Infinity/1e400 (with the key), duplicate keys, deep nesting refused
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path}: line {exc.lineno} column {exc.colno}: not valid JSON: {exc.msg}") from exc
     except ValueError as exc:
