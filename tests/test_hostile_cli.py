@@ -301,7 +301,7 @@ def test_project_csv_output_matches_npz(capsys, tmp_path):
     ("points_5_columns", "expected 3 or 4 numbers"),
     ("points_npy_lying", "truncated"),
     ("camera_absent", "no camera named"),
-    ("cameras_nan", "NaN"),
+    ("cameras_nan", "cameras[0].K[0][0] is NaN"),
     ("cameras_dup", "duplicate key"),
     ("zbuffer_huge", "z-buffer of camera 'a'"),
 ])
