@@ -111,3 +111,70 @@ def write_image(path, array, *, attributes: dict | None = None) -> Path:
         finally:
             out.close()
     return path
+
+
+def read_image_channel(path, channel: int = 0, *, what: str = "image", min_size: tuple[int, str] | None = None,
+                       bytes_per_pixel: float | None = None,
+                       hint: str = "use a smaller image") -> tuple[np.ndarray, dict]:
+    """One channel of an image file, as stored, with its header attributes (any format OpenImageIO reads).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    channel : int
+        Channel index, from 0.
+    what : str
+        What the image is, for the messages (``"height map"``, ``"star image"``).
+    min_size : (int, str), optional
+        Smallest width and height accepted, and who needs it (``(2, "a terrain needs")``).
+    bytes_per_pixel : float, optional
+        Memory the caller will need per pixel, checked before the pixels are read
+        (:func:`warpcam.resources.check_memory`, with ``hint`` as the way out).
+
+    Returns
+    -------
+    pixels : (H, W) ndarray
+        uint8 or uint16 for 8- and 16-bit integer images, float32 for every other type; row 0 at the top.
+    info : dict
+        ``ImageDescription`` (str, "" if none) and ``max_code`` (the integer type's maximum, or None).
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` is not a file.
+    ValueError
+        Not an image OpenImageIO reads, truncated or corrupt pixels, ``channel`` not in the image, smaller
+        than ``min_size``.
+    """
+    from ..resources import check_memory
+
+    if isinstance(channel, bool) or not isinstance(channel, (int, np.integer)):
+        raise TypeError(f"channel must be an integer, got {channel!r}")
+    oiio = import_oiio(f"reading the {what}")
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} {path} does not exist or is not a file")
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise ValueError(f"cannot read {what} {path}: {oiio.geterror() or 'unreadable image'}")
+    try:
+        spec = inp.spec()
+        if not 0 <= channel < spec.nchannels:
+            raise ValueError(f"{what} {path} has {spec.nchannels} channel(s); channel {channel} does not exist")
+        if min_size is not None and (spec.width < min_size[0] or spec.height < min_size[0]):
+            raise ValueError(f"{what} {path} is {spec.width} x {spec.height}; {min_size[1]} at least "
+                             f"{min_size[0]} x {min_size[0]}")
+        if bytes_per_pixel is not None:
+            check_memory(bytes_per_pixel * spec.width * spec.height, f"the {spec.width} x {spec.height} {what} {path}",
+                         hint)
+        stored = {oiio.UINT8: "uint8", oiio.UINT16: "uint16"}.get(spec.format.basetype, "float")
+        pixels = inp.read_image(0, 0, channel, channel + 1, stored)
+        error = inp.geterror()
+        if pixels is None or error:
+            raise ValueError(f"cannot read {what} {path}: {error or 'no pixels'}")
+        description = spec.getattribute("ImageDescription") or ""
+    finally:
+        inp.close()
+    pixels = np.asarray(pixels).reshape(spec.height, spec.width, -1)[:, :, 0]
+    max_code = int(np.iinfo(pixels.dtype).max) if pixels.dtype.kind == "u" else None
+    return pixels, {"ImageDescription": str(description), "max_code": max_code}

@@ -22,28 +22,12 @@ ARCSEC = math.pi / 180 / 3600
 def read_star_image(path) -> tuple[np.ndarray, dict]:
     """(H, W) float32 pixel values as stored (ADU for PNG, electrons for TIFF/EXR) and header attributes
     (``ImageDescription``, ``dtype``, ``max_code`` for integer images), through OpenImageIO."""
-    from ..io.oiio import import_oiio
+    from ..io.images import read_image_channel
 
-    oiio = import_oiio("reading star images")
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"image {path} does not exist or is not a file")
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        raise ValueError(f"cannot read image {path}: {oiio.geterror() or 'unreadable image'}")
-    try:
-        spec = inp.spec()
-        pixels = inp.read_image(0, 0, 0, 1)  # channel 0, in the file's own type (no 0..1 scaling)
-        if pixels is None:
-            raise ValueError(f"cannot read the pixels of {path}: {inp.geterror()}")
-        desc = spec.getattribute("ImageDescription") or ""
-    finally:
-        inp.close()
-    arr = np.asarray(pixels)
-    arr = arr.reshape(spec.height, spec.width, -1)[:, :, 0]
-    info = {"ImageDescription": str(desc), "dtype": str(arr.dtype)}
-    if np.issubdtype(arr.dtype, np.integer):
-        info["max_code"] = int(np.iinfo(arr.dtype).max)
+    arr, header = read_image_channel(path, 0, what="image")
+    info = {"ImageDescription": header["ImageDescription"], "dtype": str(arr.dtype)}
+    if header["max_code"] is not None:
+        info["max_code"] = header["max_code"]
     img = arr.astype(np.float32)
     if not np.all(np.isfinite(img)):
         raise ValueError(f"image {path} holds NaN or inf pixels")
@@ -124,13 +108,14 @@ def cmd_solve_attitude(args) -> int:
         raise ValueError(f"{args.image}: only {len(stars)} star(s) detected above {args.k_sigma} σ; at least "
                          f"{args.min_stars} are needed to solve an attitude")
     db = _database(args, fov)
+    sigma = np.nan_to_num(stars.sigma_px, nan=0.5)  # a failed fit: a generous σ
     if args.prior is not None:
         ra, dec, roll = args.prior
         sol = track(stars.xy, K, W, H, db.star_vectors, R_from_radec_roll(ra, dec, roll),
-                    prior_sigma_deg=args.prior_sigma_deg)
+                    prior_sigma_deg=args.prior_sigma_deg, centroid_sigma_px=sigma)
         mode = "tracking"
     else:
-        sol = solve_lost_in_space(stars.xy, K, W, H, db, timeout_s=args.timeout_s)
+        sol = solve_lost_in_space(stars.xy, K, W, H, db, timeout_s=args.timeout_s, centroid_sigma_px=sigma)
         mode = "lost-in-space"
     doc = {"format": "warpcam.attitude/1", "image": str(args.image), "width": W, "height": H, "fov_deg": fov,
            "mode": mode, "status": sol.status, "stars_detected": len(stars), "time_s": time.perf_counter() - t0,
