@@ -11,7 +11,8 @@ __version__ = "0.1.0"
 _ENGINE = ("CULL_BITS", "CompactProjection", "Projection", "Projector", "project")
 _RENDER = ("Sensor", "StarField", "apply_sensor", "render_starfield", "splat_gaussians")
 _DATA = ("StarCatalog", "catalog_from_csv", "catalog_from_tetra3", "load_hipparcos", "synthetic_catalog")
-__all__ = [*_geometry_all, *_DATA, *_ENGINE, *_RENDER, "write_image"]  # noqa: F405 (lazy names: __getattr__)
+_INDEX = ("PointTiles", "SkyIndex")  # warpcam.index: spatial culling for many projections of one catalog
+__all__ = [*_geometry_all, *_DATA, *_ENGINE, *_INDEX, *_RENDER, "write_image"]  # noqa: F405 (lazy names: __getattr__)
 
 
 def __getattr__(name: str):
@@ -20,6 +21,10 @@ def __getattr__(name: str):
         from . import engine
 
         return getattr(engine, name)
+    if name in _INDEX:
+        from . import index
+
+        return getattr(index, name)
     if name in _RENDER:
         from . import render
 
