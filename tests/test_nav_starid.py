@@ -46,7 +46,7 @@ def _scene(hip, seed):
 @pytest.mark.parametrize("seed", range(4))
 def test_lost_in_space_solves_random_attitudes(hip, db, seed):
     cam, st = _scene(hip, seed)
-    sol = solve_lost_in_space(st.xy, cam.K, 1024, 1024, db)
+    sol = solve_lost_in_space(st.xy, cam.K, 1024, 1024, db, centroid_sigma_px=np.nan_to_num(st.sigma_px, nan=0.5))
     assert sol.status == "solved"
     e = attitude_error_rad(sol.R, cam.R)
     assert np.hypot(e[0], e[1]) < 5 * ARCSEC and abs(e[2]) < 30 * ARCSEC
@@ -76,9 +76,15 @@ def test_random_points_give_no_solution(db):
     assert sol.status == "no match" and sol.R is None
 
 
-def test_too_few_stars(db):
+def test_too_few_stars_and_bad_input(db):
     cam = star_tracker_camera(20.0, 1024, 1024, 5.5, 0.0, 0.0, 0.0)
     assert solve_lost_in_space(np.zeros((3, 2)), cam.K, 1024, 1024, db).status == "too few stars"
+    with pytest.raises(ValueError, match="one per star"):
+        solve_lost_in_space(np.zeros((6, 2)), cam.K, 1024, 1024, db, centroid_sigma_px=[0.1, 0.2])
+    with pytest.raises(ValueError, match="positive"):
+        track(np.zeros((6, 2)), cam.K, 1024, 1024, db.star_vectors, cam.R, centroid_sigma_px=-1.0)
+    with pytest.raises(TypeError, match="PatternDatabase"):
+        solve_lost_in_space(np.zeros((6, 2)), cam.K, 1024, 1024, "db.npz")
 
 
 def test_database_round_trip_and_bad_files(hip, tmp_path):

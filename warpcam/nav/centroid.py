@@ -99,6 +99,11 @@ class Stars:
         """(N, 2) centroids."""
         return np.stack([self.x_px, self.y_px], axis=1)
 
+    @property
+    def sigma_px(self) -> np.ndarray:
+        """(N,) isotropic centroid 1σ, ``√((σ_x² + σ_y²)/2)`` (NaN where the fit has none)."""
+        return np.sqrt(0.5 * (self.sigma_x_px**2 + self.sigma_y_px**2))
+
     def select(self, index) -> Stars:
         """The stars that ``index`` (mask or indices) selects."""
         return Stars(**{k: getattr(self, k)[index] for k in self.__dataclass_fields__})

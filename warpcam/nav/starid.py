@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from ..data.catalogs import StarCatalog
-from ..geometry.camera import Camera
-from ..geometry.checks import as_float_array, as_rotation
+from ..geometry.camera import Camera, as_K
+from ..geometry.checks import as_float_array, as_rotation, as_size
 from .wahba import AttitudeSolution, R_from_directions, _R_svd
 
 DB_FORMAT = "warpcam.patterns/1"
@@ -300,13 +300,37 @@ def _log_binom_tail(n: int, k: int, p: float) -> float:
     return m + math.log(sum(math.exp(t - m) for t in terms))
 
 
+#: Centroid error not in a star's own fit σ (blends with faint neighbours, PSF mismatch), pixels: added in
+#: quadrature. 0.03 px makes the attitude covariance match the errors on the benchmark images.
+CENTROID_SYSTEMATIC_PX = 0.03
+
+
+def _image_inputs(xy_px, K, width, height, centroid_sigma_px, n_max: int | None = None):
+    """Validated centroids (first ``n_max``), K, size, and per-star centroid σ in pixels, with
+    :data:`CENTROID_SYSTEMATIC_PX` added in quadrature."""
+    xy = as_float_array("xy_px", xy_px, (None, 2))[:n_max]
+    K = as_K(K)
+    width, height = as_size("width", width), as_size("height", height)
+    sig = as_float_array("centroid_sigma_px", centroid_sigma_px)
+    if sig.ndim == 1:
+        sig = sig[:n_max]
+    try:
+        sig = np.broadcast_to(sig, (len(xy),)).astype(np.float64)
+    except ValueError:
+        raise ValueError(f"centroid_sigma_px must be a number or one per star ({len(xy)}), got shape "
+                         f"{np.shape(centroid_sigma_px)}") from None
+    if np.any(sig <= 0):
+        raise ValueError(f"centroid_sigma_px must be positive, got min {sig.min()}")
+    return xy, K, width, height, np.sqrt(sig**2 + CENTROID_SYSTEMATIC_PX**2)
+
+
 def _camera(K, width: int, height: int, R) -> Camera:
     return Camera(K, R, np.zeros(3), width, height)
 
 
 def _refine(db_vectors, cam_K, width, height, R, xy, b, sigma_rad, radius_px, rounds=4):
-    """Re-project, match, re-solve Wahba (the first round within 3 radii, then within the radius) until the
-    matches repeat; returns (solution, catalog rows, image rows)."""
+    """Re-project, match, re-solve Wahba weighted by the image stars' ``sigma_rad`` (the first round within 3
+    radii, then within the radius) until the matches repeat; returns (solution, catalog rows, image rows)."""
     sol = None
     rows = cols = np.zeros(0, np.int64)
     for k in range(rounds):
@@ -316,7 +340,7 @@ def _refine(db_vectors, cam_K, width, height, R, xy, b, sigma_rad, radius_px, ro
         if len(r_) < 2:
             break
         new_rows, new_cols = idx[r_], c_
-        sol = R_from_directions(b[new_cols], db_vectors[new_rows], sigma_rad=sigma_rad)
+        sol = R_from_directions(b[new_cols], db_vectors[new_rows], sigma_rad=sigma_rad[new_cols])
         same = k > 0 and np.array_equal(new_rows, rows) and np.array_equal(new_cols, cols)
         rows, cols, R = new_rows, new_cols, sol.R
         if same:
@@ -327,7 +351,7 @@ def _refine(db_vectors, cam_K, width, height, R, xy, b, sigma_rad, radius_px, ro
 def solve_lost_in_space(xy_px, K, width: int, height: int, db: PatternDatabase, *, pattern_checking_stars: int = 12,
                         max_ratio_error: float = 0.004, max_largest_error: float = 0.01,
                         match_radius_px: float = 2.0, verification_stars: int = 40, false_probability: float = 1e-9,
-                        centroid_sigma_px: float = 0.1, min_stars: int = 4,
+                        centroid_sigma_px=0.1, min_stars: int = 4,
                         timeout_s: float | None = None) -> StarSolution:
     """Identify stars with no prior attitude (see the module docstring).
 
@@ -352,21 +376,23 @@ def solve_lost_in_space(xy_px, K, width: int, height: int, db: PatternDatabase, 
         Brightest image stars used for verification.
     false_probability : float
         Accept when the chance of the verification matches by accident is below this.
-    centroid_sigma_px : float
-        Centroid 1σ for the covariance.
+    centroid_sigma_px : float or (N,) array_like
+        Centroid 1σ, pixels (e.g. :attr:`warpcam.nav.centroid.Stars.sigma_px`), with
+        :data:`CENTROID_SYSTEMATIC_PX` added in quadrature: weights of the final Wahba fit and its covariance.
     min_stars : int
         Fewer image stars: status "too few stars".
     timeout_s : float, optional
         Give up after this many seconds.
     """
     t0 = time.perf_counter()
-    xy = as_float_array("xy_px", xy_px, (None, 2))
-    K = np.asarray(K, dtype=np.float64)
+    if not isinstance(db, PatternDatabase):
+        raise TypeError(f"db must be a PatternDatabase, got {type(db).__name__}")
+    xy, K, width, height, sig_px = _image_inputs(xy_px, K, width, height, centroid_sigma_px)
     empty = np.zeros(0, np.int64)
     if len(xy) < max(4, min_stars):
         return StarSolution(None, None, empty, empty, 1.0, math.nan, time.perf_counter() - t0, 0, "too few stars")
     f_px = math.sqrt(K[0, 0] * K[1, 1])
-    sigma_rad = centroid_sigma_px / f_px
+    sigma_rad = sig_px / f_px
     b = _bearings(K, xy)
     cand = _thin(b, np.arange(len(b)), math.radians(db.separation_deg))[:pattern_checking_stars]
     nver = min(len(xy), verification_stars)
@@ -460,7 +486,7 @@ def _vote_attitude(b, xy, pi, ii, s_pred, thr_rad: float, m: int, score_stars: i
 
 
 def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sigma_deg: float = 1.0,
-          match_radius_px: float = 2.0, centroid_sigma_px: float = 0.1, max_stars: int = 60,
+          match_radius_px: float = 2.0, centroid_sigma_px=0.1, max_stars: int = 60,
           min_matches: int = 4, hypothesis_stars: int = 8) -> StarSolution:
     """Attitude from a prior (tracking mode): predicted catalog stars, RANSAC over nearby pairs, refinement.
 
@@ -476,8 +502,10 @@ def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sig
         Prior world → camera rotation.
     prior_sigma_deg : float
         Prior uncertainty (each axis); candidate pairs lie within ``3σ`` (and ``3σ`` of roll at the corner).
-    match_radius_px, centroid_sigma_px : float
-        Final match radius and centroid 1σ.
+    match_radius_px : float
+        Final match radius.
+    centroid_sigma_px : float or (N,) array_like
+        Centroid 1σ, pixels, as in :func:`solve_lost_in_space`.
     max_stars : int
         Brightest image stars used.
     min_matches : int
@@ -486,9 +514,8 @@ def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sig
         Brightest image stars whose candidate pairings make the attitude hypotheses.
     """
     t0 = time.perf_counter()
-    xy = as_float_array("xy_px", xy_px, (None, 2))[:max_stars]
+    xy, K, width, height, sig_px = _image_inputs(xy_px, K, width, height, centroid_sigma_px, max_stars)
     R0 = as_rotation("R_prior", R_prior, atol=1e-6)
-    K = np.asarray(K, dtype=np.float64)
     sv = as_float_array("star_vectors", star_vectors, (None, 3))
     empty = np.zeros(0, np.int64)
     if len(xy) < min_matches:
@@ -503,7 +530,7 @@ def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sig
     pi, ii = np.nonzero(d2 < radius**2)
     if len(pi) < 2:
         return StarSolution(None, None, empty, empty, 1.0, math.nan, time.perf_counter() - t0, 0, "no match")
-    sigma_rad = centroid_sigma_px / f_px
+    sigma_rad = sig_px / f_px
     R_best = _vote_attitude(b, xy, pi, ii, sv[idx], 3 * match_radius_px / f_px, hypothesis_stars)
     if R_best is None:
         return StarSolution(None, None, empty, empty, 1.0, math.nan, time.perf_counter() - t0, 0, "no match")
