@@ -48,6 +48,12 @@ def test_solve_attitude_lost_in_space_then_tracking(star_image):
     assert np.hypot(e[0], e[1]) < 5 * ARCSEC
 
 
+def test_help():
+    for cmd in ("solve-attitude", "solve-position"):
+        r = run(cmd, "--help")
+        assert r.returncode == 0 and f"usage: warpcam {cmd}" in r.stdout and "--out" in r.stdout
+
+
 def test_solve_attitude_too_few_stars_exits_2(tmp_path):
     img = tmp_path / "dark.png"
     write_image(img, np.zeros((256, 256), np.uint8))
