@@ -68,6 +68,7 @@ nav:
       - "Stars, attitudes, terrain": stars-terrain.md
       - Engine and precision: engine.md
       - Performance: performance.md
+      - "Scale: indexes, tiles, Dask": scale.md
       - Blender add-on: blender.md
       - File formats: file-formats.md
       - Render comparison: compare.md
