@@ -93,10 +93,12 @@ def test_tiles_behind_the_horizon_are_culled():
     with the geometry core's line-of-sight reference)."""
     rng = np.random.default_rng(1)
     lat, lon = np.radians(rng.uniform(-80, 80, 20000)), rng.uniform(0, 2 * np.pi, 20000)
+    lon[:10000] = np.radians(rng.uniform(60, 80, 10000))  # half of them about the limb (seen from +x: 70.5°)
+    lat[:10000] = np.radians(rng.uniform(-5, 5, 10000))
     pts = MOON_R * np.stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)], 1)
     body = wc.Ellipsoid.sphere([0, 0, 0], MOON_R * 0.999)
     cam = wc.Camera.look_at([3 * MOON_R, 0, 0], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 300, 300), 300, 300)
-    tiles = PointTiles(pts, points_per_tile=64)
+    tiles = PointTiles(pts, points_per_tile=4)
     call = validate_call([cam], None, None, None, 0.0, body, None, False, False, None, None)
     kept = tiles.tiles_for(call)[:, 0]
     far_side = (tiles.hi[:, 0] < -0.6 * MOON_R)
