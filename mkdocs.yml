@@ -63,14 +63,17 @@ validation:
 nav:
   - Home: index.md
   - Guide:
+      - Installing (Pythons, Blender versions, wheel, add-on): install.md
       - Camera model and conventions: conventions.md
       - Where the seed paper is wrong: seed-paper.md
       - "Stars, attitudes, terrain": stars-terrain.md
+      - "Navigation: attitude, position, resection": nav.md
       - Engine and precision: engine.md
       - Performance: performance.md
       - "Scale: indexes, tiles, Dask": scale.md
       - Blender add-on: blender.md
       - File formats: file-formats.md
+      - "Camera formats: COLMAP, NeRF, OpenCV, BOP": formats.md
       - Render comparison: compare.md
       - Command line: cli.md
       - Architecture: architecture.md
@@ -83,6 +86,8 @@ nav:
       - warpcam.terrain: api/terrain.md
       - warpcam.compare: api/compare.md
       - warpcam.nav: api/nav.md
+      - warpcam.index: api/spatial-index.md
+      - warpcam.dask: api/dask.md
       - warpcam.demo: api/demo.md
 exclude_docs: |
   hooks/

@@ -4,8 +4,7 @@
   argparse definitions (:func:`warpcam.cli.build_parser` and its subparsers; ``compare`` has its own parser,
   :func:`warpcam.compare.cli.build_parser`).
 - ``<!-- module-tree -->`` becomes the package tree, one line per module: the first sentence of its docstring.
-- ``docs/nav.md`` (navigation) and ``docs/formats.md`` (other tools' camera formats), written beside this
-  site, join the Guide section of the navigation when they exist (:func:`on_config`).
+- Pages of ``docs/`` that ``mkdocs.yml`` does not list join the end of its Guide section (:func:`on_config`).
 - ``benchmarks/results/throughput.png`` (drawn by ``benchmarks/plot.py``) is published as ``results/throughput.png``
   without a copy in ``docs/``.
 - ``<!-- api: warpcam.X -->`` becomes one mkdocstrings ``:::`` block per public module of the package
@@ -140,16 +139,22 @@ def on_files(files, config):
     return files
 
 
-#: Pages other work adds to ``docs/``: (title, file), inserted into the Guide after the page named third.
-OPTIONAL_PAGES = (("Navigation from images", "nav.md", "stars-terrain.md"),
-                  ("Camera formats", "formats.md", "file-formats.md"))
+def _listed(nav) -> set[str]:
+    out = set()
+    for entry in nav:
+        for value in (entry.values() if isinstance(entry, dict) else [entry]):
+            out |= _listed(value) if isinstance(value, list) else {value}
+    return out
 
 
 def on_config(config):
+    """Pages in ``docs/`` that ``mkdocs.yml``'s nav does not list join the end of its Guide section, titled by
+    their first heading, so a page added beside the others is published (and the strict build does not fail)."""
     guide = next(entry["Guide"] for entry in config["nav"] if isinstance(entry, dict) and "Guide" in entry)
-    listed = {file for entry in guide for file in entry.values()}
-    for title, file, after in OPTIONAL_PAGES:
-        if (Path(config["docs_dir"]) / file).is_file() and file not in listed:
-            at = next((i + 1 for i, entry in enumerate(guide) if after in entry.values()), len(guide))
-            guide.insert(at, {title: file})
+    listed = _listed(config["nav"])
+    for page in sorted(Path(config["docs_dir"]).glob("*.md")):
+        if page.name not in listed:
+            heading = next((line[2:].strip() for line in page.read_text(encoding="utf-8").splitlines()
+                            if line.startswith("# ")), page.stem)
+            guide.append({heading: page.name})
     return config
