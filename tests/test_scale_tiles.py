@@ -12,8 +12,8 @@ import warpcam as wc
 from warpcam.geometry.bodies import line_of_sight_blocked
 from warpcam.index import PointTiles
 from warpcam.index.batch import validate_call
-from warpcam.terrain import lunar_heightmap, terrain_on_sphere
 from warpcam.index.tiles import grid_shape_from_extent
+from warpcam.terrain import lunar_heightmap, terrain_on_sphere
 
 MOON_R = 1737.4  # km: a small moon keeps the numbers readable
 

@@ -1,0 +1,45 @@
+"""The automatic rule: wc.project(..., compact=True) indexes on its own when index_kind says so, with the same
+result as brute force; and not otherwise."""
+
+from __future__ import annotations
+
+from unittest import mock
+
+import numpy as np
+from scale_reference import assert_same, brute_force
+
+import warpcam as wc
+from warpcam.index import PointTiles, SkyIndex, auto_project, plain_engine
+
+
+def narrow_cameras(m: int):
+    return [wc.star_tracker_camera(10.0, 200, 150, 5.5, 3.0 * i, 40.0 - 2 * i, 5.0 * i) for i in range(m)]
+
+
+def test_auto_project_takes_the_sky_index_when_it_pays():
+    d = wc.synthetic_catalog(40000, seed=8).directions()
+    cams = narrow_cameras(12)
+    ref, _ = brute_force(d, cams, margin_px=4.0)
+    with mock.patch.object(SkyIndex, "project", autospec=True, side_effect=SkyIndex.project) as used:
+        out = auto_project(d, cams, margin_px=4.0)
+    assert used.call_count == 1
+    assert_same(out, ref)
+    with mock.patch.object(SkyIndex, "project", autospec=True, side_effect=SkyIndex.project) as used:
+        assert auto_project(d, cams[:3]) is None  # too few cameras
+        assert auto_project(d[:5000], cams) is None  # too few stars
+        wide = [wc.star_tracker_camera(120.0, 200, 150, 5.5, 3.0 * i, 0.0, 0.0) for i in range(12)]
+        assert auto_project(d, wide) is None  # each sees a third of the sky
+        mixed = d.copy()
+        mixed[0, 3] = 1.0
+        assert auto_project(mixed, cams) is None  # not all directions
+        with plain_engine():
+            assert auto_project(d, cams) is None
+    assert used.call_count == 0
+
+
+def test_auto_project_leaves_small_point_clouds_alone():
+    pts = np.random.default_rng(0).uniform(-1, 1, (50000, 3))
+    cams = [wc.Camera.look_at([0, -5, 0], [0, 0, 0], [0, 0, 1], wc.K_from_fov(30, 64, 64), 64, 64)] * 20
+    with mock.patch.object(PointTiles, "project", autospec=True, side_effect=PointTiles.project) as used:
+        assert auto_project(pts, cams) is None  # N · M = 1e6 < 2e8
+    assert used.call_count == 0
