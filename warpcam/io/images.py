@@ -33,6 +33,10 @@ _OIIO_TYPE = {np.dtype(np.uint8): "uint8", np.dtype(np.uint16): "uint16", np.dty
               np.dtype(np.float32): "float"}
 
 
+
+class MissingImageError(FileNotFoundError, ValueError):
+    """An image to read is not there: a missing file (``FileNotFoundError``) and a bad argument (``ValueError``)."""
+
 def check_image_path(path) -> Path:
     """``path`` as a Path if its extension is one :func:`write_image` writes; ValueError otherwise.
 
@@ -140,8 +144,8 @@ def read_image_channel(path, channel: int = 0, *, what: str = "image", min_size:
 
     Raises
     ------
-    FileNotFoundError
-        ``path`` is not a file.
+    MissingImageError
+        ``path`` is not a file (a ``FileNotFoundError`` and a ``ValueError``).
     ValueError
         Not an image OpenImageIO reads, truncated or corrupt pixels, ``channel`` not in the image, smaller
         than ``min_size``.
@@ -153,7 +157,7 @@ def read_image_channel(path, channel: int = 0, *, what: str = "image", min_size:
     oiio = import_oiio(f"reading the {what}")
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{what} {path} does not exist or is not a file")
+        raise MissingImageError(f"cannot read {what} {path}: {path.name} does not exist or is not a file")
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
         raise ValueError(f"cannot read {what} {path}: {oiio.geterror() or 'unreadable image'}")
