@@ -11,6 +11,7 @@ from scipy import ndimage
 from warpcam.nav.centroid import (
     FLAG_EDGE,
     FLAG_SATURATED,
+    FLAG_SHAPE,
     cramer_rao_xy,
     detect_stars,
     estimate_background,
@@ -55,6 +56,7 @@ def test_bias_and_scatter_at_cramer_rao_bound_and_against_sep(flux):
         img, _ = apply_sensor(sig + np.float32(BKG_E), Sensor(read_noise_e=READ_E), exposure_s=1.0, seed=seed,
                               device="cpu")
         s = detect_stars(img, k_sigma=5.0)
+        assert np.mean((s.flags & FLAG_SHAPE) > 0) < 0.01  # isolated point sources: (almost) never flagged
         j = _match(s.xy, uv)
         e = s.xy - uv[j]
         crb = np.array([cramer_rao_xy(*uv[k], flux, 1.0, np.sqrt(BKG_E + READ_E**2)) for k in j])
@@ -95,9 +97,18 @@ def test_hot_pixels_and_cosmic_rays_are_not_stars():
     img = sig + np.float32(BKG_E)
     hot = rng.integers(0, 256, (30, 2))
     img[hot[:, 1], hot[:, 0]] += 3000.0
+    streak = np.array([[100 + k, 131 + k // 3] for k in range(12)])  # a cosmic-ray track between grid stars
+    img[streak[:, 1], streak[:, 0]] += 3000.0
     img, _ = apply_sensor(img, Sensor(read_noise_e=READ_E), exposure_s=1.0, seed=1, device="cpu")
     s = detect_stars(img, min_pixels=3)
-    assert len(s) == len(uv)
+    assert len(s) == len(uv) + 1  # hot pixels dropped; the streak is detected ...
+    d = np.linalg.norm(s.xy[:, None] - uv[None], axis=2).min(axis=1)
+    odd = (s.flags & FLAG_SHAPE) > 0
+    assert odd[d > 1.0].all()  # ... and flagged as no point source;
+    # stars are flagged only where a hot pixel or the track falls in their 7 × 7 fit window
+    junk = np.vstack([hot, streak]) + 0.5
+    near = np.abs(s.xy[:, None] - junk[None]).max(axis=2).min(axis=1) < 4.0
+    assert not (odd & (d <= 1.0) & ~near).any()
 
 
 @given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.05, 0.6))

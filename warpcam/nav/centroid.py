@@ -41,6 +41,10 @@ BANDS_PER_THREAD = 2
 
 FLAG_SATURATED = 1
 FLAG_EDGE = 2
+FLAG_SHAPE = 4
+#: Fitted PSF σ outside this range × ``psf_sigma_px``, or a reduced χ² above :data:`SHAPE_CHI2`: FLAG_SHAPE.
+SHAPE_SIGMA_RANGE = (0.6, 1.6)
+SHAPE_CHI2 = 4.0
 _erf = np.vectorize(math.erf, otypes=[np.float64])
 _INV_SQRT2PI = 1.0 / math.sqrt(2.0 * math.pi)
 
@@ -76,7 +80,9 @@ class Stars:
         Pixels above threshold.
     flags : (N,) uint8
         Bit 0 (:data:`FLAG_SATURATED`): a pixel at or above ``saturation``; bit 1 (:data:`FLAG_EDGE`): the
-        fit window reaches outside the image.
+        fit window reaches outside the image; bit 2 (:data:`FLAG_SHAPE`): not a point source — the fitted σ
+        outside :data:`SHAPE_SIGMA_RANGE` × ``psf_sigma_px`` or the fit's reduced χ² above :data:`SHAPE_CHI2`
+        (cosmic-ray streaks, hot-pixel clusters, blends, extended objects).
     """
 
     x_px: np.ndarray
@@ -331,14 +337,18 @@ def detect_stars(image, *, k_sigma: float = 5.0, min_pixels: int = 3, tile: int 
     if method == "moments":
         x, y, sx, sy, flux, psf = xm, ym, sxm, sym, F, np.full(S, np.nan)
     else:
-        x, y, sx, sy, flux, psf = _fit_gaussians(win, sig_b, use, ii, jj, xm, ym, F, float(psf_sigma_px),
-                                                 float(gain_e_per_adu), int(iterations))
+        x, y, sx, sy, flux, psf, chi2 = _fit_gaussians(win, sig_b, use, ii, jj, xm, ym, F, float(psf_sigma_px),
+                                                       float(gain_e_per_adu), int(iterations))
+        lo, hi = SHAPE_SIGMA_RANGE
+        dof = np.maximum(use.reshape(S, -1).sum(axis=1) - 5, 1)
+        odd = (psf < lo * psf_sigma_px) | (psf > hi * psf_sigma_px) | (chi2 / dof > SHAPE_CHI2)
+        flags[odd & ((flags & FLAG_SATURATED) == 0)] |= FLAG_SHAPE
     return Stars(x_px=x, y_px=y, sigma_x_px=sx, sigma_y_px=sy, x_moment_px=xm, y_moment_px=ym, flux=flux,
                  psf_sigma_px=psf, peak=raw_peak[keep], n_pixels=npix[keep].astype(np.int64), flags=flags)
 
 
 def _fit_gaussians(win, sig_b, use, ii, jj, x0, y0, F0, s0, gain, iterations):
-    """Batched weighted Gauss–Newton for (x, y, F, s, b) per window; returns x, y, σx, σy, F, s."""
+    """Batched weighted Gauss–Newton for (x, y, F, s, b) per window; returns x, y, σx, σy, F, s, χ²."""
     S = len(win)
     p = np.column_stack([x0, y0, np.maximum(F0, 1e-6), np.full(S, s0), np.zeros(S)])
     ex = np.concatenate([ii, ii[:, -1:] + 1], axis=1).astype(np.float64)  # pixel edges
@@ -392,7 +402,7 @@ def _fit_gaussians(win, sig_b, use, ii, jj, x0, y0, F0, s0, gain, iterations):
     A = np.einsum("sik,sk,sjk->sij", Jf, w.reshape(S, -1), Jf)
     good = np.abs(np.linalg.det(A)) > 0
     cov[good] = np.linalg.inv(A[good])
-    return (p[:, 0], p[:, 1], np.sqrt(cov[:, 0, 0]), np.sqrt(cov[:, 1, 1]), p[:, 2], p[:, 3])
+    return (p[:, 0], p[:, 1], np.sqrt(cov[:, 0, 0]), np.sqrt(cov[:, 1, 1]), p[:, 2], p[:, 3], cost)
 
 
 def cramer_rao_xy(x_px: float, y_px: float, flux: float, psf_sigma_px: float, background_sigma: float,
