@@ -17,19 +17,24 @@ def _cams(rng, m, W=240, H=160):
                               W, H) for _ in range(m)]
 
 
+def _np(a) -> np.ndarray:
+    """NumPy values of a result array of any kind (Warp arrays on a CUDA device included)."""
+    return a.numpy() if hasattr(a, "numpy") and not isinstance(a, np.ndarray) else np.asarray(a)
+
+
 def _assert_same(a, b):
     for f in ("uv", "depth", "culled"):
-        np.testing.assert_array_equal(np.asarray(getattr(a, f)), np.asarray(getattr(b, f)))
+        np.testing.assert_array_equal(_np(getattr(a, f)), _np(getattr(b, f)))
 
 
 def _assert_compact_is_nonzero_of(c, dense):
     """``c`` holds exactly the visible entries of ``dense``, in np.nonzero order (camera-major, then point)."""
-    vis = np.asarray(dense.culled) == 0
+    vis = _np(dense.culled) == 0
     cam_i, pt_i = np.nonzero(vis)
-    np.testing.assert_array_equal(np.asarray(c.camera_index), cam_i)
-    np.testing.assert_array_equal(np.asarray(c.point_index), pt_i)
-    np.testing.assert_array_equal(np.asarray(c.uv), np.asarray(dense.uv)[cam_i, pt_i])
-    np.testing.assert_array_equal(np.asarray(c.depth), np.asarray(dense.depth)[cam_i, pt_i])
+    np.testing.assert_array_equal(_np(c.camera_index), cam_i)
+    np.testing.assert_array_equal(_np(c.point_index), pt_i)
+    np.testing.assert_array_equal(_np(c.uv), _np(dense.uv)[cam_i, pt_i])
+    np.testing.assert_array_equal(_np(c.depth), _np(dense.depth)[cam_i, pt_i])
     np.testing.assert_array_equal(c.counts, vis.sum(axis=1))
     np.testing.assert_array_equal(c.offsets, np.concatenate([[0], np.cumsum(vis.sum(axis=1))]))
 
@@ -124,7 +129,7 @@ def test_compact_out_reuses_its_arrays(device):
     assert again._storage is big._storage  # written into the earlier arrays, no new ones
     fresh = wc.project(X2, cams, device=device, compact=True)
     for f in ("camera_index", "point_index", "uv", "depth", "counts", "offsets"):
-        np.testing.assert_array_equal(np.asarray(getattr(again, f)), np.asarray(getattr(fresh, f)))
+        np.testing.assert_array_equal(_np(getattr(again, f)), _np(getattr(fresh, f)))
     grown = wc.project(np.concatenate([X1] * 3), cams, device=device, compact=True, out=first)  # too small: new
     assert grown._storage is not first._storage
     with pytest.raises(TypeError, match="CompactProjection"):
@@ -182,3 +187,50 @@ def test_projector_refuses_bad_input():
     with pytest.raises(ValueError, match="near must not exceed far"):
         wc.Projector(cam, device="cpu", near=3, far=1)
     assert proj(np.zeros((0, 3))).uv.shape == (1, 0, 2)
+
+
+@pytest.mark.parametrize(("chunk", "streamed"), [(None, False), (6_000, False), (6_000, True), (None, True)])
+def test_gpu_compaction_kernels_on_cpu(chunk, streamed):
+    """The CUDA compaction (one (camera, block) per thread: count kernel, device scan, write kernel; chunked, and
+    host data streamed chunk by chunk) is plain Warp: run it on the CPU against np.nonzero of the dense result."""
+    from warpcam.engine.arrays import points_in
+    from warpcam.engine.buffers import Buffers
+    from warpcam.engine.cameras import camera_data, camera_specs
+    from warpcam.engine.compact import _host_copy, compact_project
+
+    rng = np.random.default_rng(13)
+    cams = _cams(rng, 4)
+    X = rng.normal(size=(20_001, 3)).astype(np.float32)
+    body = wc.Ellipsoid.sphere([0.0, 0.0, 0.5], 0.8)
+    dense = wc.project(X, cams, device="cpu", body=body)
+    pts = points_in(X)
+    if not streamed:
+        import warp as wp
+
+        pts.device_array = wp.array(X, dtype=wp.vec3, device="cpu")
+    table = camera_data(camera_specs(cams), None, None, 0.0, body, None)
+    arrays, counts, offsets, _ = compact_project(pts, table, "cpu", Buffers.chunk_ranges(len(X), chunk or len(X)),
+                                                 1, streamed, gpu_layout=True)
+    c = wc.CompactProjection(*(_host_copy(a) for a in arrays), counts, offsets, dense.cameras)
+    _assert_compact_is_nonzero_of(c, dense)
+
+
+def test_projector_on_every_device(device):
+    """A Projector on the device (cameras prepared there once) equals wc.project, for host data and Warp arrays on
+    the device, dense (reusing its outputs), compact and z-buffered."""
+    import warp as wp
+
+    rng = np.random.default_rng(21)
+    cams = _cams(rng, 3)
+    X = rng.normal(size=(40_000, 3)).astype(np.float32)
+    Xd = wp.array(X, dtype=wp.float32, device=device)
+    proj = wc.Projector(cams, device=device, reuse_outputs=True)
+    for pts in (X, Xd):
+        want = wc.project(pts, cams, device=device)
+        first = proj(pts)
+        _assert_same(first, want)
+        _assert_same(proj(pts), want)
+        _assert_compact_is_nonzero_of(proj(pts, compact=True), want)
+        _assert_same(proj(pts, zbuffer=True), wc.project(pts, cams, device=device, zbuffer=True))
+    single = wc.Projector(cams[0], device=device)
+    _assert_same(single(Xd), wc.project(Xd, cams[0], device=device))

@@ -240,7 +240,8 @@ def _cpu_pass(host: np.ndarray, s: int, e: int, cams, threads: int, write: bool,
     outs = [0, 0, 0, 0] if arrays is None else [a.ctypes.data for a in arrays]
 
     def run(b0: int, b1: int) -> None:
-        scratch = (np.empty(2 * block, np.float32), np.empty(block, np.float32), np.empty(block, np.uint8))
+        scratch = (np.empty(2 * block, np.float32), np.empty(block, np.float32), np.empty(block, np.uint8),
+                   np.empty(block, np.int32))
         wp.launch(kernel, dim=b1 - b0, inputs=[ptr, n, cams, block, b0, nb, *(a.ctypes.data for a in scratch),
                                                slots.ctypes.data, wp.int64(point_base), *outs], device="cpu")
 
@@ -249,7 +250,8 @@ def _cpu_pass(host: np.ndarray, s: int, e: int, cams, threads: int, write: bool,
 
 
 def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, threads: int, streamed: bool,
-                    out: CompactStorage | None = None) -> tuple[tuple, np.ndarray, np.ndarray, CompactStorage]:
+                    out: CompactStorage | None = None, gpu_layout: bool | None = None,
+                    ) -> tuple[tuple, np.ndarray, np.ndarray, CompactStorage]:
     """The visible points of ``pts`` through the cameras of ``table``, camera-major then by point index, without
     the dense (M, N) result: a count pass projects every block of points and counts its visible ones per camera,
     an exclusive scan of the counts gives each (camera, block) its output offset, and a write pass projects the
@@ -264,11 +266,15 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
     offsets : (M + 1,) int64 ndarray
     storage : CompactStorage
         The arrays the result lives in (pass it back as ``out`` to reuse them).
+
+    ``gpu_layout`` (default: on CUDA) runs the GPU kernels, one (camera, block) per thread, on any device (the tests
+    run them on the CPU); else the CPU block kernels.
     """
     m = len(table)
-    host_out = dev == "cpu" or streamed
     chunks = [(s, e) for s, e in chunks if e > s] if m else []
-    if dev == "cpu":
+    gpu = dev != "cpu" if gpu_layout is None else gpu_layout
+    host_out = streamed or not gpu  # host arrays out for host data
+    if not gpu:
         from . import launch  # (imported here: launch → buffers → results → this module)
 
         limit = launch.MAX_SLICE  # int32 point counts per launch
@@ -287,9 +293,9 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
             return pts.device_array[s:e]
         return wp.array(pts.host[s:e], dtype=pts.vec, device=dev)
 
-    block = CPU_COMPACT_BLOCK if dev == "cpu" else GPU_COMPACT_BLOCK
+    block = GPU_COMPACT_BLOCK if gpu else CPU_COMPACT_BLOCK
     nbs = [-(-(e - s) // block) for s, e in chunks]
-    if dev != "cpu" and len(chunks) == 1 and not streamed:  # all on the device: one scan there, one sync
+    if gpu and len(chunks) == 1 and not streamed:  # all on the device: one scan there, one sync
         s, e = chunks[0]
         points = device_points(s, e)
         counts_d = wp.empty(m * nbs[0], dtype=wp.int64, device=dev)
@@ -299,7 +305,7 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
         wp.utils.array_scan(counts_d, offs_d, inclusive=False)
         first = offs_d.numpy()[::nbs[0]]  # each camera's first offset (and the last block's count below)
         total = int(offs_d[-1:].numpy()[0] + counts_d[-1:].numpy()[0])
-        store = _storage(dev, False, total, out)
+        store = _storage(dev, host_out, total, out)
         if total:
             wp.launch(write_project_kernel, dim=(m, nbs[0]), inputs=[points, cams, block, offs_d, wp.int64(s)],
                       outputs=list(store.arrays), device=dev)
@@ -309,7 +315,7 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
     # count pass per chunk, then one host scan over (camera, chunk, block) and the write pass per chunk
     slots = [np.zeros((m, nb), np.int64) for nb in nbs]
     for (s, e), sl in zip(chunks, slots, strict=True):
-        if dev == "cpu":
+        if not gpu:
             _cpu_pass(host, s, e, cams, threads, False, sl, s)
         else:
             points = device_points(s, e)
@@ -328,7 +334,7 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
         for (s, e), nb in zip(chunks, nbs, strict=True):
             sl = np.ascontiguousarray(offs[:, col:col + nb])
             col += nb
-            if dev == "cpu":
+            if not gpu:
                 _cpu_pass(host, s, e, cams, threads, True, sl, s, store.arrays)
                 continue
             points = device_points(s, e)
@@ -369,3 +375,8 @@ def _views(store: CompactStorage, total: int) -> tuple:
         wp.empty((0, 2), dtype=wp.float32, device=dev)
     uv2._ref = o_uv
     return cam_i[:total], pt_i[:total], uv2, o_d[:total]
+
+
+def _host_copy(a) -> np.ndarray:
+    """A NumPy view or copy of a Warp or NumPy array."""
+    return a if isinstance(a, np.ndarray) else a.numpy()

@@ -387,6 +387,7 @@ def _make_compact_block_kernel(width: int, dtype, write: bool):
         scratch_uv: wp.uint64,
         scratch_depth: wp.uint64,
         scratch_culled: wp.uint64,
+        scratch_index: wp.uint64,
         counts_ptr: wp.uint64,
         point_base: wp.int64,
         cam_ptr: wp.uint64,
@@ -406,6 +407,7 @@ def _make_compact_block_kernel(width: int, dtype, write: bool):
         uv = wp.array(ptr=scratch_uv, shape=(2 * block,), dtype=wp.float32)
         depth = wp.array(ptr=scratch_depth, shape=(block,), dtype=wp.float32)
         culled = wp.array(ptr=scratch_culled, shape=(block,), dtype=wp.uint8)
+        idx = wp.array(ptr=scratch_index, shape=(block,), dtype=wp.int32)
         counts = wp.array(ptr=counts_ptr, shape=(cams.shape[0] * nb,), dtype=wp.int64)
         for m in range(cams.shape[0]):
             cam = cams[m]
@@ -444,17 +446,23 @@ def _make_compact_block_kernel(width: int, dtype, write: bool):
                 pt_i = wp.array(ptr=index_ptr + o * wp.uint64(8), shape=(k,), dtype=wp.int64)
                 out_uv = wp.array(ptr=uv_ptr + o * wp.uint64(8), shape=(2 * k,), dtype=wp.float32)
                 out_depth = wp.array(ptr=depth_ptr + o * wp.uint64(4), shape=(k,), dtype=wp.float32)
+                # the visible positions first (branch-free: every j is written, q advances when visible), then
+                # the outputs from them (no branch): both loops vectorise, where one loop with a branch did not
                 q = wp.int32(0)
                 j = wp.int32(0)
                 while j < k:
-                    if culled[j] == wp.uint8(0):
-                        cam_i[q] = m
-                        pt_i[q] = point_base + wp.int64(start + j)
-                        out_uv[2 * q] = uv[2 * j]
-                        out_uv[2 * q + 1] = uv[2 * j + 1]
-                        out_depth[q] = depth[j]
-                        q += 1
+                    idx[q] = j
+                    q += wp.where(culled[j] == wp.uint8(0), 1, 0)
                     j += 1
+                r = wp.int32(0)
+                while r < q:
+                    j = idx[r]
+                    cam_i[r] = m
+                    pt_i[r] = point_base + wp.int64(start + j)
+                    out_uv[2 * r] = uv[2 * j]
+                    out_uv[2 * r + 1] = uv[2 * j + 1]
+                    out_depth[r] = depth[j]
+                    r += 1
 
     return compact_block_kernel
 

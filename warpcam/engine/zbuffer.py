@@ -162,13 +162,21 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
     w_a, h_a = wp.array(widths, device=dev), wp.array(heights, device=dev)
     off_a = wp.array(offsets[:-1], device=dev)
     pixels = int(offsets[-1])
+    far = float(np.finfo(np.float32).max)
     if reuse is not None and reuse[0].shape == (pixels,) and str(reuse[0].device) == dev:
         zdepth, zidx = reuse
-        zdepth.fill_(float(np.finfo(np.float32).max))
-        zidx.fill_(NO_POINT_INDEX)
+    elif dev == "cpu":  # NumPy memory (its fill runs at memset speed; Warp's CPU fill_ element by element)
+        zdepth = wp.array(np.empty(pixels, np.float32), device="cpu", copy=False)
+        zidx = wp.array(np.empty(pixels, np.int64), device="cpu", copy=False)
     else:
-        zdepth = wp.full(pixels, float(np.finfo(np.float32).max), dtype=wp.float32, device=dev)
-        zidx = wp.full(pixels, NO_POINT_INDEX, dtype=wp.int64, device=dev)
+        zdepth = wp.empty(pixels, dtype=wp.float32, device=dev)
+        zidx = wp.empty(pixels, dtype=wp.int64, device=dev)
+    if dev == "cpu":
+        zdepth.numpy().fill(far)
+        zidx.numpy().fill(NO_POINT_INDEX)
+    else:
+        zdepth.fill_(far)
+        zidx.fill_(NO_POINT_INDEX)
     m = len(specs)
     if dev == "cpu":
         _zbuffer_cpu(buf, (w_a, h_a, off_a), int(heights.max()), zdepth, zidx, threads, progress)
