@@ -3,14 +3,15 @@
 The geometry core (float64 NumPy) is importable without Warp; the engine imports Warp lazily.
 """
 
-from .data import StarCatalog, catalog_from_csv, catalog_from_tetra3, load_hipparcos, synthetic_catalog  # noqa: F401
+from .data import StarCatalog, synthetic_catalog  # noqa: F401
 from .geometry import *  # noqa: F403
 from .geometry import __all__ as _geometry_all
 
 __version__ = "0.1.0"
 _ENGINE = ("CULL_BITS", "CompactProjection", "Projection", "Projector", "project")
 _RENDER = ("Sensor", "StarField", "apply_sensor", "render_starfield", "splat_gaussians")
-_DATA = ("StarCatalog", "catalog_from_csv", "catalog_from_tetra3", "load_hipparcos", "synthetic_catalog")
+_CATALOG_READERS = ("catalog_from_csv", "catalog_from_tetra3", "load_hipparcos")  # warpcam.io.catalogs
+_DATA = ("StarCatalog", *_CATALOG_READERS, "synthetic_catalog")
 _INDEX = ("PointTiles", "SkyIndex")  # warpcam.index: spatial culling for many projections of one catalog
 __all__ = [*_geometry_all, *_DATA, *_ENGINE, *_INDEX, *_RENDER, "write_image"]  # noqa: F405 (lazy names: __getattr__)
 
@@ -29,6 +30,10 @@ def __getattr__(name: str):
         from . import render
 
         return getattr(render, name)
+    if name in _CATALOG_READERS:
+        from .io import catalogs
+
+        return getattr(catalogs, name)
     if name == "write_image":
         from .io.images import write_image
 

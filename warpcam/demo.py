@@ -30,17 +30,18 @@ def timed(fn, *args, **kwargs):
 
 def catalog_from_options(opt):
     """The star catalog ``--catalog`` names (hipparcos, synthetic, a .csv or a tetra3 .npz)."""
-    from . import data
+    from .data import synthetic_catalog
+    from .io.catalogs import catalog_from_csv, catalog_from_tetra3, load_hipparcos
 
     if opt.catalog == "hipparcos":
-        return data.load_hipparcos()
+        return load_hipparcos()
     if opt.catalog == "synthetic":
-        return data.synthetic_catalog(opt.synthetic_n, seed=opt.seed, center_radec_deg=(opt.ra, opt.dec),
-                                      radius_deg=opt.synthetic_radius_deg)
+        return synthetic_catalog(opt.synthetic_n, seed=opt.seed, center_radec_deg=(opt.ra, opt.dec),
+                                 radius_deg=opt.synthetic_radius_deg)
     if opt.catalog.endswith(".csv"):
-        return data.catalog_from_csv(opt.catalog)
+        return catalog_from_csv(opt.catalog)
     if opt.catalog.endswith(".npz"):
-        return data.catalog_from_tetra3(opt.catalog)
+        return catalog_from_tetra3(opt.catalog)
     raise ValueError(f"--catalog must be hipparcos, synthetic, a .csv or a tetra3 .npz, got {opt.catalog!r}")
 
 

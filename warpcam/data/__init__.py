@@ -1,14 +1,19 @@
-"""Star catalogs: Hipparcos-2, CSV, tetra3 databases and synthetic skies (NumPy only)."""
+"""Star catalogs: the :class:`StarCatalog` table and synthetic skies (NumPy only).
 
-from .catalogs import (
-    HIP2_EPOCH_JYEAR,
-    HIP2_RECORDS,
-    StarCatalog,
-    catalog_from_csv,
-    catalog_from_tetra3,
-    load_hipparcos,
-    synthetic_catalog,
-)
+The file readers (Hipparcos-2, CSV, tetra3 databases) live in :mod:`warpcam.io.catalogs`; they are also
+reachable here (``warpcam.data.load_hipparcos``), loaded on first use.
+"""
 
-__all__ = ["HIP2_EPOCH_JYEAR", "HIP2_RECORDS", "StarCatalog", "catalog_from_csv", "catalog_from_tetra3",
-           "load_hipparcos", "synthetic_catalog"]
+from .catalogs import HIP2_EPOCH_JYEAR, MAS_RAD, StarCatalog, synthetic_catalog
+
+_READERS = ("HIP2_RECORDS", "catalog_from_csv", "catalog_from_tetra3", "load_hipparcos")
+__all__ = ["HIP2_EPOCH_JYEAR", "MAS_RAD", "StarCatalog", "synthetic_catalog", *_READERS]  # readers: __getattr__
+
+
+def __getattr__(name: str):
+    """The readers of :mod:`warpcam.io.catalogs`, imported when first asked for."""
+    if name in _READERS:
+        from ..io import catalogs
+
+        return getattr(catalogs, name)
+    raise AttributeError(f"module 'warpcam.data' has no attribute {name!r}")
