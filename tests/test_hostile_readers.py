@@ -314,6 +314,22 @@ def test_decompose_any_nonzero_scale(exponent, sign):
     np.testing.assert_allclose(center_from_P(WILIBUS * (sign * 10.0 ** exponent))[:3], C0, atol=1e-12)
 
 
+@settings(max_examples=60, deadline=None)
+@given(exponent=st.integers(-300, 300), sign=st.sampled_from([1.0, -1.0]))
+def test_anatomy_any_nonzero_scale(exponent, sign):
+    """Every quantity read off P is the same for P × ±10^k (no overflow in det M or M m³, no warning)."""
+    from warpcam import geometry as g
+
+    X = np.array([[1.0, 2.0, 3.0], [-2.0, 0.5, 4.0], [0.3, 0.1, -1.0]])
+    Q = WILIBUS * (sign * 10.0 ** exponent)
+    for f in (g.principal_point_from_P, g.principal_axis_from_P, g.principal_plane_from_P, g.vanishing_points_from_P,
+              g.origin_image_from_P):
+        np.testing.assert_allclose(f(Q), f(WILIBUS), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(g.depth_from_P(Q, X), g.depth_from_P(WILIBUS, X), rtol=1e-12)
+    np.testing.assert_allclose(g.project_points(Q, X), g.project_points(WILIBUS, X), rtol=1e-12)
+    assert not g.is_at_infinity(Q)
+
+
 # ---------------------------------------------------------------------------------------------------
 # strict JSON and camera files
 

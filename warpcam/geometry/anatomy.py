@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .checks import as_P, as_points
-from .decompose import is_at_infinity
+from .decompose import is_at_infinity, unit_scale_P
 
 
 def _sign_det_M(P: np.ndarray) -> float:
@@ -18,7 +18,7 @@ def _sign_det_M(P: np.ndarray) -> float:
             "P is a camera at infinity (M = P[:, :3] singular): it has no principal axis or front "
             "side; use center_from_P(P) for its direction of projection"
         )
-    return float(np.sign(np.linalg.det(P[:, :3])))
+    return float(np.sign(np.linalg.det(unit_scale_P(P)[:, :3])))
 
 
 def _normalise_homogeneous_2d(x) -> np.ndarray:
@@ -34,7 +34,7 @@ def _normalise_homogeneous_2d(x) -> np.ndarray:
 
 def principal_point_from_P(P) -> np.ndarray:
     """Principal point ``x0 = M m³`` in pixels, (2,) (HZ eq. 6.6; the seed's eq. 23)."""
-    P = as_P("P", P)
+    P = as_P("P", unit_scale_P(P))  # any non-zero scale: no overflow in the products
     M = P[:, :3]
     x0 = M @ M[2]
     return x0[:2] / x0[2]
@@ -42,7 +42,7 @@ def principal_point_from_P(P) -> np.ndarray:
 
 def principal_axis_from_P(P) -> np.ndarray:
     """Unit principal-axis direction ``det(M) m³ / |m³|``, pointing to the front of the camera, (3,)."""
-    P = as_P("P", P)
+    P = as_P("P", unit_scale_P(P))  # any non-zero scale: no overflow in the products
     m3 = P[2, :3]
     return _sign_det_M(P) * m3 / np.linalg.norm(m3)
 
@@ -52,7 +52,7 @@ def principal_plane_from_P(P) -> np.ndarray:
 
     A point X (homogeneous, w = 1) has ``plane · X`` equal to its signed depth.
     """
-    P = as_P("P", P)
+    P = as_P("P", unit_scale_P(P))  # any non-zero scale: no overflow in the products
     return _sign_det_M(P) * P[2] / np.linalg.norm(P[2, :3])
 
 
@@ -61,7 +61,7 @@ def axis_planes_from_P(P) -> np.ndarray:
 
     Each is scaled to a unit normal; both pass through the camera center.
     """
-    P = as_P("P", P)
+    P = as_P("P", unit_scale_P(P))  # any non-zero scale: no overflow in the products
     return P[:2] / np.linalg.norm(P[:2, :3], axis=1, keepdims=True)
 
 
@@ -71,13 +71,13 @@ def vanishing_points_from_P(P) -> np.ndarray:
     Row i is the homogeneous image point of world axis i, scaled to ``w = 1`` where it is finite; where
     the axis is parallel to the image plane ``w = 0`` and (x, y) is the unit image direction.
     """
-    P = as_P("P", P)
+    P = as_P("P", unit_scale_P(P))  # any non-zero scale: no overflow in the products
     return _normalise_homogeneous_2d(P[:, :3].T)
 
 
 def origin_image_from_P(P) -> np.ndarray:
     """Image of the world origin: P's fourth column, (3,), homogeneous, scaled as in vanishing points."""
-    P = as_P("P", P)
+    P = as_P("P", unit_scale_P(P))  # any non-zero scale: no overflow in the products
     return _normalise_homogeneous_2d(P[:, 3])[0]
 
 
@@ -103,7 +103,7 @@ def depth_from_P(P, X) -> np.ndarray:
     -------
     depth : (N,) float64 ndarray
     """
-    P = as_P("P", P)
+    P = as_P("P", unit_scale_P(P))  # any non-zero scale: no overflow in the products
     sign = _sign_det_M(P)
     Xh = as_points("X", X)
     w = Xh @ P[2]
@@ -131,7 +131,7 @@ def project_points(P, X) -> np.ndarray:
         Behind-the-camera points are projected too (their image is where the ray's line meets the
         image): cull them with :func:`depth_from_P`.
     """
-    P = as_P("P", P)
+    P = as_P("P", unit_scale_P(P))  # any non-zero scale: no overflow in the products
     Xh = as_points("X", X)
     x = Xh @ P.T
     w = x[:, 2:3]

@@ -27,7 +27,7 @@ def is_at_infinity(P) -> bool:
     >>> is_at_infinity([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 0, 1]]), is_at_infinity(np.eye(3, 4))
     (True, False)
     """
-    M = as_float_array("P", P, (3, 4))[:, :3]
+    M = unit_scale_P(P)[:, :3]  # no overflow or underflow in det M for P at any scale
     return bool(abs(np.linalg.det(M)) <= AT_INFINITY_RTOL * np.linalg.norm(M, 2) ** 3)
 
 
