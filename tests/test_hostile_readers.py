@@ -593,6 +593,18 @@ def test_heightmap_16bit_png_exact(heightmap_png):
     np.testing.assert_array_equal(heightmap_from_image(path), a / 65535.0)
 
 
+@pytest.mark.parametrize("suffix", [".png", ".tif"])
+def test_heightmap_written_by_opencv(tmp_path, suffix):
+    import cv2
+
+    a = (np.random.default_rng(4).random((20, 30)) * 65535).astype(np.uint16)
+    assert cv2.imwrite(str(tmp_path / f"h{suffix}"), a)
+    np.testing.assert_array_equal(heightmap_from_image(tmp_path / f"h{suffix}"), a / 65535.0)
+    f = np.random.default_rng(5).normal(size=(20, 30)).astype(np.float32) * 100
+    write_image(tmp_path / "f.exr", f)  # OpenImageIO's own EXR: float heights as stored
+    np.testing.assert_array_equal(heightmap_from_image(tmp_path / "f.exr"), f.astype(np.float64))
+
+
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(mutation=mutations())
 def test_heightmap_mutations(tmp_path, heightmap_png, mutation):
