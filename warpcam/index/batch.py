@@ -90,10 +90,11 @@ def project_groups(points: np.ndarray, groups, call: Call) -> CompactProjection:
     ----------
     points : (N, 3) or (N, 4) NumPy array
         The whole catalog (the same array a brute-force call would get).
-    groups : iterable of (cams, cand)
+    groups : iterable of (cams, cand, ascending)
         ``cams`` (g,) int64 camera indices, each camera in exactly one group; ``cand`` (k,) int64 distinct point
-        indices, a superset of what each of the group's cameras can see (ascending where a z-buffer is asked
-        for, its ties going to the lower index; otherwise the visible ones are put back in index order).
+        indices, a superset of what each of the group's cameras can see; ``ascending``: whether ``cand`` is
+        sorted (required with a z-buffer, whose ties go to the lower index; otherwise the visible points are put
+        back in index order).
     call : Call
 
     Returns
@@ -109,7 +110,7 @@ def project_groups(points: np.ndarray, groups, call: Call) -> CompactProjection:
     depth_images = [None] * m if call.return_depth_image else None
     seen = np.zeros(m, bool)
     with plain_engine():
-        for cams, cand in groups:
+        for cams, cand, ascending in groups:
             cams = np.asarray(cams, np.int64)
             seen[cams] = True
             if len(cand) == 0:
@@ -127,10 +128,11 @@ def project_groups(points: np.ndarray, groups, call: Call) -> CompactProjection:
                 for j, img in zip(cams, r.depth_images, strict=True):
                     depth_images[j] = img
             pidx, puv, pdepth = cand[np.asarray(r.point_index)], np.asarray(r.uv), np.asarray(r.depth)
-            key = np.asarray(r.camera_index, np.int64) * (len(points) + 1) + pidx
-            if len(key) > 1 and bool((np.diff(key) < 0).any()):  # candidates in tile order: restore the index order
-                perm = np.argsort(key, kind="stable")
-                pidx, puv, pdepth = pidx[perm], puv[perm], pdepth[perm]
+            if not ascending:  # candidates in tile order: put each camera's visible points in index order
+                key = np.asarray(r.camera_index, np.int64) * (len(points) + 1) + pidx
+                if len(key) > 1 and bool((np.diff(key) < 0).any()):
+                    perm = np.argsort(key, kind="stable")
+                    pidx, puv, pdepth = pidx[perm], puv[perm], pdepth[perm]
             parts.append((cams, r.counts, pidx, puv, pdepth))
     if not seen.all():
         raise RuntimeError("internal: a camera was left out of every group")

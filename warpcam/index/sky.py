@@ -128,6 +128,33 @@ def _grid(name: str, n: int, cell_deg: float | None):
     raise ValueError(f"grid must be 'cube' or 'healpix', got {name!r}")
 
 
+def representatives(specs, n_reps: int = 8) -> tuple[np.ndarray, float]:
+    """A few of a group's cameras whose fields, widened by ``slack_rad``, hold all the others' fields.
+
+    Cameras with the same K and image size have congruent field pyramids, turned by ``R_jᵀ R_r`` from one to
+    another; a turn by θ moves every direction by at most θ, so a cell that meets camera j's pyramid is within θ
+    of camera r's. Every ⌈g / n_reps⌉-th camera stands for those after it, and the slack is the largest such θ.
+    Returns (indices into ``specs``, slack in radians); all cameras and no slack when their K or sizes differ.
+
+    Parameters
+    ----------
+    specs : list of CameraSpec
+        Perspective cameras of one group.
+    n_reps : int
+        About this many representatives.
+    """
+    g = len(specs)
+    K0, size0 = specs[0].K, (specs[0].width, specs[0].height)
+    if g <= n_reps or any((s.width, s.height) != size0 or not np.array_equal(s.K, K0) for s in specs):
+        return np.arange(g), 0.0
+    step = -(-g // n_reps)
+    R = np.stack([s.R for s in specs])
+    rep_of = (np.arange(g) // step) * step
+    trace = np.einsum("mij,mij->m", R, R[rep_of])  # trace(R_j R_rᵀ) = trace(R_jᵀ R_r)
+    theta = np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0))
+    return np.arange(0, g, step), float(theta.max()) + 1e-9
+
+
 class SkyIndex:
     """Directions (N, 4) with w = 0 (unit vectors to stars), sorted into sky cells once, for many projections.
 
@@ -176,9 +203,9 @@ class SkyIndex:
     def __len__(self) -> int:
         return len(self.directions)
 
-    def cells_for(self, axis, radius_rad: float, planes) -> np.ndarray:
-        """Fine cells that may hold a direction inside one of the pyramids ``planes`` (G, 4, 3), all within the
-        cone (``axis`` (3,), ``radius_rad``). Returns (k,) int64 cell ids, ascending."""
+    def cells_for(self, axis, radius_rad: float, planes, slack_rad: float = 0.0) -> np.ndarray:
+        """Fine cells that may hold a direction inside one of the pyramids ``planes`` (G, 4, 3) widened by
+        ``slack_rad``, all within the cone (``axis`` (3,), ``radius_rad``). Returns (k,) int64 cell ids, ascending."""
         g = self.grid
         if radius_rad >= np.pi:
             coarse = np.arange(len(g.coarse_center))
@@ -191,7 +218,7 @@ class SkyIndex:
             fine = fine[g.fine_center[fine] @ axis >= lim]
         from .cones import caps_meet_pyramids
 
-        return fine[caps_meet_pyramids(g.fine_center[fine], g.fine_radius[fine], planes).any(axis=1)]
+        return fine[caps_meet_pyramids(g.fine_center[fine], g.fine_radius[fine] + slack_rad, planes).any(axis=1)]
 
     def candidates(self, cells: np.ndarray) -> np.ndarray:
         """(k,) int64 ascending catalog indices of the directions in ``cells``."""
@@ -244,7 +271,7 @@ class SkyIndex:
         persp = np.flatnonzero(bounds.perspective)
         affine = np.flatnonzero(~bounds.perspective)
         if len(affine):  # an affine camera has no finite image of a direction: nothing to project
-            yield affine, np.zeros(0, np.int64)
+            yield affine, np.zeros(0, np.int64), True
         if not len(persp):
             return
         radius = bounds.radius_rad[persp]
@@ -255,5 +282,6 @@ class SkyIndex:
         for grp in camera_groups(axis, spread, max(1, max_group)):
             a0 = axis[grp[0]]
             cone = np.max(np.arccos(np.clip(axis[grp] @ a0, -1.0, 1.0)) + radius[grp]) + 1e-9
-            cells = self.cells_for(a0, float(cone), bounds.planes[persp[grp]])
-            yield persp[grp], self.candidates(cells)
+            reps, slack = representatives([call.specs[j] for j in persp[grp]])
+            cells = self.cells_for(a0, float(cone), bounds.planes[persp[grp][reps]], slack)
+            yield persp[grp], self.candidates(cells), True

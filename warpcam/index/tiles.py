@@ -178,8 +178,8 @@ class PointTiles:
         return boxes_meet_frusta(self.lo, self.hi, bounds, call.near, call.far, call.body, call.body_tol)
 
     def groups(self, call):
-        """One group per camera: (cams, candidates); candidates sorted when a z-buffer needs the index order."""
+        """One group per camera: (cams, candidates, ascending); sorted when a z-buffer needs the index order."""
         keep = self.tiles_for(call)
         for j in range(len(call.specs)):
             cand = self.candidates(np.flatnonzero(keep[:, j]))
-            yield np.array([j]), (np.sort(cand) if call.zbuffer else cand)
+            yield np.array([j]), (np.sort(cand) if call.zbuffer else cand), call.zbuffer
