@@ -407,6 +407,9 @@ def test_camera_json_duplicate_deep_huge(tmp_path, camera_doc):
     path.write_text(text.replace('"width": 640', '"width": ' + "9" * 5000))
     with pytest.raises(ValueError, match="5000 digits"):
         read_cameras_json(path)
+    path.write_text(text.replace('"frame": 0', '"frame": ' + "9" * 25))
+    with pytest.raises(ValueError, match=r"cameras\[0\]\.frame 9+ does not fit in 64 bits"):
+        read_cameras_json(path)
     path.write_text(text.replace('"width": 640', '"width": 640.0'))
     with pytest.raises(ValueError, match=r"cameras\[0\].*width must be a positive integer"):
         read_cameras_json(path)

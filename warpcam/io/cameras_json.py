@@ -110,6 +110,8 @@ def _record_from_dict(i: int, entry) -> CameraRecord:
         raise ValueError(f"{where}.name must be a string or null, got {name!r}")
     if frame is not None and (isinstance(frame, bool) or not isinstance(frame, int)):
         raise ValueError(f"{where}.frame must be an integer or null, got {frame!r}")
+    if frame is not None and not -2**63 <= frame < 2**63:
+        raise ValueError(f"{where}.frame {frame} does not fit in 64 bits")
     cls = _CLASSES.get(entry["type"]) or _LEGACY_TYPES.get(entry["type"])
     if cls is None:
         raise ValueError(f"{where}.type must be one of {sorted(_CLASSES)}, got {entry['type']!r}")
