@@ -132,3 +132,17 @@ def test_bad_input():
         SkyIndex(np.zeros((5, 4)), grid="octree")
     with pytest.raises(ValueError, match="compact"):
         SkyIndex(np.zeros((5, 4))).project(wc.star_tracker_camera(20, 64, 64, 5.5, 0, 0, 0), compact=False)
+
+
+@settings(max_examples=15)
+@given(seed=st.integers(0, 2**32 - 1), roll_spread=st.sampled_from([0.0, 5.0, 180.0]),
+       fov=st.sampled_from([2.0, 20.0, 90.0]))
+def test_representative_cameras_of_a_large_group(seed, roll_spread, fov):
+    """60 congruent cameras in one group: the cell test runs on 8 of them with the largest turn as slack."""
+    rng = np.random.default_rng(seed)
+    d = catalog(seed, 20000, np.float32)
+    ra, dec = rng.uniform(0, 360), rng.uniform(-90, 90)
+    cams = [wc.star_tracker_camera(fov, 120, 90, 5.5, ra + rng.uniform(-2, 2), np.clip(dec + rng.uniform(-2, 2),
+                                   -90, 90), rng.uniform(-roll_spread, roll_spread) + 0.0) for _ in range(60)]
+    ref, _ = brute_force(d, cams)
+    assert_same(SkyIndex(d, cell_deg=1.0).project(cams, group_deg=30.0), ref)
