@@ -59,22 +59,24 @@ def main(argv=None) -> int:
     rows, cents = [], {}
     for seed in range(args.n):
         sc = render_scene(cat, seed)
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         st = detect_stars(sc.adu, gain_e_per_adu=SENSOR.gain, saturation=2**SENSOR.bit_depth - 1,
                           psf_sigma_px=PSF_SIGMA_PX, max_stars=80)
-        t1 = time.perf_counter()
+        c1, t1 = time.process_time(), time.perf_counter()
         sigma = np.nan_to_num(st.sigma_px, nan=0.5)
         sol = solve_lost_in_space(st.xy, sc.camera.K, WIDTH, HEIGHT, db, centroid_sigma_px=sigma)
-        t2 = time.perf_counter()
+        c2, t2 = time.process_time(), time.perf_counter()
         axis = rng.normal(size=3)
         axis /= np.linalg.norm(axis)
         half = np.radians(1.0) / 2  # prior 1° off about a random axis
         R0 = R_from_quaternion(np.append(-np.sin(half) * axis, np.cos(half))) @ sc.camera.R
-        t3 = time.perf_counter()
+        c3, t3 = time.process_time(), time.perf_counter()
         tr = track(st.xy, sc.camera.K, WIDTH, HEIGHT, db.star_vectors, R0, centroid_sigma_px=sigma)
-        t4 = time.perf_counter()
+        c4, t4 = time.process_time(), time.perf_counter()
         row = {"seed": seed, "ra_dec_roll_true": sc.ra_dec_roll, "stars_on_image": len(sc.truth_xy),
                "detections": len(st), "detect_s": t1 - t0, "lis_s": t2 - t1, "track_s": t4 - t3,
+               "detect_cpu_s": c1 - c0, "lis_cpu_s": c2 - c1, "track_cpu_s": c4 - c3,
+               "load_average_1min": os.getloadavg()[0],
                "lis_status": sol.status, "patterns_tried": sol.patterns_tried, "lis_matches": len(sol.matched_image),
                "track_status": tr.status, "track_matches": len(tr.matched_image),
                "prior_error_deg": float(np.degrees(np.linalg.norm(attitude_error_rad(R0, sc.camera.R))))}

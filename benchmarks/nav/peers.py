@@ -49,19 +49,19 @@ def main(argv=None) -> int:
     for k in range(n):
         xy = z[f"xy_{k}"]
         if t3 is not None:
-            t = time.perf_counter()
+            c, t = time.process_time(), time.perf_counter()
             r = t3.solve_from_centroids(xy[:, ::-1], (H, W), fov_estimate=fov, fov_max_error=0.5)
-            dt = time.perf_counter() - t
-            out["tetra3"].append({"seed": k, "time_s": dt, "solved": r.get("RA") is not None,
+            dt, dc = time.perf_counter() - t, time.process_time() - c
+            out["tetra3"].append({"seed": k, "time_s": dt, "cpu_s": dc, "solved": r.get("RA") is not None,
                                   "ra_dec_roll": [r.get("RA"), r.get("Dec"), r.get("Roll")],
                                   "matches": r.get("Matches")})
         if db is not None:
-            t = time.perf_counter()
+            c, t = time.process_time(), time.perf_counter()
             r = db.solve_from_centroids(xy - np.array([W / 2, H / 2]), fov_estimate_deg=fov, image_width=W,
                                         image_height=H)
-            dt = time.perf_counter() - t
+            dt, dc = time.perf_counter() - t, time.process_time() - c
             ok = bool(r)
-            out["tetra3rs"].append({"seed": k, "time_s": dt, "solved": ok,
+            out["tetra3rs"].append({"seed": k, "time_s": dt, "cpu_s": dc, "solved": ok,
                                     "R": np.asarray(r.rotation_matrix_icrs_to_camera).tolist() if ok else None,
                                     "parity_flip": bool(r.parity_flip) if ok else None,
                                     "matches": int(r.num_matches) if ok else 0})

@@ -26,7 +26,7 @@ ARCSEC = np.pi / 180 / 3600
 WRONG_ARCSEC = 360.0
 
 
-def _summary(name, errors, times, n):
+def _summary(name, errors, times, n, cpu=None):
     e = np.array([x for x in errors if x is not None]) if any(x is not None for x in errors) else np.zeros((0, 3))
     cross = np.hypot(e[:, 0], e[:, 1]) if len(e) else np.zeros(0)
     wrong = int(np.sum(np.linalg.norm(e, axis=1) > WRONG_ARCSEC)) if len(e) else 0
@@ -40,7 +40,7 @@ def _summary(name, errors, times, n):
             "cross_boresight_median_arcsec": float(np.median(good)) if len(good) else None,
             "roll_1sigma_arcsec": float(np.sqrt(np.mean(ge[:, 2] ** 2))) if len(ge) else None,
             "time_median_s": float(np.median(t)), "time_p95_s": float(np.percentile(t, 95)),
-            "time_max_s": float(t.max())}
+            "time_max_s": float(t.max()), "cpu_median_s": float(np.median(cpu)) if cpu is not None else None}
 
 
 def main(argv=None) -> int:
@@ -56,11 +56,11 @@ def main(argv=None) -> int:
     R_true = [z[f"R_{k}"] for k in range(n)]
     rows = [
         _summary("warpcam.nav lost-in-space (solve)", [r.get("lis_error_arcsec") for r in imgs],
-                 [r["lis_s"] for r in imgs], n),
+                 [r["lis_s"] for r in imgs], n, [r["lis_cpu_s"] for r in imgs]),
         _summary("warpcam.nav lost-in-space (detect + solve)", [r.get("lis_error_arcsec") for r in imgs],
-                 [r["lis_s"] + r["detect_s"] for r in imgs], n),
+                 [r["lis_s"] + r["detect_s"] for r in imgs], n, [r["lis_cpu_s"] + r["detect_cpu_s"] for r in imgs]),
         _summary("warpcam.nav tracking, 1° prior (solve)", [r.get("track_error_arcsec") for r in imgs],
-                 [r["track_s"] for r in imgs], n),
+                 [r["track_s"] for r in imgs], n, [r["track_cpu_s"] for r in imgs]),
     ]
     if peers.get("tetra3"):
         errs = []
@@ -70,7 +70,8 @@ def main(argv=None) -> int:
                 errs.append((attitude_error_rad(R_from_radec_roll(ra, dec, roll), R_true[r["seed"]]) / ARCSEC).tolist())
             else:
                 errs.append(None)
-        rows.append(_summary("cedar-solve (tetra3), same centroids", errs, [r["time_s"] for r in peers["tetra3"]], n))
+        rows.append(_summary("cedar-solve (tetra3), same centroids", errs, [r["time_s"] for r in peers["tetra3"]], n,
+                             [r["cpu_s"] for r in peers["tetra3"]]))
     if peers.get("tetra3rs"):
         errs = []
         for r in peers["tetra3rs"]:
@@ -78,7 +79,8 @@ def main(argv=None) -> int:
                 errs.append((attitude_error_rad(np.array(r["R"]), R_true[r["seed"]]) / ARCSEC).tolist())
             else:
                 errs.append(None)
-        rows.append(_summary("tetra3rs, same centroids", errs, [r["time_s"] for r in peers["tetra3rs"]], n))
+        rows.append(_summary("tetra3rs, same centroids", errs, [r["time_s"] for r in peers["tetra3rs"]], n,
+                             [r["cpu_s"] for r in peers["tetra3rs"]]))
     summary = {"machine": ours["machine"], "database": ours["db"], "peers": peers.get("versions", {}), "rows": rows}
     (res / "summary.json").write_text(json.dumps(summary, indent=1))
 
@@ -91,17 +93,21 @@ def main(argv=None) -> int:
              "random attitudes. All solvers get the same centroids (warpcam.nav.centroid). Wrong: > 0.1° off.", "",
              f"warpcam pattern database: Hp ≤ {ours['db']['mag_limit']}, {ours['db']['patterns']} patterns, "
              f"{ours['db']['pattern_stars']} pattern stars, built in {ours['db']['build_s']:.1f} s, "
-             f"{ours['db']['file_bytes'] / 1e6:.1f} MB .npz, loaded in {ours['db']['load_s']:.2f} s.", ""]
+             f"{ours['db']['file_bytes'] / 1e6:.1f} MB .npz, loaded in {ours['db']['load_s']:.2f} s.", "",
+             "Times: wall clock per image, and process CPU time (all threads; the detection uses two). Other jobs "
+             f"shared the machine (1-minute load average {min(r['load_average_1min'] for r in imgs):.1f}–"
+             f"{max(r['load_average_1min'] for r in imgs):.1f} on 2 cores), so wall times are pessimistic; "
+             "CPU times are closer to a quiet machine's wall time.", ""]
     for k, v in summary["peers"].items():
         lines.append(f"- {k}: {v}")
     lines += ["", "| solver | solved | wrong | cross-boresight 1σ (″) | median (″) | roll 1σ (″) | median time (s) | "
-              "p95 (s) | max (s) |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "p95 (s) | max (s) | median CPU (s) |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         lines.append(f"| {r['solver']} | {r['solved']}/{r['images']} ({100 * r['solve_rate']:.1f} %) | {r['wrong']} | "
                      f"{f(r['cross_boresight_1sigma_arcsec'], '.2f')} | "
                      f"{f(r['cross_boresight_median_arcsec'], '.2f')} | "
                      f"{f(r['roll_1sigma_arcsec'], '.2f')} | {r['time_median_s']:.4f} | {r['time_p95_s']:.4f} | "
-                     f"{r['time_max_s']:.4f} |")
+                     f"{r['time_max_s']:.4f} | {f(r['cpu_median_s'], '.4f')} |")
     (res / "lost_in_space.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     try:
