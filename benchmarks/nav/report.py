@@ -62,6 +62,7 @@ def main(argv=None) -> int:
         _summary("warpcam.nav tracking, 1° prior (solve)", [r.get("track_error_arcsec") for r in imgs],
                  [r["track_s"] for r in imgs], n, [r["track_cpu_s"] for r in imgs]),
     ]
+    peer_errs = {}
     if peers.get("tetra3"):
         errs = []
         for r in peers["tetra3"]:
@@ -70,6 +71,7 @@ def main(argv=None) -> int:
                 errs.append((attitude_error_rad(R_from_radec_roll(ra, dec, roll), R_true[r["seed"]]) / ARCSEC).tolist())
             else:
                 errs.append(None)
+        peer_errs["tetra3 (cedar-solve)"] = errs
         rows.append(_summary("cedar-solve (tetra3), same centroids", errs, [r["time_s"] for r in peers["tetra3"]], n,
                              [r["cpu_s"] for r in peers["tetra3"]]))
     if peers.get("tetra3rs"):
@@ -79,6 +81,7 @@ def main(argv=None) -> int:
                 errs.append((attitude_error_rad(np.array(r["R"]), R_true[r["seed"]]) / ARCSEC).tolist())
             else:
                 errs.append(None)
+        peer_errs["tetra3rs"] = errs
         rows.append(_summary("tetra3rs, same centroids", errs, [r["time_s"] for r in peers["tetra3rs"]], n,
                              [r["cpu_s"] for r in peers["tetra3rs"]]))
     summary = {"machine": ours["machine"], "database": ours["db"], "peers": peers.get("versions", {}), "rows": rows}
@@ -119,11 +122,11 @@ def main(argv=None) -> int:
         return 0
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     sets = [("warpcam.nav LIS", [r.get("lis_error_arcsec") for r in imgs], [r["lis_s"] for r in imgs]),
-            ("warpcam.nav tracking", [r.get("track_error_arcsec") for r in imgs], [r["track_s"] for r in imgs])]
+            ("warpcam.nav tracking", None, [r["track_s"] for r in imgs])]
     if peers.get("tetra3"):
-        sets.append(("tetra3 (cedar-solve)", None, [r["time_s"] for r in peers["tetra3"]]))
+        sets.append(("tetra3 (cedar-solve)", peer_errs["tetra3 (cedar-solve)"], [r["time_s"] for r in peers["tetra3"]]))
     if peers.get("tetra3rs"):
-        sets.append(("tetra3rs", None, [r["time_s"] for r in peers["tetra3rs"]]))
+        sets.append(("tetra3rs", peer_errs["tetra3rs"], [r["time_s"] for r in peers["tetra3rs"]]))
     for name, errs, times in sets:
         ax[1].hist(np.log10(np.maximum(times, 1e-5)), bins=40, histtype="step", label=name)
         if errs is not None:
@@ -131,10 +134,12 @@ def main(argv=None) -> int:
             ax[0].scatter(e[:, 0], e[:, 1], s=6, label=name)
     ax[0].set_xlabel("δθx (″)")
     ax[0].set_ylabel("δθy (″)")
-    ax[0].set_title("cross-boresight error, warpcam.nav")
+    ax[0].set_title("cross-boresight error (same centroids)")
+    ax[0].set_xlim(-4, 4)
+    ax[0].set_ylim(-4, 4)
     ax[0].legend()
     ax[0].set_aspect("equal")
-    ax[1].set_xlabel("log10 solve time (s)")
+    ax[1].set_xlabel("log10 wall time of the solve (s), loaded machine")
     ax[1].set_ylabel("images")
     ax[1].set_title(f"time per image ({ours['machine']})")
     ax[1].legend()
