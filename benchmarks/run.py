@@ -1,11 +1,26 @@
-"""Benchmarks: wc.project against NumPy, OpenCV and PyTorch, as ratios in the same run and as a fraction of
-the measured memory bandwidth. Writes JSON to benchmarks/results/<device>/ (plot with benchmarks/plot.py).
+"""The project's benchmark harness: wc.project and wc.Projector against every peer, at every size, in one process.
 
-    python benchmarks/run.py --device cpu  [--n 10000000]
-    python benchmarks/run.py --device cuda [--n 10000000] [--cams 64] [--out DIR]
+    python benchmarks/run.py --device cpu  [--sizes 1e3,1e4,...] [--quick]
+    python benchmarks/run.py --device cuda [--out DIR]
 
-Bytes per point and camera for project + cull: 12 read (float32 xyz) + 13 written (uv 8, depth 4, culled 1);
-with M cameras the points are read once: 12 + 13 M.
+Cases (each a median after warm-up, the device synchronised, repeats chosen so a case takes ~``--budget`` s):
+
+* project + cull, one camera and 64 cameras, N = 10³ … 10⁸ (CPU) / 10⁹ (GPU, one camera): warpcam's plain call
+  (default threads and one thread, fresh outputs and ``out=``), a ``wc.Projector`` (one thread and default,
+  ``reuse_outputs=True``), and peers with the same outputs (uv, depth, visibility): NumPy (fresh and ``out=``),
+  numba (``parallel=True``, the engine's math: float64 re-centring and rotation, float32 and float64 inputs),
+  OpenCV ``projectPoints`` (projection only), PyTorch (eager and ``torch.compile``; CPU and CUDA), CuPy (a raw
+  kernel and array code; CUDA). A peer that is not installed is recorded as skipped with the reason, never as 0.
+* compaction and z-buffer whole calls (fresh and ``out=``) beside the dense projection of the same run.
+* star-field rendering (``wc.render_starfield``) of a synthetic catalog.
+* the copy bandwidth of the same process (NumPy ``copyto`` of 256 MB on the CPU, a 1 GiB device copy on CUDA).
+
+Bytes per point for project + cull: 12 read (float32 xyz) + 13 written per camera (uv 8, depth 4, culled 1).
+Results: ``benchmarks/results/<cpu-Ncore | card name>/bench_<device>.json``; ``benchmarks/plot.py`` draws
+throughput and latency against N, ``benchmarks/tables.py`` writes the docs' tables from the JSON.
+
+The peers that are not project dependencies: ``pip install numba torch`` (numba is in the ``bench`` extra; a CPU
+PyTorch wheel: ``pip install torch --index-url https://download.pytorch.org/whl/cpu``).
 """
 
 from __future__ import annotations
@@ -25,45 +40,67 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warpcam as wc
 
-
-def median_time(fn, repeat: int = 7, warmup: int = 2) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+W, H = 1920, 1080
 
 
 def scene(n: int, m: int, seed: int = 0):
+    """``n`` float32 points in a cloud and ``m`` cameras looking at it (about half the points visible)."""
     rng = np.random.default_rng(seed)
-    X = rng.normal(size=(n, 3)).astype(np.float32) * 4
-    K = wc.K_from_fov(60.0, 1920, 1080)
-    cams = [wc.Camera.look_at(rng.normal(size=3) * 3 + [0, -12, 0], [0, 0, 0], [0, 0, 1], K, 1920, 1080)
-            for _ in range(m)]
+    X = (rng.standard_normal((n, 3), dtype=np.float32) * 4).astype(np.float32)
+    K = wc.K_from_fov(60.0, W, H)
+    cams = [wc.Camera.look_at(rng.normal(size=3) * 3 + [0, -12, 0], [0, 0, 0], [0, 0, 1], K, W, H) for _ in range(m)]
     return X, cams
 
 
-def numpy_project_cull(X, cam):
-    """The straightforward NumPy version: X @ P.T, divide, mask (float32, like the engine's outputs)."""
-    P = cam.P.astype(np.float32)
+class Timer:
+    """Medians of wall-clock calls; ``sync`` (e.g. ``torch.cuda.synchronize``) runs after each call."""
+
+    def __init__(self, budget: float, sync=None):
+        self.budget, self.sync = budget, sync
+
+    def __call__(self, fn, min_repeat: int = 5, max_repeat: int = 5000, warmup: int = 2) -> dict:
+        for _ in range(warmup):
+            fn()
+        if self.sync:
+            self.sync()
+        t = time.perf_counter()
+        fn()
+        if self.sync:
+            self.sync()
+        first = time.perf_counter() - t
+        repeat = int(min(max_repeat, max(min_repeat, self.budget / max(first, 1e-7))))
+        times = []
+        for _ in range(repeat):
+            t = time.perf_counter()
+            fn()
+            if self.sync:
+                self.sync()
+            times.append(time.perf_counter() - t)
+        q = np.percentile(times, [25, 75])
+        return {"median_s": statistics.median(times), "min_s": min(times), "q25_s": float(q[0]),
+                "q75_s": float(q[1]), "repeat": repeat}
+
+
+# --- peers ------------------------------------------------------------------------------------------------------
+
+def numpy_project(X, P, width, height):
+    """NumPy: X @ P.T, divide, mask (float32 like the engine's outputs)."""
+    P = P.astype(np.float32)
     x = X @ P[:, :3].T + P[:, 3]
     z = x[:, 2]
     uv = x[:, :2] / z[:, None]
-    visible = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height)
+    visible = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < width) & (uv[:, 1] >= 0) & (uv[:, 1] < height)
     return uv, z, visible
 
 
-def numpy_project_cull_into(X, cam, x, uv, visible, tmp):
+def numpy_project_into(X, P, width, height, x, uv, visible, tmp):
     """The same with preallocated outputs (``out=`` everywhere)."""
-    P = cam.P.astype(np.float32)
+    P = P.astype(np.float32)
     np.matmul(X, P[:, :3].T, out=x)
     x += P[:, 3]
     np.divide(x[:, :2], x[:, 2:], out=uv)
     np.greater(x[:, 2], 0, out=visible)
-    for col, hi in ((0, cam.width), (1, cam.height)):
+    for col, hi in ((0, width), (1, height)):
         np.greater_equal(uv[:, col], 0, out=tmp)
         visible &= tmp
         np.less(uv[:, col], hi, out=tmp)
@@ -71,106 +108,320 @@ def numpy_project_cull_into(X, cam, x, uv, visible, tmp):
     return uv, x[:, 2], visible
 
 
-def cpu_copy_bandwidth() -> float:
+def make_numba():
+    """numba ``parallel=True`` kernels with the engine's math (float64 re-centring and rotation, float32 outputs)
+    over M cameras, or the reason it is skipped."""
+    try:
+        import numba
+    except ImportError as err:
+        return None, f"numba not installed ({err}); pip install numba"
+
+    @numba.njit(parallel=True, fastmath=False, cache=False)
+    def project(X, R, C, intr, uv, depth, culled):  # pragma: no cover (compiled)
+        n = X.shape[0]
+        for m in range(R.shape[0]):
+            fx, fy, sk, cx, cy, w, h = intr[m, 0], intr[m, 1], intr[m, 2], intr[m, 3], intr[m, 4], intr[m, 5], \
+                intr[m, 6]
+            for i in numba.prange(n):
+                d0 = np.float64(X[i, 0]) - C[m, 0]
+                d1 = np.float64(X[i, 1]) - C[m, 1]
+                d2 = np.float64(X[i, 2]) - C[m, 2]
+                x0 = np.float32(R[m, 0, 0] * d0 + R[m, 0, 1] * d1 + R[m, 0, 2] * d2)
+                x1 = np.float32(R[m, 1, 0] * d0 + R[m, 1, 1] * d1 + R[m, 1, 2] * d2)
+                x2 = np.float32(R[m, 2, 0] * d0 + R[m, 2, 1] * d1 + R[m, 2, 2] * d2)
+                s = np.float32(1.0) / x2
+                xn = x0 * s
+                yn = x1 * s
+                u = np.float32(fx) * xn + np.float32(sk) * yn + np.float32(cx)
+                v = np.float32(fy) * yn + np.float32(cy)
+                bits = np.uint8(0)
+                if x2 <= 0:
+                    bits |= np.uint8(1)
+                if not (u >= 0 and u < w and v >= 0 and v < h):
+                    bits |= np.uint8(2)
+                uv[m, i, 0] = u
+                uv[m, i, 1] = v
+                depth[m, i] = x2
+                culled[m, i] = bits
+
+    return project, None
+
+
+def numba_args(cams):
+    R = np.stack([c.R for c in cams])
+    C = np.stack([c.C for c in cams])
+    intr = np.array([[c.K[0, 0], c.K[1, 1], c.K[0, 1], c.K[0, 2], c.K[1, 2], c.width, c.height] for c in cams])
+    return R, C, intr
+
+
+def torch_project(torch, X, Ps, widths, heights):
+    """PyTorch: per camera X @ P.T, divide, mask (float32)."""
+    outs = []
+    for P, w, h in zip(Ps, widths, heights, strict=True):
+        x = X @ P[:, :3].T + P[:, 3]
+        z = x[:, 2]
+        uv = x[:, :2] / z[:, None]
+        vis = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+        outs.append((uv, z, vis))
+    return outs
+
+
+CUPY_KERNEL = r"""
+extern "C" __global__ void project(const float* X, const double* cam, long long n, float2* uv, float* depth,
+                                   unsigned char* culled) {
+    long long i = (long long)blockDim.x * blockIdx.x + threadIdx.x;
+    if (i >= n) return;
+    double d0 = (double)X[3 * i] - cam[9], d1 = (double)X[3 * i + 1] - cam[10], d2 = (double)X[3 * i + 2] - cam[11];
+    float x0 = (float)(cam[0] * d0 + cam[1] * d1 + cam[2] * d2);
+    float x1 = (float)(cam[3] * d0 + cam[4] * d1 + cam[5] * d2);
+    float x2 = (float)(cam[6] * d0 + cam[7] * d1 + cam[8] * d2);
+    float s = 1.0f / x2, xn = x0 * s, yn = x1 * s;
+    float u = (float)cam[12] * xn + (float)cam[14] * yn + (float)cam[15];
+    float v = (float)cam[13] * yn + (float)cam[16];
+    unsigned char bits = 0;
+    if (x2 <= 0.0f) bits |= 1;
+    if (!(u >= 0.0f && u < (float)cam[17] && v >= 0.0f && v < (float)cam[18])) bits |= 2;
+    uv[i] = make_float2(u, v); depth[i] = x2; culled[i] = bits;
+}
+"""
+
+
+def cupy_camera(cam) -> np.ndarray:
+    K = cam.K
+    return np.concatenate([cam.R.ravel(), cam.C, [K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2], cam.width,
+                                                   cam.height]]).astype(np.float64)
+
+
+# --- the run ----------------------------------------------------------------------------------------------------
+
+class Bench:
+    def __init__(self, device: str, budget: float, sync=None):
+        self.device, self.timer, self.cases = device, Timer(budget, sync), []
+
+    def add(self, group: str, impl: str, n: int, m: int, fn=None, skipped: str | None = None, bytes_per_pair=None,
+            **extra) -> dict | None:
+        """Time ``fn`` (or record ``skipped``) as one case; prints a line."""
+        case = {"group": group, "impl": impl, "n": int(n), "m": int(m), **extra}
+        if skipped is None:
+            try:
+                case.update(self.timer(fn))
+            except Exception as err:  # a peer that fails at this size: recorded, never a zero
+                skipped = f"failed: {type(err).__name__}: {str(err)[:200]}"
+        if skipped is not None:
+            case["skipped"] = skipped
+            print(f"{group:10s} {impl:28s} n={n:>11,d} m={m:<3d} skipped: {skipped}", flush=True)
+        else:
+            t = case["median_s"]
+            case["Mpairs_per_s"] = n * m / t / 1e6
+            if bytes_per_pair is not None:
+                case["GBps"] = (12 * n + bytes_per_pair * n * m) / t / 1e9
+            print(f"{group:10s} {impl:28s} n={n:>11,d} m={m:<3d} {t * 1e6:12.1f} us  "
+                  f"{case['Mpairs_per_s']:9.1f} M/s  (IQR {case['q25_s'] * 1e6:.1f}-{case['q75_s'] * 1e6:.1f} us,"
+                  f" {case['repeat']} runs)", flush=True)
+        self.cases.append(case)
+        return case
+
+
+def cpu_copy_bandwidth(timer: Timer) -> float:
     a = np.ones(64_000_000, np.float32)
     b = np.empty_like(a)
-    t = median_time(lambda: np.copyto(b, a), repeat=5)
-    return 2 * a.nbytes / t
+    t = timer(lambda: np.copyto(b, a), min_repeat=5, max_repeat=20)["median_s"]
+    return 2 * a.nbytes / t / 1e9
 
 
-def bench_cpu(n: int, out: Path) -> dict:
-    X, cams = scene(n, 1)
-    cam = cams[0]
+def torch_peer():
+    try:
+        import torch
+    except ImportError as err:
+        return None, f"PyTorch not installed ({err}); pip install torch --index-url https://download.pytorch.org/whl/cpu"
+    return torch, None
+
+
+def run_cpu(args) -> dict:
+    b = Bench("cpu", args.budget)
     res = {"device": "cpu", "cores": os.cpu_count(), "processor": platform.processor() or platform.machine(),
-           "n_points": n, "bytes_per_point": 25}
-    res["copy_bandwidth_GBps"] = cpu_copy_bandwidth() / 1e9
-    wc.project(X[:1000], cam, device="cpu")  # compile / load
-    t_np = median_time(lambda: numpy_project_cull(X, cam))
-    res["numpy_Mpts_per_s"] = n / t_np / 1e6
-    for threads in sorted({1, os.cpu_count() or 1}):
-        t = median_time(lambda threads=threads: wc.project(X, cam, device="cpu", threads=threads))
-        res[f"warpcam_{threads}thread_Mpts_per_s"] = n / t / 1e6
-    threads = os.cpu_count() or 1
-    t_wc = n / (res[f"warpcam_{threads}thread_Mpts_per_s"] * 1e6)
-    res["warpcam_vs_numpy"] = t_np / t_wc
-    res["warpcam_thread_speedup"] = res[f"warpcam_{threads}thread_Mpts_per_s"] / res["warpcam_1thread_Mpts_per_s"]
-    res["warpcam_fraction_of_copy_bandwidth"] = 25 * n / t_wc / (res["copy_bandwidth_GBps"] * 1e9)
+           "python": platform.python_version(), "numpy": np.__version__}
+    import warp as wp
+
+    res["warp"] = wp.__version__
+    res["copy_bandwidth_GBps_start"] = cpu_copy_bandwidth(b.timer)
+    nb_project, nb_skip = make_numba()
+    torch, torch_skip = torch_peer()
+    if torch is not None:
+        res["torch"] = torch.__version__
+        torch.set_num_threads(os.cpu_count() or 1)
+        try:
+            torch_compiled = torch.compile(lambda X, Ps, widths, heights: torch_project(None, X, Ps, widths, heights),
+                                           dynamic=True)
+        except Exception as err:  # no compiler toolchain
+            torch_compiled, compile_skip = None, f"torch.compile unavailable: {err}"
+        else:
+            compile_skip = None
     try:
         import cv2
+    except ImportError as err:
+        cv2, cv_skip = None, f"OpenCV not installed ({err})"
+    project = wc.project  # bound once (the package resolves engine names lazily)
 
-        rvec = cv2.Rodrigues(cam.R)[0]
-        t_cv = median_time(lambda: cv2.projectPoints(X, rvec, cam.t, cam.K, None), repeat=3)
-        res["opencv_projectPoints_Mpts_per_s"] = n / t_cv / 1e6  # projection only, no culling
-        res["warpcam_vs_opencv"] = t_cv / t_wc
-    except ImportError:
-        res["opencv_projectPoints_Mpts_per_s"] = None
-    # steady state, as in a loop over frames: both sides write into preallocated outputs
-    buffers = wc.project(X, cam, device="cpu")
-    t_wc_out = median_time(lambda: wc.project(X, cam, device="cpu", out=buffers))
-    res["warpcam_reused_out_Mpts_per_s"] = n / t_wc_out / 1e6
-    t_wc_out1 = median_time(lambda: wc.project(X, cam, device="cpu", out=buffers, threads=1))
-    res["warpcam_reused_out_1thread_Mpts_per_s"] = n / t_wc_out1 / 1e6
-    res["warpcam_reused_out_thread_speedup"] = t_wc_out1 / t_wc_out
-    res["warpcam_reused_out_fraction_of_copy_bandwidth"] = 25 * n / t_wc_out / (res["copy_bandwidth_GBps"] * 1e9)
-    pre = (np.empty((n, 3), np.float32), np.empty((n, 2), np.float32), np.empty(n, bool), np.empty(n, bool))
-    t_np_out = median_time(lambda: numpy_project_cull_into(X, cam, *pre))
-    res["numpy_reused_out_Mpts_per_s"] = n / t_np_out / 1e6
-    res["warpcam_vs_numpy_reused_out"] = t_np_out / t_wc_out
-    compact = median_time(lambda: wc.project(X, cam, device="cpu", compact=True), repeat=3)
-    res["warpcam_compact_Mpts_per_s"] = n / compact / 1e6
-    z = median_time(lambda: wc.project(X, cam, device="cpu", zbuffer=True), repeat=3)
-    res["warpcam_zbuffer_Mpts_per_s"] = n / z / 1e6
+    def project_case(n: int, m: int) -> None:
+        """One size and camera count: warpcam and every CPU peer."""
+        if m == 64 and n > args.max_n_many:
+            return
+        X, cams = scene(n, m)
+        cam = cams[0] if m == 1 else cams
+        g = "project"
+        # warpcam
+        b.add(g, "warpcam plain", n, m, lambda: project(X, cam, device="cpu"), bytes_per_pair=13)
+        b.add(g, "warpcam plain 1 thread", n, m, lambda: project(X, cam, device="cpu", threads=1),
+              bytes_per_pair=13)
+        first = project(X, cam, device="cpu")
+        b.add(g, "warpcam out=", n, m, lambda: project(X, cam, device="cpu", out=first), bytes_per_pair=13)
+        for label, threads in (("", None), (" 1 thread", 1), (f" {os.cpu_count()} threads", os.cpu_count() or 1)):
+            proj = wc.Projector(cam, device="cpu", threads=threads, reuse_outputs=True)  # one at a time (memory)
+            b.add(g, "warpcam Projector" + label, n, m, lambda proj=proj: proj(X), bytes_per_pair=13)
+            del proj
+        # NumPy
+        Ps = [c.P for c in cams]
+        if n * m <= args.max_numpy:
+            b.add(g, "NumPy", n, m, lambda: [numpy_project(X, P, W, H) for P in Ps], bytes_per_pair=13)
+            pre = (np.empty((n, 3), np.float32), np.empty((n, 2), np.float32), np.empty(n, bool),
+                   np.empty(n, bool))
+            b.add(g, "NumPy out=", n, m, lambda: [numpy_project_into(X, P, W, H, *pre) for P in Ps],
+                  bytes_per_pair=13)
+        else:
+            b.add(g, "NumPy", n, m, skipped=f"n × m > {args.max_numpy:.0e} (minutes per case here)")
+        # numba
+        if nb_project is None:
+            b.add(g, "numba float32", n, m, skipped=nb_skip)
+            b.add(g, "numba float64", n, m, skipped=nb_skip)
+        else:
+            R, C, intr = numba_args(cams)
+            outs = (np.empty((m, n, 2), np.float32), np.empty((m, n), np.float32), np.empty((m, n), np.uint8))
+            b.add(g, "numba float32", n, m, lambda: nb_project(X, R, C, intr, *outs), bytes_per_pair=13)
+            if n <= args.max_n_many or m == 1:
+                X64 = X.astype(np.float64)
+                b.add(g, "numba float64", n, m, lambda: nb_project(X64, R, C, intr, *outs), bytes_per_pair=13)
+        # OpenCV (projection only, float64)
+        if cv2 is None:
+            b.add(g, "OpenCV projectPoints", n, m, skipped=cv_skip)
+        elif m == 1 and n <= 10_000_000:
+            rvec = cv2.Rodrigues(cams[0].R)[0]
+            X64 = X.astype(np.float64)
+            b.add(g, "OpenCV projectPoints", n, m,
+                  lambda: cv2.projectPoints(X64, rvec, cams[0].t, cams[0].K, None), bytes_per_pair=13)
+        # PyTorch
+        if torch is None:
+            b.add(g, "PyTorch", n, m, skipped=torch_skip)
+            b.add(g, "PyTorch compile", n, m, skipped=torch_skip)
+        elif n * m <= args.max_numpy:
+            Xt = torch.from_numpy(X)
+            Pt = [torch.as_tensor(P, dtype=torch.float32) for P in Ps]
+            with torch.no_grad():
+                b.add(g, "PyTorch", n, m, lambda: torch_project(torch, Xt, Pt, [W] * m, [H] * m),
+                      bytes_per_pair=13)
+                if torch_compiled is None:
+                    b.add(g, "PyTorch compile", n, m, skipped=compile_skip)
+                else:
+                    b.add(g, "PyTorch compile", n, m, lambda: torch_compiled(Xt, Pt, [W] * m, [H] * m),
+                          bytes_per_pair=13)
+
+    for m in (1, 64):
+        for n in args.sizes:
+            project_case(n, m)
+    # compaction and the z-buffer beside the dense projection of the same run
+    def whole_case(n: int, m: int) -> None:
+        """Compaction and the z-buffer beside the dense call of the same run."""
+        X, cams = scene(n, m)
+        cam = cams[0] if m == 1 else cams
+        proj = wc.Projector(cam, device="cpu", reuse_outputs=True)
+        b.add("whole", "dense Projector out", n, m, lambda: proj(X), bytes_per_pair=13)
+        dense = project(X, cam, device="cpu")
+        b.add("whole", "dense out=", n, m, lambda: project(X, cam, device="cpu", out=dense), bytes_per_pair=13)
+        b.add("whole", "compact", n, m, lambda: project(X, cam, device="cpu", compact=True))
+        c = project(X, cam, device="cpu", compact=True)
+        b.add("whole", "compact out=", n, m, lambda: project(X, cam, device="cpu", compact=True, out=c))
+        if m == 1 or n <= 10**5:
+            b.add("whole", "zbuffer", n, m, lambda: project(X, cam, device="cpu", zbuffer=True))
+            b.add("whole", "zbuffer out=", n, m, lambda: project(X, cam, device="cpu", zbuffer=True, out=dense))
+
+    for m, sizes in ((1, [s for s in args.sizes if 10**5 <= s <= 10**7]), (64, [s for s in args.sizes
+                                                                            if 10**4 <= s <= 10**6])):
+        for n in sizes:
+            whole_case(n, m)
+    # star-field rendering
+    for n_stars in (10_000, 1_000_000):
+        cat = wc.synthetic_catalog(n_stars, seed=1)
+        K = wc.K_from_fov(20.0, 1024, 1024)
+        cam = wc.Camera(K, np.eye(3), np.zeros(3), 1024, 1024)
+        b.add("starfield", "render_starfield 1024²", n_stars, 1,
+              lambda cat=cat, cam=cam: wc.render_starfield(cat, cam, device="cpu"))
+    res["copy_bandwidth_GBps_end"] = cpu_copy_bandwidth(b.timer)
+    res["copy_bandwidth_GBps"] = statistics.mean([res["copy_bandwidth_GBps_start"], res["copy_bandwidth_GBps_end"]])
+    res["cases"] = b.cases
     return res
 
 
-def cuda_median_time(torch, fn, repeat: int = 20, warmup: int = 3, inner: int = 10) -> float:
-    """Median seconds per call of fn on the current CUDA stream, from device events around ``inner``
-    back-to-back calls (so the host's launch overhead overlaps the device work instead of being timed as idle
-    device time)."""
-    for _ in range(warmup):
-        fn()
-    torch.cuda.synchronize()
-    times = []
-    for _ in range(repeat):
-        a, b = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
-        a.record()
-        for _ in range(inner):
-            fn()
-        b.record()
-        torch.cuda.synchronize()
-        times.append(a.elapsed_time(b) / 1e3 / inner)
-    return statistics.median(times)
-
-
-def device_copy_bandwidth(torch, cuda_median, nbytes: int = 1 << 30) -> float:
-    """Device-to-device copy of ``nbytes`` (default 1 GiB), bytes read plus written per second."""
-    src = torch.empty(nbytes, dtype=torch.uint8, device="cuda").random_(0, 255)
-    dst = torch.empty_like(src)
-    return 2 * src.numel() / cuda_median(lambda: dst.copy_(src)) / 1e9
-
-
-def bench_cuda(n: int, m_many: int, out: Path) -> dict:
+def run_cuda(args) -> dict:
     import torch
     import warp as wp
-
-    from warpcam.engine import kernels
-    from warpcam.engine.cameras import camera_data, camera_rows, camera_specs, camera_struct
-    from warpcam.engine.launch import GPU_BLOCK, GPU_CAMERA_BLOCK
 
     wp.config.quiet = True
     wp.init()
     dev = "cuda:0"
-    res = {"device": torch.cuda.get_device_name(0), "n_points": n, "cameras_many": m_many,
-           "torch": torch.__version__, "warp": wp.__version__}
+    sync = torch.cuda.synchronize
+    b = Bench("cuda", args.budget, sync)
+    res = {"device": torch.cuda.get_device_name(0), "torch": torch.__version__, "warp": wp.__version__,
+           "numpy": np.__version__, "python": platform.python_version()}
+    from warpcam.engine import kernels
+    from warpcam.engine.cameras import camera_data, camera_rows, camera_specs, camera_struct
+    from warpcam.engine.launch import GPU_BLOCK, GPU_CAMERA_BLOCK
 
-    def cuda_median(fn, repeat=20, warmup=3, inner=10):
-        return cuda_median_time(torch, fn, repeat, warmup, inner)
+    def events(fn, inner=10, repeat=15):
+        """Median device seconds per call over ``inner`` back-to-back calls between CUDA events."""
+        for _ in range(3):
+            fn()
+        sync()
+        times = []
+        for _ in range(repeat):
+            a, e = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+            a.record()
+            for _ in range(inner):
+                fn()
+            e.record()
+            sync()
+            times.append(a.elapsed_time(e) / 1e3 / inner)
+        return statistics.median(times)
 
-    res["copy_bandwidth_GBps"] = device_copy_bandwidth(torch, cuda_median)
+    def copy_bw(nbytes):
+        src = torch.empty(nbytes, dtype=torch.uint8, device="cuda").random_(0, 255)
+        dst = torch.empty_like(src)
+        t = events(lambda: dst.copy_(src))
+        return 2 * nbytes / t / 1e9
 
-    for m in (1, m_many):
-        X_np, cams = scene(n, m)
+    res["copy_bandwidth_GBps"] = copy_bw(1 << 30)
+    try:
+        import cupy
+    except ImportError as err:
+        cupy, cupy_skip = None, f"CuPy not installed ({err})"
+    else:
+        cupy_kernel = cupy.RawKernel(CUPY_KERNEL, "project")
+    torch_compiled = torch.compile(lambda X, Ps, widths, heights: torch_project(None, X, Ps, widths, heights),
+                                   dynamic=True)
+    project = wc.project
+    sizes = args.sizes
+
+    def project_case(n: int, m: int) -> None:
+        """One size and camera count: the kernel, the whole call, every CUDA peer."""
+        if m == 64 and n > args.max_n_many:
+            return
+        if 12 * n + 13 * n * m > 0.8 * torch.cuda.mem_get_info()[0]:
+            b.add("project", "warpcam kernel", n, m, skipped="does not fit in device memory")
+            return
+        X_np, cams = scene(min(n, 10**8), m)
         X = torch.from_numpy(X_np).cuda()
+        if n > X.shape[0]:
+            X = X.repeat(n // X.shape[0], 1)
+        cam = cams[0] if m == 1 else cams
         specs = camera_specs(cams)
         table = camera_data(specs, None, None, 0.0, None, None)
         pts = wp.from_torch(X, dtype=wp.vec3)
@@ -178,77 +429,139 @@ def bench_cuda(n: int, m_many: int, out: Path) -> dict:
         depth = wp.empty((m, n), dtype=wp.float32, device=dev)
         culled = wp.empty((m, n), dtype=wp.uint8, device=dev)
         stream = wp.stream_from_torch(torch.cuda.current_stream())
-        # the kernel wc.project launches: one camera by value, or (M <= 64) the camera rows in shared memory
         cam0 = camera_struct(table[0])
         rows = wp.array(camera_rows(table), dtype=wp.float64, device=dev)
-        assert m <= kernels.TABLE_CAMERAS
-
         one = [uv[0], depth[0], culled[0]]
 
-        def kernel(m=m, cam0=cam0, rows=rows, pts=pts, uv=uv, depth=depth, culled=culled, stream=stream, one=one):
+        def kernel(m=m, cam0=cam0, rows=rows, pts=pts, uv=uv, depth=depth, culled=culled, one=one, n=n):
             if m == 1:
                 wp.launch(kernels.project_camera_kernel, dim=n, inputs=[pts, cam0], outputs=one,
                           block_dim=GPU_CAMERA_BLOCK, device=dev, stream=stream)
             else:
-                wp.launch_tiled(kernels.project_table_kernels[False], dim=[-(-n // GPU_BLOCK)], inputs=[pts, rows, n],
-                                outputs=[uv, depth, culled], block_dim=GPU_BLOCK, device=dev, stream=stream)
+                wp.launch_tiled(kernels.project_table_kernels[False], dim=[-(-n // GPU_BLOCK)],
+                                inputs=[pts, rows, n], outputs=[uv, depth, culled], block_dim=GPU_BLOCK,
+                                device=dev, stream=stream)
 
-        t_k = cuda_median(kernel)
-        bytes_moved = 12 * n + 13 * n * m
-        r = {"kernel_ms": t_k * 1e3, "kernel_Mpts_per_s": n * m / t_k / 1e6,
-             "kernel_GBps": bytes_moved / t_k / 1e9,
-             "fraction_of_copy_bandwidth": bytes_moved / t_k / 1e9 / res["copy_bandwidth_GBps"]}
-        # the same number of bytes through a plain copy (small transfers pay ramp-up and tail like the kernel)
-        r["copy_same_bytes_GBps"] = device_copy_bandwidth(torch, cuda_median, bytes_moved // 2)
-        r["fraction_of_copy_same_bytes"] = bytes_moved / t_k / 1e9 / r["copy_same_bytes_GBps"]
-        t_api = cuda_median(lambda X=X, cams=cams: wc.project(X, cams), repeat=10)
-        r["api_ms"] = t_api * 1e3
-        # correctness of this very run against the float64 reference on a sample
-        out_api = wc.project(X, cams)
-        idx = np.random.default_rng(1).integers(0, n, 20000)
+        moved = 12 * n + 13 * n * m
+        t_k = events(kernel)
+        b.cases.append({"group": "project", "impl": "warpcam kernel", "n": n, "m": m, "median_s": t_k,
+                        "Mpairs_per_s": n * m / t_k / 1e6, "GBps": moved / t_k / 1e9,
+                        "fraction_of_copy": moved / t_k / 1e9 / res["copy_bandwidth_GBps"],
+                        "fraction_of_copy_same_bytes": moved / t_k / 1e9 / copy_bw(max(moved // 2, 1 << 16)),
+                        "timing": "CUDA events, 10 back-to-back launches"})
+        print(f"project    warpcam kernel n={n:,} m={m}: {t_k * 1e3:.4f} ms "
+              f"({moved / t_k / 1e9:.0f} GB/s)", flush=True)
+        del kernel, uv, depth, culled, one  # the kernel's own outputs: room for the calls' outputs
+        proj = wc.Projector(cam, device=dev, reuse_outputs=True)
+        t_p = events(lambda: proj(X))
+        t_a = events(lambda: project(X, cam))
+        for impl, t in (("warpcam Projector (events)", t_p), ("warpcam plain (events)", t_a)):
+            b.cases.append({"group": "project", "impl": impl, "n": n, "m": m, "median_s": t,
+                            "Mpairs_per_s": n * m / t / 1e6, "GBps": moved / t / 1e9, "vs_kernel": t / t_k,
+                            "timing": "CUDA events, 10 back-to-back calls"})
+            print(f"project    {impl} n={n:,} m={m}: {t * 1e3:.4f} ms ({t / t_k:.2f}× the kernel)", flush=True)
+        b.add("project", "warpcam Projector", n, m, lambda: proj(X), bytes_per_pair=13)
+        b.add("project", "warpcam plain", n, m, lambda: project(X, cam), bytes_per_pair=13)
+        # correctness of this very run against the float64 reference, on a sample
+        r = proj(X)
+        idx = np.random.default_rng(1).integers(0, n, 20_000)
+        Xs = X[torch.as_tensor(idx, device="cuda")].cpu().numpy().astype(np.float64)
+        err = 0.0
         for j in range(min(m, 4)):
-            ref_uv = wc.project_points(cams[j].P, X_np[idx].astype(np.float64))
-            vis = (out_api.culled[j].cpu().numpy()[idx] == 0)
-            r.setdefault("max_uv_err_px_vs_float64", 0.0)
-            err = float(np.abs(out_api.uv[j].cpu().numpy()[idx][vis] - ref_uv[vis]).max(initial=0))
-            r["max_uv_err_px_vs_float64"] = max(r["max_uv_err_px_vs_float64"], err)
+            ref = wc.project_points(cams[j].P, Xs)
+            vis = r.culled[j].cpu().numpy()[idx] == 0
+            err = max(err, float(np.abs(r.uv[j].cpu().numpy()[idx][vis] - ref[vis]).max(initial=0)))
+        b.cases[-1]["max_uv_err_px_vs_float64"] = err
+        Ps = [torch.as_tensor(c.P, dtype=torch.float32, device="cuda") for c in cams]
+        del r
+        if 13 * n * m + 12 * n * 6 < 0.5 * torch.cuda.mem_get_info()[0]:  # its outputs and one camera's temporaries
+            with torch.no_grad():
+                b.add("project", "PyTorch", n, m, lambda: torch_project(torch, X, Ps, [W] * m, [H] * m),
+                      bytes_per_pair=13)
+                b.add("project", "PyTorch compile", n, m, lambda: torch_compiled(X, Ps, [W] * m, [H] * m),
+                      bytes_per_pair=13)
+        else:
+            b.add("project", "PyTorch", n, m, skipped="temporaries do not fit in device memory")
+        if cupy is None:
+            b.add("project", "CuPy raw kernel", n, m, skipped=cupy_skip)
+            b.add("project", "CuPy arrays", n, m, skipped=cupy_skip)
+        elif m == 1:
+            Xc = cupy.asarray(X)
+            cc = cupy.asarray(cupy_camera(cams[0]))
+            o_uv, o_d, o_c = cupy.empty((n, 2), cupy.float32), cupy.empty(n, cupy.float32), \
+                cupy.empty(n, cupy.uint8)
+            blocks = (n + 255) // 256
+            b.add("project", "CuPy raw kernel", n, m,
+                  lambda: cupy_kernel((blocks,), (256,), (Xc, cc, np.int64(n), o_uv, o_d, o_c)), bytes_per_pair=13)
+            if 12 * n * 6 < 0.5 * torch.cuda.mem_get_info()[0]:
+                Pc = cupy.asarray(cams[0].P.astype(np.float32))
+                b.add("project", "CuPy arrays", n, m, lambda: numpy_like_cupy(cupy, Xc, Pc), bytes_per_pair=13)
 
-        def torch_version(X=X, cams=cams):
-            outs = []
-            for c in cams:
-                P = torch.as_tensor(c.P, dtype=torch.float32, device="cuda")
-                x = X @ P[:, :3].T + P[:, 3]
-                z = x[:, 2]
-                uvt = x[:, :2] / z[:, None]
-                vis = (z > 0) & (uvt[:, 0] >= 0) & (uvt[:, 0] < c.width) & (uvt[:, 1] >= 0) & (uvt[:, 1] < c.height)
-                outs.append((uvt, z, vis))
-            return outs
+    for m in (1, 64):
+        for n in sizes:
+            project_case(n, m)
+            torch.cuda.empty_cache()
+    # compaction and z-buffer whole calls beside the dense call
+    def whole_case(n: int, m: int) -> None:
+        """Compaction and the z-buffer beside the dense call of the same run."""
+        X_np, cams = scene(n, m)
+        X = torch.from_numpy(X_np).cuda()
+        cam = cams[0] if m == 1 else cams
+        proj = wc.Projector(cam, device=dev, reuse_outputs=True)
+        b.add("whole", "dense Projector out", n, m, lambda: proj(X), bytes_per_pair=13)
+        b.add("whole", "compact", n, m, lambda: project(X, cam, compact=True))
+        c = project(X, cam, compact=True)
+        b.add("whole", "compact out=", n, m, lambda: project(X, cam, compact=True, out=c))
+        if m == 1:
+            dense = project(X, cam)
+            b.add("whole", "zbuffer", n, m, lambda: project(X, cam, zbuffer=True))
+            b.add("whole", "zbuffer out=", n, m, lambda: project(X, cam, zbuffer=True, out=dense))
 
-        t_t = cuda_median(torch_version, repeat=10)
-        r["torch_ms"] = t_t * 1e3
-        r["kernel_vs_torch"] = t_t / t_k
-        r["api_vs_torch"] = t_t / t_api
-        res[f"cams_{m}"] = r
-        del uv, depth, culled, out_api
+    for m, n in ((1, 10**7), (1, 10**8), (64, 10**6)):
+        whole_case(n, m)
         torch.cuda.empty_cache()
+    for n_stars in (10_000, 1_000_000):
+        cat = wc.synthetic_catalog(n_stars, seed=1)
+        cam = wc.Camera(wc.K_from_fov(20.0, 1024, 1024), np.eye(3), np.zeros(3), 1024, 1024)
+        b.add("starfield", "render_starfield 1024²", n_stars, 1,
+              lambda cat=cat, cam=cam: wc.render_starfield(cat, cam, device=dev))
+    res["cases"] = b.cases
     return res
+
+
+def numpy_like_cupy(cupy, X, P):
+    x = X @ P[:, :3].T + P[:, 3]
+    z = x[:, 2]
+    uv = x[:, :2] / z[:, None]
+    return uv, z, (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
-    ap.add_argument("--n", type=int, default=10_000_000)
-    ap.add_argument("--cams", type=int, default=64)
+    ap.add_argument("--sizes", default=None, help="comma-separated N (default 1e3..1e8 on CPU, 1e3..1e9 on CUDA)")
+    ap.add_argument("--max-n-many", type=float, default=None, help="largest N with 64 cameras")
+    ap.add_argument("--max-numpy", type=float, default=2e8, help="largest N × M for NumPy and PyTorch on the CPU")
+    ap.add_argument("--budget", type=float, default=0.3, help="seconds of timed repeats per case")
+    ap.add_argument("--quick", action="store_true", help="sizes 1e3..1e6, 0.1 s per case (a smoke run)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
-    res = bench_cpu(args.n, args.out) if args.device == "cpu" else bench_cuda(args.n, args.cams, args.out)
+    top = 8 if args.device == "cpu" else 9
+    args.sizes = [int(float(s)) for s in args.sizes.split(",")] if args.sizes else [10**k for k in range(3, top + 1)]
+    if args.quick:
+        args.sizes, args.budget = [s for s in args.sizes if s <= 10**6], 0.1
+    if args.max_n_many is None:
+        args.max_n_many = 10**6 if args.device == "cpu" else 10**7
+    t0 = time.time()
+    res = run_cpu(args) if args.device == "cpu" else run_cuda(args)
     res["date"] = time.strftime("%Y-%m-%d")
+    res["seconds"] = round(time.time() - t0, 1)
+    res["command"] = " ".join(["python", "benchmarks/run.py", *sys.argv[1:]])
     name = f"cpu-{os.cpu_count() or 1}core" if args.device == "cpu" else res["device"].replace(" ", "_")
     out = args.out or Path(__file__).parent / "results" / name
     out.mkdir(parents=True, exist_ok=True)
-    path = out / f"project_{args.device}.json"
-    path.write_text(json.dumps(res, indent=2))
-    print(json.dumps(res, indent=2))
+    path = out / f"bench_{args.device}.json"
+    path.write_text(json.dumps(res, indent=1))
     print(f"wrote {path}")
     return 0
 

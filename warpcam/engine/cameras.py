@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import types
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -146,8 +147,53 @@ def _per_camera(name: str, value, m: int, default: float):
 _BIG = float(np.finfo(np.float32).max)
 
 
+_TABLES: OrderedDict = OrderedDict()  # recent tables of read-only cameras: key → (the keyed arrays, table)
+_TABLES_KEPT = 32
+_KEPT: dict = {}  # id(table) → table, for the tables in _TABLES
+_DEVICE_CAMS: dict = {}  # (id(table), device) → the cameras as that device's kernels take them (tables in _KEPT)
+
+
+def _table_key(specs: list[CameraSpec], near, far, margin_px, body, body_tol):
+    """A cache key for a call whose cameras are read-only arrays (``Camera`` objects) and whose settings are
+    scalars; None otherwise. The cache holds the arrays, so their ids cannot be reused while the key lives."""
+    if body is not None or len(specs) > 8:
+        return None
+    for v in (near, far, margin_px, body_tol):
+        if not (v is None or type(v) in (int, float)):
+            return None
+    arrays = [a for sp in specs for a in (sp.K, sp.R, sp.C)]
+    if any(a.flags.writeable for a in arrays):
+        return None
+    return (tuple(id(a) for a in arrays), tuple((sp.width, sp.height, sp.affine) for sp in specs), near, far,
+            margin_px, body_tol), arrays
+
+
 def camera_data(specs: list[CameraSpec], near, far, margin_px, body: Ellipsoid | None, body_tol) -> np.ndarray:
-    """The kernels' camera table: an (M,) structured array of :data:`CAMERA_DTYPE` (host side, float64)."""
+    """The kernels' camera table: an (M,) structured array of :data:`CAMERA_DTYPE` (host side, float64).
+
+    Tables of up to 8 read-only cameras (``Camera`` objects) with scalar settings and no body are kept (the last
+    32): the next call with the same cameras gets the same read-only table back, and with it the cameras
+    already prepared for its device (:func:`device_cameras`)."""
+    keyed = _table_key(specs, near, far, margin_px, body, body_tol)
+    if keyed is not None:
+        hit = _TABLES.get(keyed[0])
+        if hit is not None:
+            _TABLES.move_to_end(keyed[0])
+            return hit[1]
+    table = _camera_table(specs, near, far, margin_px, body, body_tol)
+    if keyed is not None:
+        table.flags.writeable = False
+        _TABLES[keyed[0]] = (keyed[1], table)
+        _KEPT[id(table)] = table
+        while len(_TABLES) > _TABLES_KEPT:
+            _, (_, old) = _TABLES.popitem(last=False)
+            _KEPT.pop(id(old), None)
+            for key in [k for k in _DEVICE_CAMS if k[0] == id(old)]:
+                del _DEVICE_CAMS[key]
+    return table
+
+
+def _camera_table(specs: list[CameraSpec], near, far, margin_px, body: Ellipsoid | None, body_tol) -> np.ndarray:
     m = len(specs)
     near = _per_camera("near", near, m, -np.inf)
     far = _per_camera("far", far, m, np.inf)
@@ -213,6 +259,17 @@ def camera_struct(row: np.ndarray):
 
 
 def device_cameras(table: np.ndarray, dev: str):
+    """:func:`prepare_device_cameras`, kept for the tables :func:`camera_data` keeps."""
+    if _KEPT.get(id(table)) is table:  # a table camera_data keeps
+        key = (id(table), dev)
+        cams = _DEVICE_CAMS.get(key)
+        if cams is None:
+            cams = _DEVICE_CAMS[key] = prepare_device_cameras(table, dev)
+        return cams
+    return prepare_device_cameras(table, dev)
+
+
+def prepare_device_cameras(table: np.ndarray, dev: str):
     """The cameras as the launch device's kernel takes them. CPU: the table as a Warp array. CUDA, one camera:
     a CameraData value (kernel parameters live in the constant bank: 32 registers, full occupancy). CUDA, M
     cameras: [(m0, m1, rows, has_body)] groups of up to TABLE_CAMERAS float64 rows, uploaded once, that the

@@ -35,9 +35,11 @@ def cpu_threads(threads) -> int:
     return int(threads)
 
 
-#: camera × point pairs below which a CPU call runs on one thread by default: handing slices to the pool costs
-#: ~30-60 µs here, the time one thread needs for ~10⁴-10⁵ pairs (measured on a 2-core VM, benchmarks/run.py)
-SMALL_CALL = 1 << 16
+#: camera × point pairs below which a CPU call runs on one thread by default. On the 2-core VM this was measured
+#: on, two threads ran at 0.75× of one at 3·10⁴ points, 0.82× at 10⁵ and 0.97× at 3·10⁵ (a Projector, the machine
+#: loaded by other jobs), and 1.4-1.8× faster at 10⁷: waking a pool thread costs tens of µs and the second core is
+#: often busy.
+SMALL_CALL = 1 << 20
 
 
 def call_threads(threads, work: int, device: str) -> int:
