@@ -155,3 +155,23 @@ def test_bad_input():
         detect_stars(np.zeros((16, 16)), method="psf")
     with pytest.raises(ValueError, match="tile"):
         estimate_background(np.zeros((16, 16)), tile=4)
+
+
+@given(seed=st.integers(0, 2**32 - 1), h=st.integers(8, 64), w=st.integers(8, 64),
+       kind=st.sampled_from(["noise", "spikes", "constant", "huge", "negative", "stripes"]))
+def test_hostile_images_never_crash(seed, h, w, kind):
+    """Odd images (spikes, constant, huge or negative values, stripes): no exception, detections on the image
+    or flagged."""
+    rng = np.random.default_rng(seed)
+    img = {"noise": lambda: rng.normal(100, 10, (h, w)),
+           "spikes": lambda: np.where(rng.random((h, w)) < 0.05, 1e6, 0.0),
+           "constant": lambda: np.full((h, w), 7.0),
+           "huge": lambda: rng.uniform(0, 3e38, (h, w)),
+           "negative": lambda: -rng.exponential(50, (h, w)),
+           "stripes": lambda: np.tile((np.arange(w) % 3 == 0) * 1000.0, (h, 1))}[kind]().astype(np.float32)
+    s = detect_stars(img, tile=8, k_sigma=3.0)
+    assert len(s.x_px) == len(s.flags) == len(s.n_pixels)
+    assert np.all(s.n_pixels >= 3)
+    ok = np.isfinite(s.x_px) & (s.x_px >= -1) & (s.x_px <= w + 1) & np.isfinite(s.y_px) & (s.y_px >= -1) & (
+        s.y_px <= h + 1)
+    assert np.all(ok | (s.flags != 0))

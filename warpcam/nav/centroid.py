@@ -42,6 +42,8 @@ BANDS_PER_THREAD = 2
 FLAG_SATURATED = 1
 FLAG_EDGE = 2
 FLAG_SHAPE = 4
+#: Smallest pixel variance used in the weights (image units²).
+VAR_FLOOR = 1e-6
 #: Fitted PSF σ outside this range × ``psf_sigma_px``, or a reduced χ² above :data:`SHAPE_CHI2`: FLAG_SHAPE.
 SHAPE_SIGMA_RANGE = (0.6, 1.6)
 SHAPE_CHI2 = 4.0
@@ -313,7 +315,8 @@ def detect_stars(image, *, k_sigma: float = 5.0, min_pixels: int = 3, tile: int 
     inside = ((jj >= 0) & (jj < H))[:, :, None] & ((ii >= 0) & (ii < W))[:, None, :]
     jc, ic = np.clip(jj, 0, H - 1), np.clip(ii, 0, W - 1)
     win = signal[jc[:, :, None], ic[:, None, :]].astype(np.float64)
-    sig_b = noise[jc[:, :, None], ic[:, None, :]].astype(np.float64)
+    # background variance, floored: a noiseless background (σ = 0) must not make a weight 0/0
+    sig_b = np.maximum(noise[jc[:, :, None], ic[:, None, :]].astype(np.float64), VAR_FLOOR**0.5)
     rawv = img[jc[:, :, None], ic[:, None, :]].astype(np.float64)
     use = inside.copy()
     flags = np.zeros(S, np.uint8)

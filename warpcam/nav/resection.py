@@ -142,10 +142,31 @@ def poses_from_three_points(bearings, X) -> list[tuple[np.ndarray, np.ndarray]]:
         d = 1 + u * u - 2 * u * cg
         if u <= 0 or d <= 0:
             continue
-        s1 = np.sqrt(c2 / d)
-        Y = j * np.array([s1, u * s1, v * s1])[:, None]
+        s = _polish_distances(np.sqrt(c2 / d) * np.array([1.0, u, v]), a2, b2, c2, ca, cb, cg)
+        Y = j * s[:, None]
         out.append(_RC_from_aligned(Y, X))
     return out
+
+
+def _polish_distances(s, a2, b2, c2, ca, cb, cg, iterations: int = 4) -> np.ndarray:
+    """Newton steps on the three law-of-cosines equations for the ray distances (s₁, s₂, s₃): the quartic's
+    roots from ``np.roots`` lose digits when roots crowd together."""
+    for _ in range(iterations):
+        s1, s2, s3 = s
+        f = np.array([s2 * s2 + s3 * s3 - 2 * s2 * s3 * ca - a2,
+                      s1 * s1 + s3 * s3 - 2 * s1 * s3 * cb - b2,
+                      s1 * s1 + s2 * s2 - 2 * s1 * s2 * cg - c2])
+        J = np.array([[0.0, 2 * s2 - 2 * s3 * ca, 2 * s3 - 2 * s2 * ca],
+                      [2 * s1 - 2 * s3 * cb, 0.0, 2 * s3 - 2 * s1 * cb],
+                      [2 * s1 - 2 * s2 * cg, 2 * s2 - 2 * s1 * cg, 0.0]])
+        try:
+            step = np.linalg.solve(J, f)
+        except np.linalg.LinAlgError:
+            break
+        if not np.all(np.isfinite(step)):
+            break
+        s = s - step
+    return s
 
 
 @dataclass(frozen=True)
