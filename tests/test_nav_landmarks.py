@@ -135,3 +135,16 @@ def test_bad_input():
         C_from_landmark_altitude(K, cam.R, x[0], X[0], -1e5, WGS84)
     with pytest.raises(ValueError, match="same number"):
         C_from_landmarks(K, cam.R, x, X[:2])
+
+
+@given(lat=st.floats(-90, 90), lon=st.floats(-180, 180), h=st.floats(-1e4, 4e7))
+def test_geodetic_height_inverts_ecef_from_geodetic(lat, lon, h):
+    X = ecef_from_geodetic(lat, lon, h)
+    assert geodetic_height(WGS84, X)[0] == pytest.approx(h, abs=1e-6 * max(1.0, abs(h)) + 1e-6)
+
+
+def test_geodetic_height_refuses_a_triaxial_body():
+    from warpcam.geometry import Ellipsoid
+
+    with pytest.raises(ValueError, match="ellipsoid of revolution"):
+        geodetic_height(Ellipsoid([0, 0, 0], [3.0, 2.0, 1.0]), [[5.0, 0, 0]])

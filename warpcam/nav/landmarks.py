@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.bodies import Ellipsoid
+from ..geometry.bodies import Ellipsoid, radii_of_curvature
 from ..geometry.camera import as_K
 from ..geometry.checks import as_float_array, as_rotation
 from .wahba import cross_matrix
@@ -174,29 +174,31 @@ def C_from_landmark_range(K, R, x_px, X, range_m: float, *, sigma_px: float | No
 
 
 def geodetic_height(body: Ellipsoid, X) -> np.ndarray:
-    """(N,) height above a body along its normal: exact for a sphere; for an oblate spheroid (equal equatorial
-    radii, as WGS-84) by fixed-point iteration on the geodetic latitude, ``φ ← atan2(z + e² N(φ) sin φ, p)``,
-    then ``h = p cos φ + z sin φ − a √(1 − e² sin² φ)``.
+    """(N,) height of world points above a body along its normal: exact for a sphere; for an ellipsoid of
+    revolution (radii a, a, b, as WGS-84) by fixed-point iteration on the geodetic latitude,
+    ``φ ← atan2(z + e² N(φ) sin φ, p)``, then ``h = p cos φ + z sin φ − a²/N(φ)``, with the prime-vertical
+    radius N of :func:`warpcam.geometry.bodies.radii_of_curvature` (the inverse of
+    :func:`~warpcam.geometry.bodies.ecef_from_geodetic` for the height).
 
-    Raises ValueError for a triaxial body (no closed geodetic height is implemented).
+    Raises ValueError for a triaxial body.
     """
     Xb = (as_float_array("X", X, (None, 3)) - body.center) @ body.R_body.T
-    a, b, c = body.radii
-    if a == b == c:
+    a, c = float(body.radii[0]), float(body.radii[2])
+    if np.all(body.radii == a):
         return np.linalg.norm(Xb, axis=1) - a
-    if a != b or c > a:
-        raise ValueError(f"geodetic height needs a sphere or an oblate spheroid (a = b ≥ c), got radii {body.radii}")
     e2 = 1.0 - (c / a) ** 2
     p = np.hypot(Xb[:, 0], Xb[:, 1])
     z = Xb[:, 2]
     lat = np.arctan2(z, p * (1 - e2))
-    for _ in range(30):  # φ ← atan2(z + e² N sin φ, p): contracts by ~e² per step
-        new = np.arctan2(z + e2 * a / np.sqrt(1 - e2 * np.sin(lat) ** 2) * np.sin(lat), p)
+    for _ in range(30):  # contracts by ~e² per step
+        N = radii_of_curvature(lat, body)[1]  # ValueError for a triaxial body
+        new = np.arctan2(z + e2 * N * np.sin(lat), p)
         done = np.max(np.abs(new - lat), initial=0.0) < 1e-15
         lat = new
         if done:
             break
-    return p * np.cos(lat) + z * np.sin(lat) - a * np.sqrt(1 - e2 * np.sin(lat) ** 2)
+    N = radii_of_curvature(lat, body)[1]
+    return p * np.cos(lat) + z * np.sin(lat) - a * a / N
 
 
 def C_from_landmark_altitude(K, R, x_px, X, altitude_m: float, body: Ellipsoid, *,
