@@ -66,14 +66,6 @@ def _database(args, fov: float):
     return db
 
 
-def _write_json(path: Path, doc: dict) -> None:
-    from ..io._records import dump_json
-    from ..io.atomic import atomic_write
-
-    data = dump_json(doc)
-    atomic_write(path, lambda f: f.write(data))
-
-
 def _check_out(path: str, inputs: list) -> Path:
     from ..io.atomic import check_outputs
 
@@ -130,7 +122,7 @@ def cmd_solve_attitude(args) -> int:
                     "matches": [{"x_px": float(stars.x_px[i]), "y_px": float(stars.y_px[i]),
                                  "catalog_id": int(db.star_ids[j])}
                                 for i, j in zip(sol.matched_image, sol.matched_catalog, strict=True)]})
-    _write_json(out, doc)
+    write_json(out, doc)
     if sol.R is None:
         print(f"warpcam solve-attitude: {args.image}: no attitude found ({sol.status}); wrote {out}")
         return EXIT_NO_SOLUTION
@@ -207,7 +199,7 @@ def cmd_solve_position(args) -> int:
     doc = {"format": "warpcam.position/1", "method": method, "points": n, "C": sol.C.tolist(),
            "covariance": sol.covariance.tolist(), "sigma": np.sqrt(np.diag(sol.covariance)).tolist(),
            "rms_px": sol.rms_px, "time_s": time.perf_counter() - t0}
-    _write_json(out, doc)
+    write_json(out, doc)
     print(f"C = {np.array2string(sol.C, precision=3)} (±{np.array2string(np.array(doc['sigma']), precision=3)}), "
           f"{n} points, {method} → {out}")
     return 0

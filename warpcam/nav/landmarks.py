@@ -26,6 +26,7 @@ import numpy as np
 from ..geometry.bodies import Ellipsoid, radii_of_curvature
 from ..geometry.camera import as_K
 from ..geometry.checks import as_float_array, as_rotation
+from .rays import bearings_from_pixels
 from .wahba import cross_matrix
 
 
@@ -62,11 +63,7 @@ def _inputs(K, R, x_px, X, n_min: int):
 
 def rays_from_pixels(K, R, x_px) -> np.ndarray:
     """(N, 3) unit world directions of the rays through pixels: ``d = Rᵀ K⁻¹ x̃ / |K⁻¹ x̃|``."""
-    K = as_K(K)
-    R = as_rotation("R", R, atol=1e-6)
-    x = as_float_array("x_px", x_px, (None, 2))
-    b = np.linalg.solve(K, np.column_stack([x, np.ones(len(x))]).T).T
-    return (b / np.linalg.norm(b, axis=1, keepdims=True)) @ R
+    return bearings_from_pixels(K, x_px) @ as_rotation("R", R, atol=1e-6)
 
 
 def C_from_landmarks_linear(K, R, x_px, X) -> np.ndarray:
@@ -78,8 +75,7 @@ def C_from_landmarks_linear(K, R, x_px, X) -> np.ndarray:
     parallel (all landmarks on one ray).
     """
     K, R, x, X = _inputs(K, R, x_px, X, 2)
-    b = np.linalg.solve(K, np.column_stack([x, np.ones(len(x))]).T).T
-    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    b = bearings_from_pixels(K, x)
     A = np.concatenate([cross_matrix(bi) @ R for bi in b])
     y = np.concatenate([cross_matrix(bi) @ (R @ Xi) for bi, Xi in zip(b, X, strict=True)])
     s = np.linalg.svd(A, compute_uv=False)

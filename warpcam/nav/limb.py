@@ -31,6 +31,7 @@ from ..geometry.bodies import Ellipsoid
 from ..geometry.camera import as_K
 from ..geometry.checks import as_float_array, as_rotation
 from .landmarks import PositionSolution
+from .rays import bearings_from_pixels
 
 
 def _scaled_lines_of_sight(K, R, body: Ellipsoid, x: np.ndarray):
@@ -202,7 +203,7 @@ def limb_points_from_image(image, sun_direction_cam, K, *, threshold: float | No
     yy, xx = np.nonzero(m)
     c = np.array([xx.mean(), yy.mean()]) + 0.5
     # image direction towards the sun at c: d/dε of the projection of (ray(c) + ε s)
-    ray = np.linalg.solve(K, [c[0], c[1], 1.0])
+    ray = bearings_from_pixels(K, c[None])[0]
     p0, p1 = K @ ray, K @ (ray + 1e-3 * s / np.linalg.norm(s) * np.linalg.norm(ray))
     u = p1[:2] / p1[2] - p0[:2] / p0[2]
     if np.linalg.norm(u) == 0:

@@ -23,6 +23,7 @@ from ..geometry.camera import as_K
 from ..geometry.checks import as_float_array, as_rotation
 from ..geometry.decompose import KRC_from_P
 from ..geometry.rotation_formats import R_from_rotvec
+from .rays import bearings_from_pixels
 from .wahba import _R_svd, cross_matrix
 
 
@@ -84,11 +85,6 @@ def P_from_correspondences(x_px, X) -> np.ndarray:
 def KRC_from_correspondences(x_px, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """K, R, C of the camera seeing ``X`` at ``x_px``: :func:`P_from_correspondences` then :func:`KRC_from_P`."""
     return KRC_from_P(P_from_correspondences(x_px, X))
-
-
-def _bearings(K: np.ndarray, x: np.ndarray) -> np.ndarray:
-    b = np.linalg.solve(K, np.hstack([x, np.ones((len(x), 1))]).T).T
-    return b / np.linalg.norm(b, axis=1, keepdims=True)
 
 
 def _RC_from_aligned(Y: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -270,7 +266,7 @@ def pose_from_correspondences(K, x_px, X, *, sigma_px: float | None = None) -> P
     """
     K = as_K(K)
     x, X = _correspondences(x_px, X, 4)
-    j = _bearings(K, x)
+    j = bearings_from_pixels(K, x)
     # Three well-spread points: the farthest pair in the image, then the one farthest from their line.
     i0 = int(np.argmax(np.linalg.norm(x - x.mean(axis=0), axis=1)))
     i1 = int(np.argmax(np.linalg.norm(x - x[i0], axis=1)))

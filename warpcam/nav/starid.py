@@ -38,6 +38,7 @@ import numpy as np
 from ..data.catalogs import StarCatalog
 from ..geometry.camera import Camera, as_K
 from ..geometry.checks import as_float_array, as_rotation, as_size
+from .rays import bearings_from_pixels
 from .wahba import AttitudeSolution, R_from_directions, _R_svd
 
 DB_FORMAT = "warpcam.patterns/1"
@@ -257,14 +258,6 @@ class StarSolution:
     status: str
 
 
-def _bearings(K: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Unit camera-frame directions of pixels, ``K⁻¹ x̃`` by back-substitution (K upper triangular)."""
-    y = (xy[:, 1] - K[1, 2]) / K[1, 1]
-    x = (xy[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
-    b = np.column_stack([x, y, np.ones(len(xy))])
-    return b / np.linalg.norm(b, axis=1, keepdims=True)
-
-
 def _project(vectors: np.ndarray, camera: Camera, margin_px: float = 0.0):
     """Catalog rows and float64 pixels of the stars inside the image (the engine culls, float64 positions)."""
     from ..engine import project
@@ -393,7 +386,7 @@ def solve_lost_in_space(xy_px, K, width: int, height: int, db: PatternDatabase, 
         return StarSolution(None, None, empty, empty, 1.0, math.nan, time.perf_counter() - t0, 0, "too few stars")
     f_px = math.sqrt(K[0, 0] * K[1, 1])
     sigma_rad = sig_px / f_px
-    b = _bearings(K, xy)
+    b = bearings_from_pixels(K, xy)
     cand = _thin(b, np.arange(len(b)), math.radians(db.separation_deg))[:pattern_checking_stars]
     nver = min(len(xy), verification_stars)
     xy_v = xy[:nver]
@@ -521,7 +514,7 @@ def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sig
     if len(xy) < min_matches:
         return StarSolution(None, None, empty, empty, 1.0, math.nan, time.perf_counter() - t0, 0, "too few stars")
     f_px = math.sqrt(K[0, 0] * K[1, 1])
-    b = _bearings(K, xy)
+    b = bearings_from_pixels(K, xy)
     # candidate pairs: every prediction within the prior's 3σ box of an image star
     r3 = math.radians(3 * prior_sigma_deg)
     radius = r3 * f_px * (1 + math.hypot(width, height) / (2 * f_px))
