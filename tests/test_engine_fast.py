@@ -234,3 +234,29 @@ def test_projector_on_every_device(device):
         _assert_same(proj(pts, zbuffer=True), wc.project(pts, cams, device=device, zbuffer=True))
     single = wc.Projector(cams[0], device=device)
     _assert_same(single(Xd), wc.project(Xd, cams[0], device=device))
+
+
+def test_kept_camera_tables_are_keyed_by_camera_and_settings():
+    """The kept tables of read-only cameras: the same camera and settings give the same table; another camera or
+    another near/far/margin a new one, whose projection matches the reference; arrays that can change are never
+    kept."""
+    from warpcam.engine.cameras import camera_data, camera_specs
+
+    rng = np.random.default_rng(31)
+    a, b = _cams(rng, 2)
+    t1 = camera_data(camera_specs(a), None, None, 0.0, None, None)
+    assert camera_data(camera_specs(a), None, None, 0.0, None, None) is t1
+    assert not t1.flags.writeable
+    for specs, near, margin in ((camera_specs(b), None, 0.0), (camera_specs(a), 0.5, 0.0),
+                                (camera_specs(a), None, 2.0)):
+        t = camera_data(specs, near, None, margin, None, None)
+        assert t is not t1
+        assert camera_data(specs, near, None, margin, None, None) is t
+    P = np.array(a.P)  # a writeable stack of P: never kept
+    size = (a.width, a.height)
+    t2 = camera_data(camera_specs(P, size), None, None, 0.0, None, None)
+    assert t2.flags.writeable and camera_data(camera_specs(P, size), None, None, 0.0, None, None) is not t2
+    X = rng.normal(size=(3000, 3))
+    for cam in (a, b, a):
+        r = wc.project(X, cam, device="cpu", near=0.5)
+        _check_against_reference(r.uv[0], r.depth[0], r.culled[0], np.hstack([X, np.ones((len(X), 1))]), cam, near=0.5)
