@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.jsonfile import write_json
+
 #: Exit status when the image was read but no attitude was found.
 EXIT_NO_SOLUTION = 3
 ARCSEC = math.pi / 180 / 3600
