@@ -91,7 +91,9 @@ class PointTiles:
         shape = grid_shape_from_extent(hi - lo, max(1, n // int(points_per_tile)))
         self.shape = shape
         n_tiles = shape[0] * shape[1] * shape[2]
-        tile = np.empty(n, np.int32)
+        # tile ids in 16 bits where they fit: NumPy's stable sort of 16-bit keys is a radix sort (O(N), no merge
+        # buffers), 10⁸ points in ~1 s instead of ~15 s
+        tile = np.empty(n, np.uint16 if n_tiles < np.iinfo(np.uint16).max else np.int32)
         scale = np.array(shape) / np.maximum(hi - lo, 1e-300)
         for s in range(0, n, _BUILD_CHUNK):
             x = _positions(p[s:s + _BUILD_CHUNK])
@@ -100,7 +102,9 @@ class PointTiles:
             t = (ijk[:, 0] * shape[1] + ijk[:, 1]) * shape[2] + ijk[:, 2]
             tile[s:s + len(x)] = np.where(ok, t, n_tiles)  # past the last tile: in none
         self.order = np.argsort(tile, kind="stable")  # within a tile: ascending point index
-        self.starts = np.searchsorted(tile[self.order], np.arange(n_tiles + 1))
+        self.starts = np.zeros(n_tiles + 2, np.int64)
+        np.cumsum(np.bincount(tile, minlength=n_tiles + 1), out=self.starts[1:])
+        self.starts = self.starts[:n_tiles + 1]
         del tile
         counts = np.diff(self.starts)
         nonempty = np.flatnonzero(counts)
