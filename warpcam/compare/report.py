@@ -7,12 +7,12 @@ destination directory that is then ``os.replace``-d onto the target (:mod:`warpc
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from ..io.atomic import atomic_path
+from ..io.jsonfile import write_json  # noqa: F401 (the report's JSON writer, re-exported)
 from ..io.png import write_png
 from .raster import heatmap_rgb, overlay_rgb
 
@@ -27,12 +27,6 @@ def _atomic(path, write) -> Path:
     with atomic_path(path) as tmp:
         write(str(tmp))
     return path
-
-
-def write_json(path, doc: dict) -> Path:
-    """Write ``doc`` as indented JSON (``allow_nan=False``: a NaN is a bug, not data), atomically."""
-    text = json.dumps(doc, indent=1, allow_nan=False) + "\n"
-    return _atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def have_matplotlib() -> bool:

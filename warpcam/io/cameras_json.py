@@ -17,7 +17,6 @@ checked against K, R, C on reading, as is the ``blender`` block. Readers validat
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,7 +32,7 @@ from ..geometry.camera import Camera, OrthographicCamera
 from ..geometry.checks import as_float_array, as_P, as_rotation
 from ..geometry.decompose import unit_scale_P
 from .atomic import atomic_write
-from .jsonfile import read_json
+from .jsonfile import read_json, write_json
 from .points import P_from_text, load_npy
 
 CAMERAS_FORMAT = "warpcam.cameras/1"
@@ -183,8 +182,7 @@ def write_cameras_json(path, records) -> Path:
     pathlib.Path
         ``path``.
     """
-    text = json.dumps(dict_from_cameras(records), indent=1, allow_nan=False) + "\n"
-    return atomic_write(path, lambda f: f.write(text.encode("utf-8")))
+    return write_json(path, dict_from_cameras(records))
 
 
 def read_cameras_json(path) -> list[CameraRecord]:

@@ -1,4 +1,4 @@
-"""Strict JSON reading: what Python's ``json`` would take silently is refused with the key named.
+"""Strict JSON: what Python's ``json`` would take silently is refused with the key named; one JSON writer.
 
 Python's ``json`` accepts ``NaN``, ``Infinity`` and ``-Infinity`` (and writes them for non-finite floats),
 turns ``1e400`` into ``inf``, keeps the last of duplicate keys, reads integers of thousands of digits and
@@ -91,3 +91,17 @@ def read_json(path, what: str = "JSON file"):
         raise ValueError(f"{path} is not a JSON file: {exc}") from None
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
+
+
+def json_bytes(doc) -> bytes:
+    """``doc`` as UTF-8 JSON, indented, ending in a newline; ``allow_nan=False``: a NaN is a bug, not data
+    (ValueError)."""
+    return (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8")
+
+
+def write_json(path, doc) -> Path:
+    """Write :func:`json_bytes` of ``doc`` to ``path`` atomically (:func:`warpcam.io.atomic.atomic_write`)."""
+    from .atomic import atomic_write
+
+    data = json_bytes(doc)  # before the file is touched: a bad document leaves the old file
+    return atomic_write(path, lambda f: f.write(data))
