@@ -238,8 +238,8 @@ def C_from_landmark_altitude(K, R, x_px, X, altitude_m: float, body: Ellipsoid, 
     cov = None
     if sigma_px is not None:
         eps = 1e-3 * max(1.0, np.max(body.radii) * 1e-9)
-        grad = np.array([(geodetic_height(body, (C + eps * e)[None])[0]
-                          - geodetic_height(body, (C - eps * e)[None])[0]) / (2 * eps) for e in np.eye(3)])
+        hh = geodetic_height(body, np.concatenate([C + eps * np.eye(3), C - eps * np.eye(3)]))
+        grad = (hh[:3] - hh[3:]) / (2 * eps)  # the local normal ∇height, central differences
         Jd = _ray_jacobian(K, R, x[0])
         # height(C) = h, C = X − λ d: n·(−d dλ − λ dd) = 0 → dλ = −λ n·dd / (n·d)
         nd = grad @ d
