@@ -1,4 +1,8 @@
-"""Plot benchmark JSON (benchmarks/results/*/project_*.json) into benchmarks/results/throughput.png."""
+"""Plot the benchmark JSON (benchmarks/results/*/bench_*.json from benchmarks/run.py): throughput and latency against
+N, one camera, every implementation that ran (skipped peers are left out, never drawn as zero).
+
+    python benchmarks/plot.py   → benchmarks/results/throughput.png (one row of two panels per device)
+"""
 
 from __future__ import annotations
 
@@ -14,37 +18,40 @@ import matplotlib.pyplot as plt
 HERE = Path(__file__).parent / "results"
 
 
+def series(cases: list[dict], m: int = 1) -> dict[str, list[tuple[int, float]]]:
+    """(N, median seconds) per implementation of the "project" group with ``m`` cameras."""
+    out: dict[str, list[tuple[int, float]]] = {}
+    for c in cases:
+        if c.get("group") == "project" and c.get("m") == m and "median_s" in c:
+            out.setdefault(c["impl"], []).append((c["n"], c["median_s"]))
+    return {k: sorted(v) for k, v in out.items()}
+
+
 def main() -> int:
-    rows = []
-    for path in sorted(HERE.glob("*/project_*.json")):
-        r = json.loads(path.read_text())
-        dev = path.parent.name.replace("NVIDIA_", "").split("_")[0]  # "H100", "cpu-2core"
-        if r.get("device") == "cpu":
-            rows += [(f"{dev}\nNumPy", r["numpy_Mpts_per_s"]),
-                     (f"{dev}\nwarpcam 1 thread", r["warpcam_1thread_Mpts_per_s"]),
-                     (f"{dev}\nwarpcam {r['cores']} threads", r[f"warpcam_{r['cores']}thread_Mpts_per_s"]),
-                     (f"{dev}\nwarpcam, out=", r["warpcam_reused_out_Mpts_per_s"])]
-        else:
-            for key in sorted(k for k in r if k.startswith("cams_")):
-                m = key.split("_")[1]
-                c = r[key]
-                n_pts = r["n_points"] * int(m)
-                rows += [(f"{dev}\nPyTorch, {m} cams", n_pts / (c["torch_ms"] / 1e3) / 1e6),
-                         (f"{dev}\nwarpcam, {m} cams", c["kernel_Mpts_per_s"])]
-    if not rows:
+    runs = [(p.parent.name, json.loads(p.read_text())) for p in sorted(HERE.glob("*/bench_*.json"))]
+    if not runs:
         print("no results under", HERE)
         return 1
-    fig, ax = plt.subplots(figsize=(max(6, 1.3 * len(rows)), 4.5))
-    ax.bar(range(len(rows)), [v for _, v in rows], color="#3b7dd8")
-    ax.set_xticks(range(len(rows)), [k for k, _ in rows], fontsize=7)
-    ax.set_yscale("log")
-    ax.set_ylabel("projected + culled points per second (millions)")
-    ax.set_title("wc.project: project + cull, float32 points (benchmarks/run.py)")
-    for i, (_, v) in enumerate(rows):
-        ax.text(i, v, f"{v:,.0f}", ha="center", va="bottom", fontsize=7)
+    fig, axes = plt.subplots(len(runs), 2, figsize=(13, 4.8 * len(runs)), squeeze=False)
+    for (name, r), (ax_t, ax_l) in zip(runs, axes, strict=True):
+        for impl, pts in series(r["cases"]).items():
+            n = [p[0] for p in pts]
+            t = [p[1] for p in pts]
+            style = "-" if impl.startswith("warpcam") else "--"
+            ax_t.plot(n, [a / b / 1e6 for a, b in zip(n, t, strict=True)], style, marker="o", ms=3, label=impl)
+            ax_l.plot(n, [b * 1e6 for b in t], style, marker="o", ms=3, label=impl)
+        for ax, ylabel in ((ax_t, "points per second (millions)"), (ax_l, "time per call (µs)")):
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel("points N (one camera)")
+            ax.set_ylabel(ylabel)
+            ax.grid(True, which="both", alpha=0.3)
+        ax_t.set_title(f"{name} ({r.get('date', '')}): throughput, project + cull")
+        ax_l.set_title(f"{name}: latency (median, device synchronised)")
+        ax_t.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     out = HERE / "throughput.png"
-    fig.savefig(out, dpi=120)
+    fig.savefig(out, dpi=110)
     print("wrote", out)
     return 0
 
