@@ -114,3 +114,16 @@ def test_database_patterns_are_consistent(db):
         np.testing.assert_allclose(db.ratios[h], e[:5] / e[5], rtol=1e-6)
         assert np.degrees(2 * np.arcsin(e[5] / 2)) <= db.pattern_size_deg + 1e-9
         assert db.pattern_star[db.patterns[h]].all()
+
+
+def test_verification_stars_fainter_than_pattern_stars(hip, db):
+    dbv = build_pattern_database(hip, 20.0, 5.5, verification_mag_limit=6.5, epoch_jyear=2026.0)
+    assert len(dbv.star_vectors) == np.count_nonzero(hip.mag <= 6.5)
+    assert dbv.star_mag[dbv.pattern_star].max() <= 5.5
+    np.testing.assert_array_equal(dbv.keys, db.keys)  # the same patterns as the plain 5.5 database
+    cam, st = _scene(hip, 7)
+    a = solve_lost_in_space(st.xy, cam.K, 1024, 1024, db)
+    b = solve_lost_in_space(st.xy, cam.K, 1024, 1024, dbv)
+    assert a.status == b.status == "solved" and len(b.matched_image) > len(a.matched_image)
+    with pytest.raises(ValueError, match="must not be brighter"):
+        build_pattern_database(hip, 20.0, 5.5, verification_mag_limit=5.0)

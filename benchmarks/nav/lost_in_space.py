@@ -6,7 +6,8 @@ Renders ``--n`` images at random attitudes (benchmarks/nav/scenes.py: 20° × 20
 12-bit sensor with shot, read and dark noise and saturation, three planet-like false stars, five hot pixels and
 a cosmic-ray streak), detects and centroids the stars, and solves them
 
-- lost in space with warpcam.nav (pattern database to Hp 6.0 built once, saved and loaded),
+- lost in space with warpcam.nav (pattern database to Hp 6.0, verification stars to Hp 7.0, built once, saved
+  and loaded),
 - in tracking mode from a prior 1° off (random axis),
 
 and writes per-image results to ``<out>/warpcam.json`` and the centroids to ``<out>/centroids.npz`` for the
@@ -36,6 +37,7 @@ from warpcam.nav.starid import PatternDatabase, build_pattern_database, solve_lo
 from warpcam.nav.wahba import R_from_quaternion, attitude_error_rad
 
 DB_MAG = 6.0
+VERIFY_MAG = 7.0
 ARCSEC = np.pi / 180 / 3600
 
 
@@ -49,12 +51,13 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     cat = load_hipparcos()
     t = time.perf_counter()
-    db = build_pattern_database(cat, FOV_DEG, DB_MAG, epoch_jyear=EPOCH)
+    db = build_pattern_database(cat, FOV_DEG, DB_MAG, verification_mag_limit=VERIFY_MAG, epoch_jyear=EPOCH)
     t_build = time.perf_counter() - t
     db.save(args.db)
     t = time.perf_counter()
     db = PatternDatabase.load(args.db)
     t_load = time.perf_counter() - t
+    bright = db.star_vectors[db.star_mag <= db.mag_limit]  # tracking: the pattern-magnitude stars
     rng = np.random.default_rng(12345)
     rows, cents = [], {}
     for seed in range(args.n):
@@ -71,7 +74,7 @@ def main(argv=None) -> int:
         half = np.radians(1.0) / 2  # prior 1° off about a random axis
         R0 = R_from_quaternion(np.append(-np.sin(half) * axis, np.cos(half))) @ sc.camera.R
         c3, t3 = time.process_time(), time.perf_counter()
-        tr = track(st.xy, sc.camera.K, WIDTH, HEIGHT, db.star_vectors, R0, centroid_sigma_px=sigma)
+        tr = track(st.xy, sc.camera.K, WIDTH, HEIGHT, bright, R0, centroid_sigma_px=sigma)
         c4, t4 = time.process_time(), time.perf_counter()
         row = {"seed": seed, "ra_dec_roll_true": sc.ra_dec_roll, "stars_on_image": len(sc.truth_xy),
                "detections": len(st), "detect_s": t1 - t0, "lis_s": t2 - t1, "track_s": t4 - t3,
@@ -94,7 +97,8 @@ def main(argv=None) -> int:
     np.savez_compressed(out / "centroids.npz", K=sc.camera.K, width=WIDTH, height=HEIGHT, fov_deg=FOV_DEG, n=args.n,
                         **cents)
     meta = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores (this 2-core CPU)",
-            "db": {"mag_limit": DB_MAG, "fov_deg": FOV_DEG, "patterns": len(db), "stars": len(db.star_vectors),
+            "db": {"mag_limit": DB_MAG, "verification_mag_limit": VERIFY_MAG, "fov_deg": FOV_DEG,
+                   "patterns": len(db), "stars": len(db.star_vectors),
                    "pattern_stars": int(db.pattern_star.sum()), "build_s": t_build, "load_s": t_load,
                    "file_bytes": os.path.getsize(args.db)},
             "images": rows}

@@ -94,7 +94,9 @@ def main(argv=None) -> int:
              "20° × 20°, 1024², Hipparcos-2 to mag 9, 12-bit sensor (shot, 6 e⁻ read, 20 e⁻/s dark, 20 ke⁻ full "
              "well), 0.2 s, PSF σ 1.1 px, 3 planet-like false stars + 5 hot pixels + a cosmic-ray streak per image, "
              "random attitudes. All solvers get the same centroids (warpcam.nav.centroid). Wrong: > 0.1° off.", "",
-             f"warpcam pattern database: Hp ≤ {ours['db']['mag_limit']}, {ours['db']['patterns']} patterns, "
+             f"warpcam pattern database: Hp ≤ {ours['db']['mag_limit']} (verification stars to Hp "
+             f"{ours['db'].get('verification_mag_limit', ours['db']['mag_limit'])}), "
+             f"{ours['db']['patterns']} patterns, "
              f"{ours['db']['pattern_stars']} pattern stars, built in {ours['db']['build_s']:.1f} s, "
              f"{ours['db']['file_bytes'] / 1e6:.1f} MB .npz, loaded in {ours['db']['load_s']:.2f} s.", "",
              "Times: wall clock per image, and process CPU time (all threads; the detection uses two). Other jobs "

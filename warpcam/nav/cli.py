@@ -58,11 +58,15 @@ def _database(args, fov: float):
 
     if args.database and Path(args.database).is_file():
         db = PatternDatabase.load(args.database)
-        if abs(db.fov_deg - fov) > 1e-6 * fov or db.mag_limit != args.mag_limit:
-            raise ValueError(f"{args.database}: pattern database for FOV {db.fov_deg}° and mag {db.mag_limit}, "
-                             f"but the image needs FOV {fov}° and --mag-limit {args.mag_limit}")
+        vlim = max(args.mag_limit, args.verification_mag_limit)
+        if (abs(db.fov_deg - fov) > 1e-6 * fov or db.mag_limit != args.mag_limit
+                or db.verification_mag_limit != vlim):
+            raise ValueError(f"{args.database}: pattern database for FOV {db.fov_deg}°, mag {db.mag_limit} "
+                             f"(verification {db.verification_mag_limit}), but the image needs FOV {fov}°, "
+                             f"--mag-limit {args.mag_limit} and --verification-mag-limit {vlim}")
         return db
-    db = build_pattern_database(_catalog(args.catalog), fov, args.mag_limit, epoch_jyear=args.epoch)
+    db = build_pattern_database(_catalog(args.catalog), fov, args.mag_limit, epoch_jyear=args.epoch,
+                                verification_mag_limit=max(args.mag_limit, args.verification_mag_limit))
     if args.database:
         db.save(args.database)
     return db
@@ -105,7 +109,7 @@ def cmd_solve_attitude(args) -> int:
     sigma = np.nan_to_num(stars.sigma_px, nan=0.5)  # a failed fit: a generous σ
     if args.prior is not None:
         ra, dec, roll = args.prior
-        sol = track(stars.xy, K, W, H, db.star_vectors, R_from_radec_roll(ra, dec, roll),
+        sol = track(stars.xy, K, W, H, db.star_vectors[db.star_mag <= db.mag_limit], R_from_radec_roll(ra, dec, roll),
                     prior_sigma_deg=args.prior_sigma_deg, centroid_sigma_px=sigma)
         mode = "tracking"
     else:
@@ -221,6 +225,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--fov", type=finite, default=None, help="horizontal FOV, degrees (default: from the image header)")
     s.add_argument("--catalog", default="hipparcos", help="hipparcos, a .csv (ra_deg,dec_deg,mag[,id]), a tetra3 .npz")
     s.add_argument("--mag-limit", type=finite, default=6.0, help="faintest catalog star in the pattern database")
+    s.add_argument("--verification-mag-limit", type=finite, default=7.0,
+                   help="faintest catalog star for verification and the final fit (at least --mag-limit)")
     s.add_argument("--epoch", type=finite, default=2026.0, help="Julian year for proper motion")
     s.add_argument("--database", default=None, help="pattern database .npz: loaded if it exists, else built and saved")
     s.add_argument("--prior", type=finite, nargs=3, metavar=("RA", "DEC", "ROLL"), default=None,

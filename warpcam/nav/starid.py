@@ -50,12 +50,13 @@ class PatternDatabase:
 
     Attributes
     ----------
-    fov_deg, mag_limit, epoch_jyear, separation_deg, pattern_size_deg : float
-        Build parameters.
+    fov_deg, mag_limit, verification_mag_limit, epoch_jyear, separation_deg, pattern_size_deg : float
+        Build parameters (pattern stars to ``mag_limit``, verification stars to ``verification_mag_limit``).
     bins : int
         Quantisation levels per edge ratio.
     star_vectors : (S, 3) float64
-        ICRS unit vectors of the catalog stars kept (to ``mag_limit``; all are used for verification).
+        ICRS unit vectors of the catalog stars kept (to ``verification_mag_limit``; all are used for
+        verification and refinement).
     star_ids : (S,) int64
     star_mag : (S,) float64
     pattern_star : (S,) bool
@@ -72,6 +73,7 @@ class PatternDatabase:
 
     fov_deg: float
     mag_limit: float
+    verification_mag_limit: float
     epoch_jyear: float
     separation_deg: float
     pattern_size_deg: float
@@ -86,7 +88,8 @@ class PatternDatabase:
     largest_rad: np.ndarray
 
     _ARRAYS = ("star_vectors", "star_ids", "star_mag", "pattern_star", "patterns", "keys", "ratios", "largest_rad")
-    _SCALARS = ("fov_deg", "mag_limit", "epoch_jyear", "separation_deg", "pattern_size_deg", "bins")
+    _SCALARS = ("fov_deg", "mag_limit", "verification_mag_limit", "epoch_jyear", "separation_deg",
+                "pattern_size_deg", "bins")
 
     def save(self, path) -> Path:
         """Write the database to a ``.npz`` (atomically)."""
@@ -158,8 +161,9 @@ def _pattern_features(v: np.ndarray, bins: int):
 
 
 def build_pattern_database(catalog: StarCatalog, fov_deg: float, mag_limit: float, *,
-                           epoch_jyear: float | None = None, pattern_stars_per_fov: float = 14.0,
-                           pattern_size_deg: float | None = None, bins: int = 64) -> PatternDatabase:
+                           verification_mag_limit: float | None = None, epoch_jyear: float | None = None,
+                           pattern_stars_per_fov: float = 14.0, pattern_size_deg: float | None = None,
+                           bins: int = 64) -> PatternDatabase:
     """Build a pattern database for a camera of ``fov_deg`` (the narrower full field) and a magnitude limit.
 
     Parameters
@@ -168,7 +172,10 @@ def build_pattern_database(catalog: StarCatalog, fov_deg: float, mag_limit: floa
     fov_deg : float
         Full field of view (the narrower side), degrees.
     mag_limit : float
-        Faintest catalog magnitude kept (pattern and verification stars).
+        Faintest pattern star.
+    verification_mag_limit : float, optional
+        Faintest star kept for verification and the final fit (default ``mag_limit``); a limit near the
+        tracker's detection limit matches more stars and pins the roll better.
     epoch_jyear : float, optional
         Epoch of the star directions (proper motion); default the catalog's.
     pattern_stars_per_fov : float
@@ -186,13 +193,17 @@ def build_pattern_database(catalog: StarCatalog, fov_deg: float, mag_limit: floa
         raise ValueError(f"fov_deg must lie in [0.5, 90], got {fov_deg}")
     size = fov if pattern_size_deg is None else float(pattern_size_deg)
     sep = 0.6 * fov / math.sqrt(float(pattern_stars_per_fov))
-    sel = np.flatnonzero(catalog.mag <= float(mag_limit))
-    if len(sel) < 4:
-        raise ValueError(f"only {len(sel)} catalog stars are brighter than mag_limit {mag_limit}")
-    sub = catalog.select(sel)
+    vlim = float(mag_limit) if verification_mag_limit is None else float(verification_mag_limit)
+    if vlim < float(mag_limit):
+        raise ValueError(f"verification_mag_limit ({vlim}) must not be brighter than mag_limit ({mag_limit})")
+    if np.count_nonzero(catalog.mag <= float(mag_limit)) < 4:
+        raise ValueError(f"only {np.count_nonzero(catalog.mag <= float(mag_limit))} catalog stars are brighter "
+                         f"than mag_limit {mag_limit}")
+    sub = catalog.select(np.flatnonzero(catalog.mag <= vlim))
     vec = sub.directions(epoch_jyear)[:, :3]
     mag = sub.mag
-    pat = _thin(vec, np.argsort(mag, kind="stable"), math.radians(sep))
+    bright = np.flatnonzero(mag <= float(mag_limit))
+    pat = _thin(vec, bright[np.argsort(mag[bright], kind="stable")], math.radians(sep))
     pv = vec[pat]
     cos_size = math.cos(math.radians(size))
     near = (pv @ pv.T) >= cos_size
@@ -217,7 +228,7 @@ def build_pattern_database(catalog: StarCatalog, fov_deg: float, mag_limit: floa
     srt = np.argsort(keys, kind="stable")
     is_pat = np.zeros(len(vec), bool)
     is_pat[pat] = True
-    return PatternDatabase(fov_deg=fov, mag_limit=float(mag_limit), epoch_jyear=float(
+    return PatternDatabase(fov_deg=fov, mag_limit=float(mag_limit), verification_mag_limit=vlim, epoch_jyear=float(
         sub.epoch_jyear if epoch_jyear is None else epoch_jyear), separation_deg=sep, pattern_size_deg=size,
         bins=int(bins), star_vectors=vec, star_ids=sub.ids.copy(), star_mag=mag.copy(), pattern_star=is_pat,
         patterns=quads[srt].astype(np.int32), keys=keys[srt], ratios=ratios[srt].astype(np.float32),
@@ -490,7 +501,9 @@ def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sig
     K : (3, 3) array_like
     width, height : int
     star_vectors : (S, 3) array_like
-        Catalog unit vectors (ICRS) to the tracker's magnitude limit (e.g. ``db.star_vectors``).
+        Catalog unit vectors (ICRS), e.g. a database's pattern-magnitude stars,
+        ``db.star_vectors[db.star_mag <= db.mag_limit]`` (fainter ones cost time in the hypothesis stage and
+        gain little).
     R_prior : (3, 3) array_like
         Prior world → camera rotation.
     prior_sigma_deg : float
