@@ -6,7 +6,7 @@ Renders ``--n`` images at random attitudes (benchmarks/nav/scenes.py: 20° × 20
 12-bit sensor with shot, read and dark noise and saturation, three planet-like false stars, five hot pixels and
 a cosmic-ray streak), detects and centroids the stars, and solves them
 
-- lost in space with warpcam.nav (pattern database to Hp 6.0, verification stars to Hp 7.0, built once, saved
+- lost in space with warpcam.nav (pattern and verification stars to Hp 6.0, built once, saved
   and loaded),
 - in tracking mode from a prior 1° off (random axis),
 
@@ -37,7 +37,7 @@ from warpcam.nav.starid import PatternDatabase, build_pattern_database, solve_lo
 from warpcam.nav.wahba import R_from_quaternion, attitude_error_rad
 
 DB_MAG = 6.0
-VERIFY_MAG = 7.0
+VERIFY_MAG = 6.0  # 7.0 was tried: 0.47″ either way over 200 images, the covariance less consistent
 ARCSEC = np.pi / 180 / 3600
 
 

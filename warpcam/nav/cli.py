@@ -58,7 +58,7 @@ def _database(args, fov: float):
 
     if args.database and Path(args.database).is_file():
         db = PatternDatabase.load(args.database)
-        vlim = max(args.mag_limit, args.verification_mag_limit)
+        vlim = args.mag_limit if args.verification_mag_limit is None else args.verification_mag_limit
         if (abs(db.fov_deg - fov) > 1e-6 * fov or db.mag_limit != args.mag_limit
                 or db.verification_mag_limit != vlim):
             raise ValueError(f"{args.database}: pattern database for FOV {db.fov_deg}°, mag {db.mag_limit} "
@@ -66,7 +66,7 @@ def _database(args, fov: float):
                              f"--mag-limit {args.mag_limit} and --verification-mag-limit {vlim}")
         return db
     db = build_pattern_database(_catalog(args.catalog), fov, args.mag_limit, epoch_jyear=args.epoch,
-                                verification_mag_limit=max(args.mag_limit, args.verification_mag_limit))
+                                verification_mag_limit=args.verification_mag_limit)
     if args.database:
         db.save(args.database)
     return db
@@ -225,8 +225,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--fov", type=finite, default=None, help="horizontal FOV, degrees (default: from the image header)")
     s.add_argument("--catalog", default="hipparcos", help="hipparcos, a .csv (ra_deg,dec_deg,mag[,id]), a tetra3 .npz")
     s.add_argument("--mag-limit", type=finite, default=6.0, help="faintest catalog star in the pattern database")
-    s.add_argument("--verification-mag-limit", type=finite, default=7.0,
-                   help="faintest catalog star for verification and the final fit (at least --mag-limit)")
+    s.add_argument("--verification-mag-limit", type=finite, default=None,
+                   help="faintest catalog star for verification and the final fit (default: --mag-limit)")
     s.add_argument("--epoch", type=finite, default=2026.0, help="Julian year for proper motion")
     s.add_argument("--database", default=None, help="pattern database .npz: loaded if it exists, else built and saved")
     s.add_argument("--prior", type=finite, nargs=3, metavar=("RA", "DEC", "ROLL"), default=None,
