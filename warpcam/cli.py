@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import signal
 import sys
@@ -20,6 +19,7 @@ import numpy as np
 
 from . import __version__
 from . import geometry as g
+from .argtypes import count, finite_float, integer, positive_int
 from .demo import render_moon, render_stars
 from .demo import timed as _timed
 
@@ -260,48 +260,9 @@ def _print_table(title: str, info: dict, out=None) -> None:
         print(f"  {k:<36}{v}", file=out)
 
 
-#: Largest magnitude a float option takes: no physical parameter here comes near it, and the kernels work in
-#: float32 (max 3.4e38), where sums and margins of larger values overflow.
-FLOAT_OPTION_LIMIT = 1e30
-
-
-def _finite(text: str) -> float:
-    """argparse type: a finite float (no nan, inf or overflow such as 1e400), |x| < 1e30."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    if abs(v) >= FLOAT_OPTION_LIMIT:
-        raise argparse.ArgumentTypeError(f"{text!r} is out of range (|x| < {FLOAT_OPTION_LIMIT:g}; the kernels "
-                                         "compute in float32)")
-    return v
-
-
-def _integer(text: str, low: int | None = None) -> int:
-    try:
-        v = int(text.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if low is not None and v < low:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least {low}")
-    return v
-
-
-def _positive(text: str) -> int:
-    """argparse type: an integer ≥ 1 (image sizes, grid sizes)."""
-    return _integer(text, 1)
-
-
-def _count(text: str) -> int:
-    """argparse type: an integer ≥ 0."""
-    return _integer(text, 0)
-
-
 def _seed(text: str) -> int:
     """argparse type: a NumPy seed (integer ≥ 0)."""
-    return _integer(text, 0)
+    return integer(text, 0)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -327,25 +288,25 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("stars", help="render a star field through a star-tracker camera")
     s.add_argument("--catalog", default="hipparcos", help="hipparcos, synthetic, a .csv (ra_deg,dec_deg,mag[,id]) "
                    "or a tetra3 .npz")
-    s.add_argument("--synthetic-n", type=_count, default=1_000_000, help="stars in the synthetic sky")
-    s.add_argument("--synthetic-radius-deg", type=_finite, default=180.0,
+    s.add_argument("--synthetic-n", type=count, default=1_000_000, help="stars in the synthetic sky")
+    s.add_argument("--synthetic-radius-deg", type=finite_float, default=180.0,
                    help="synthetic stars fill a cap of this radius around the boresight (180: the whole sky)")
     s.add_argument("--seed", type=_seed, default=0)
-    s.add_argument("--epoch", type=_finite, default=2026.0, help="Julian year for proper motion")
-    s.add_argument("--mag-limit", type=_finite, default=None)
-    s.add_argument("--ra", type=_finite, default=83.8, help="boresight right ascension, degrees")
-    s.add_argument("--dec", type=_finite, default=-1.2, help="boresight declination, degrees")
-    s.add_argument("--roll", type=_finite, default=0.0, help="degrees; 0 = celestial north up")
-    s.add_argument("--fov", type=_finite, default=20.0, help="horizontal field of view, degrees")
-    s.add_argument("--width", type=_positive, default=1024)
-    s.add_argument("--height", type=_positive, default=1024)
-    s.add_argument("--pixel-pitch-um", type=_finite, default=5.5)
-    s.add_argument("--exposure-s", type=_finite, default=1.0)
-    s.add_argument("--psf-sigma-px", type=_finite, default=1.1)
-    s.add_argument("--read-noise-e", type=_finite, default=6.0)
-    s.add_argument("--dark-current-e-s", type=_finite, default=20.0)
-    s.add_argument("--full-well-e", type=_finite, default=20_000.0)
-    s.add_argument("--bit-depth", type=_positive, default=8)
+    s.add_argument("--epoch", type=finite_float, default=2026.0, help="Julian year for proper motion")
+    s.add_argument("--mag-limit", type=finite_float, default=None)
+    s.add_argument("--ra", type=finite_float, default=83.8, help="boresight right ascension, degrees")
+    s.add_argument("--dec", type=finite_float, default=-1.2, help="boresight declination, degrees")
+    s.add_argument("--roll", type=finite_float, default=0.0, help="degrees; 0 = celestial north up")
+    s.add_argument("--fov", type=finite_float, default=20.0, help="horizontal field of view, degrees")
+    s.add_argument("--width", type=positive_int, default=1024)
+    s.add_argument("--height", type=positive_int, default=1024)
+    s.add_argument("--pixel-pitch-um", type=finite_float, default=5.5)
+    s.add_argument("--exposure-s", type=finite_float, default=1.0)
+    s.add_argument("--psf-sigma-px", type=finite_float, default=1.1)
+    s.add_argument("--read-noise-e", type=finite_float, default=6.0)
+    s.add_argument("--dark-current-e-s", type=finite_float, default=20.0)
+    s.add_argument("--full-well-e", type=finite_float, default=20_000.0)
+    s.add_argument("--bit-depth", type=positive_int, default=8)
     s.add_argument("--no-shot-noise", action="store_true")
     s.add_argument("--out", required=True, help="image: .png (ADU), .tif/.exr (electrons)")
     s.add_argument("--truth", default=None, help="CSV of true centroids (x_px, y_px, mag, id, flux_e)")
@@ -353,17 +314,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_stars)
 
     s = sub.add_parser("terrain", help="procedural lunar terrain from orbit: shaded PNG and depth EXR")
-    s.add_argument("--size", type=_positive, default=2048, help="height-map samples per side")
+    s.add_argument("--size", type=positive_int, default=2048, help="height-map samples per side")
     s.add_argument("--seed", type=_seed, default=1)
-    s.add_argument("--altitude-km", type=_finite, default=100.0)
-    s.add_argument("--fov", type=_finite, default=60.0, help="horizontal field of view, degrees")
-    s.add_argument("--width", type=_positive, default=1280)
-    s.add_argument("--height", type=_positive, default=720)
+    s.add_argument("--altitude-km", type=finite_float, default=100.0)
+    s.add_argument("--fov", type=finite_float, default=60.0, help="horizontal field of view, degrees")
+    s.add_argument("--width", type=positive_int, default=1280)
+    s.add_argument("--height", type=positive_int, default=720)
     s.add_argument("--out", default="out", help="folder for moon.png and moon_depth.exr")
     s.add_argument("--progress", action="store_true", help="progress bar while the craters are made")
     s.add_argument("--heightmap", default=None, help="an image to use instead of the procedural terrain "
                    "(16-bit PNG/TIFF, EXR, ...; integer images scaled to [0, 1])")
-    s.add_argument("--height-scale-m", type=_finite, default=None,
+    s.add_argument("--height-scale-m", type=finite_float, default=None,
                    help="metres per height unit (default: the grid spacing for procedural heights, 5000 for images)")
     device(s)
     s.set_defaults(func=cmd_terrain)
@@ -377,7 +338,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "a COLMAP directory needs --to colmap or colmap-bin)")
     s.add_argument("--from", dest="from_format", choices=formats, default=None, help="input format (default: guessed)")
     s.add_argument("--camera", action="append", help="only this camera (repeatable; an OpenCV file holds one)")
-    s.add_argument("--world-unit-mm", type=_finite, default=None,
+    s.add_argument("--world-unit-mm", type=finite_float, default=None,
                    help="BOP: millimetres per world unit (default 1000, a world in metres)")
     s.set_defaults(func=cmd_convert)
 
@@ -387,9 +348,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("cameras")
     s.add_argument("--out", required=True, help=".npz or .csv")
     s.add_argument("--camera", action="append", help="only this camera (repeatable)")
-    s.add_argument("--near", type=_finite, default=None)
-    s.add_argument("--far", type=_finite, default=None)
-    s.add_argument("--margin-px", type=_finite, default=0.0)
+    s.add_argument("--near", type=finite_float, default=None)
+    s.add_argument("--far", type=finite_float, default=None)
+    s.add_argument("--margin-px", type=finite_float, default=0.0)
     s.add_argument("--zbuffer", action="store_true")
     s.add_argument("--progress", action="store_true", help="progress bar over chunks")
     device(s)

@@ -224,6 +224,9 @@ def _camera_table(specs: list[CameraSpec], near, far, margin_px, body: Ellipsoid
         t["R"] = np.stack([s.R for s in specs])
         t["C"] = C
         widths, heights = [s.width for s in specs], [s.height for s in specs]
+    if np.abs(K).max() >= _BIG:
+        raise ValueError(f"K has entries up to {np.abs(K).max():.3g} px, beyond the kernels' float32 range "
+                         f"({_BIG:.3g}): the field of view or pixel size is out of range")
     t["fx"], t["fy"], t["skew"], t["cx"], t["cy"] = K[:, 0, 0], K[:, 1, 1], K[:, 0, 1], K[:, 0, 2], K[:, 1, 2]
     t["affine"] = [int(s.affine) for s in specs]
     t["u_lo"], t["v_lo"] = np.negative(margin), np.negative(margin)

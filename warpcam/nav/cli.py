@@ -5,7 +5,6 @@ commands write (``warpcam stars`` images, camera files, landmark tables). Regist
 
 from __future__ import annotations
 
-import argparse
 import csv
 import math
 import re
@@ -14,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..argtypes import count, finite_float, positive_int
 from ..io.jsonfile import write_json
 
 #: Exit status when the image was read but no attitude was found.
@@ -214,44 +214,39 @@ def cmd_solve_position(args) -> int:
 def add_parsers(sub) -> None:
     """Add ``solve-attitude`` and ``solve-position`` to an argparse subparsers object."""
 
-    def finite(s):
-        v = float(s)
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"must be finite, got {s}")
-        return v
-
     s = sub.add_parser("solve-attitude", help="attitude from a star image (lost in space, or tracking with --prior)")
     s.add_argument("image", help="star image (.png ADU, .tif/.exr electrons), e.g. from `warpcam stars`")
-    s.add_argument("--fov", type=finite, default=None, help="horizontal FOV, degrees (default: from the image header)")
+    s.add_argument("--fov", type=finite_float, default=None,
+                   help="horizontal FOV, degrees (default: from the image header)")
     s.add_argument("--catalog", default="hipparcos", help="hipparcos, a .csv (ra_deg,dec_deg,mag[,id]), a tetra3 .npz")
-    s.add_argument("--mag-limit", type=finite, default=6.0, help="faintest catalog star in the pattern database")
-    s.add_argument("--verification-mag-limit", type=finite, default=None,
+    s.add_argument("--mag-limit", type=finite_float, default=6.0, help="faintest catalog star in the pattern database")
+    s.add_argument("--verification-mag-limit", type=finite_float, default=None,
                    help="faintest catalog star for verification and the final fit (default: --mag-limit)")
-    s.add_argument("--epoch", type=finite, default=2026.0, help="Julian year for proper motion")
+    s.add_argument("--epoch", type=finite_float, default=2026.0, help="Julian year for proper motion")
     s.add_argument("--database", default=None, help="pattern database .npz: loaded if it exists, else built and saved")
-    s.add_argument("--prior", type=finite, nargs=3, metavar=("RA", "DEC", "ROLL"), default=None,
+    s.add_argument("--prior", type=finite_float, nargs=3, metavar=("RA", "DEC", "ROLL"), default=None,
                    help="prior attitude, degrees: tracking mode")
-    s.add_argument("--prior-sigma-deg", type=finite, default=1.0)
-    s.add_argument("--gain-e-per-adu", type=finite, default=1.0)
-    s.add_argument("--saturation", type=finite, default=None, help="default: the integer type's top code")
-    s.add_argument("--psf-sigma-px", type=finite, default=1.1)
-    s.add_argument("--k-sigma", type=finite, default=5.0, help="detection threshold, background σ")
-    s.add_argument("--max-stars", type=int, default=80)
-    s.add_argument("--min-stars", type=int, default=4)
-    s.add_argument("--timeout-s", type=finite, default=10.0)
+    s.add_argument("--prior-sigma-deg", type=finite_float, default=1.0)
+    s.add_argument("--gain-e-per-adu", type=finite_float, default=1.0)
+    s.add_argument("--saturation", type=finite_float, default=None, help="default: the integer type's top code")
+    s.add_argument("--psf-sigma-px", type=finite_float, default=1.1)
+    s.add_argument("--k-sigma", type=finite_float, default=5.0, help="detection threshold, background σ")
+    s.add_argument("--max-stars", type=positive_int, default=80)
+    s.add_argument("--min-stars", type=positive_int, default=4)
+    s.add_argument("--timeout-s", type=finite_float, default=10.0)
     s.add_argument("--device", default="cpu")
     s.add_argument("--out", required=True, help="result .json")
     s.set_defaults(func=cmd_solve_attitude)
 
     s = sub.add_parser("solve-position", help="camera position from landmarks or the limb (attitude known)")
     s.add_argument("--camera", required=True, help="camera file (warpcam.cameras/1 JSON, ...) with K and R")
-    s.add_argument("--camera-index", type=int, default=0)
+    s.add_argument("--camera-index", type=count, default=0)
     s.add_argument("--landmarks", default=None, help="CSV x_px,y_px,X,Y,Z (world units of the camera file)")
     s.add_argument("--limb", default=None, help="image of a sunlit body on a dark sky")
     s.add_argument("--body", choices=("wgs84", "moon"), default="wgs84")
-    s.add_argument("--sun", type=finite, nargs=3, metavar=("X", "Y", "Z"), default=None,
+    s.add_argument("--sun", type=finite_float, nargs=3, metavar=("X", "Y", "Z"), default=None,
                    help="direction to the sun, world coordinates (with --limb)")
-    s.add_argument("--sigma-px", type=finite, default=0.2, help="pixel noise σ of the points, for the covariance")
+    s.add_argument("--sigma-px", type=finite_float, default=0.2, help="pixel noise σ of the points, for the covariance")
     s.add_argument("--out", required=True, help="result .json")
     s.set_defaults(func=cmd_solve_position)
 
