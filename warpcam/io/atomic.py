@@ -19,8 +19,9 @@ import signal
 import tempfile
 import threading
 from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from pathlib import Path
+from typing import Any
 
 #: The signals that interrupt a write cleanly.
 SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
@@ -28,7 +29,7 @@ SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP"
 _live: set[Path] = set()  # temporary files and directories that exist right now
 _lock = threading.RLock()
 _received: list[int] = []  # signals taken by the handler since the outermost signals_interrupt() began
-_held = {"depth": 0, "pending": None}  # inside _signals_blocked(): the handler only records the signal
+_held: dict[str, Any] = {"depth": 0, "pending": None}  # inside _signals_blocked(): the handler only records the signal
 
 
 class Interrupted(KeyboardInterrupt):
@@ -151,9 +152,9 @@ def _umask() -> int:
 def _mkstemp(directory: Path, stem: str, suffix: str) -> Path:
     """A registered, empty temporary file ``directory/.stem.XXXX suffix`` (created with signals held)."""
     with _signals_blocked():
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{stem}.", suffix=suffix)
+        fd, name = tempfile.mkstemp(dir=directory, prefix=f".{stem}.", suffix=suffix)
         os.close(fd)
-        tmp = Path(tmp)
+        tmp = Path(name)
         _register(tmp)
     return tmp
 
@@ -337,7 +338,7 @@ class AtomicFileSet:
         self.targets = check_outputs(outputs, inputs, make_parents=make_parents)
         self._make_parents = make_parents
         self._tmp: dict[Path, Path] = {}
-        self._signals = None
+        self._signals: AbstractContextManager[None] | None = None
 
     def path(self, target) -> Path:
         """The temporary file to write for ``target`` (one of the outputs)."""
@@ -365,7 +366,8 @@ class AtomicFileSet:
                 discard_temporary(tmp)
             self._tmp.clear()
             signals, self._signals = self._signals, None
-            signals.__exit__(None, None, None)
+            if signals is not None:
+                signals.__exit__(None, None, None)
 
     def _commit(self) -> None:
         unwritten = [str(t) for t in self.targets if t not in self._tmp or not self._tmp[t].is_file()]

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -213,7 +214,7 @@ def write_cameras_npz(path, records) -> Path:
     """
     records = list(cameras_from_dict(dict_from_cameras(records)))
     cams = [r.camera for r in records]
-    arrays = {
+    arrays: dict[str, Any] = {
         "format": np.array(CAMERAS_FORMAT),
         "K": np.array([c.K for c in cams]).reshape(-1, 3, 3),
         "R": np.array([c.R for c in cams]).reshape(-1, 3, 3),

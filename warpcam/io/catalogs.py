@@ -99,6 +99,8 @@ def _parse_field(path: Path, rows: np.ndarray, label: str, dtype) -> np.ndarray:
         what = "an integer" if dtype is np.int64 else "a number"
         raise ValueError(f"{path}, line {bad + 1}, bytes {first}-{last} ({label}): cannot read "
                          f"{text[bad].decode('ascii', 'replace')!r} as {what}")
+    if values is None:  # every line parses alone but not the column at once
+        raise ValueError(f"{path}, bytes {first}-{last} ({label}): the column does not read as {dtype.__name__}")
     return values
 
 
@@ -209,7 +211,7 @@ def _catalog_from_csv(path: Path, epoch_jyear: float, name: str | None) -> StarC
             raise ValueError(f"{path}, line {header_line}: missing column(s) {', '.join(missing)} in header "
                              f"{header}; required {', '.join(_CSV_REQUIRED)}, optional {', '.join(_CSV_OPTIONAL)}")
         cols = {c: header.index(c) for c in (*_CSV_REQUIRED, *_CSV_OPTIONAL) if c in header}
-        values = {c: [] for c in cols}
+        values: dict[str, list] = {c: [] for c in cols}
         reader = csv.reader(line for _, line in lines)
         for row in reader:
             lineno = header_line + reader.line_num

@@ -30,6 +30,7 @@ import operator
 import re
 import warnings
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -298,8 +299,9 @@ def read_points(path) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------------
 # bare P as text
 
-_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
-_UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
+_BINOPS: dict[type, Callable[[float, float], float]] = {ast.Add: operator.add, ast.Sub: operator.sub,
+                                                       ast.Mult: operator.mul, ast.Div: operator.truediv}
+_UNARY: dict[type, Callable[[float], float]] = {ast.UAdd: operator.pos, ast.USub: operator.neg}
 
 
 def _literal(node, source: str):
