@@ -11,15 +11,17 @@ python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upg
 export PYTHONPATH="$PWD:/tmp/site:${PYTHONPATH:-}" PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee "$OUT/device.txt"
 what=${1:-all}
+t_tests=420; t_bench=480
+[ "$what" = all ] && t_tests=200 && t_bench=330  # both within one 10-minute call
 if [ "$what" = tests ] || [ "$what" = all ]; then
-  timeout 420 python3 -m pytest -q -m gpu -p no:cacheprovider --continue-on-collection-errors tests/ 2>&1 \
+  timeout $t_tests python3 -m pytest -q -m gpu -p no:cacheprovider --continue-on-collection-errors tests/ 2>&1 \
     | tee "$OUT/gpu_tests.log" | grep -v "^SKIPPED\|^ERROR tests.*ModuleNotFound" | tail -40
 fi
 if [ "$what" = bench ] || [ "$what" = all ]; then
-  timeout 480 python3 benchmarks/run.py --device cuda --budget 0.2 --out "$OUT" 2>&1 | tee "$OUT/bench.log" \
+  timeout $t_bench python3 benchmarks/run.py --device cuda --budget 0.1 --out "$OUT" 2>&1 | tee "$OUT/bench.log" \
     | grep -v "^project    \(PyTorch\|CuPy\)" | tail -45
   if [ -f benchmarks/scale.py ]; then
-    timeout 60 python3 benchmarks/scale.py hipparcos --device cuda 2>&1 | tee "$OUT/scale.log" | tail -5
+    timeout 40 python3 benchmarks/scale.py hipparcos --device cuda 2>&1 | tee "$OUT/scale.log" | tail -5
     cp benchmarks/results/*/scale_*.json "$OUT/" 2>/dev/null
   fi
 fi

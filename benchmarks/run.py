@@ -34,6 +34,10 @@ import sys
 import time
 from pathlib import Path
 
+# peers' thread pools sleep when idle instead of spinning (a spinning pool steals the cores from the next case)
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -59,6 +63,7 @@ class Timer:
         self.budget, self.sync = budget, sync
 
     def __call__(self, fn, min_repeat: int = 5, max_repeat: int = 5000, warmup: int = 2) -> dict:
+        time.sleep(0.2)  # let the previous case's threads go idle
         for _ in range(warmup):
             fn()
         if self.sync:
@@ -195,8 +200,16 @@ def cupy_camera(cam) -> np.ndarray:
 # --- the run ----------------------------------------------------------------------------------------------------
 
 class Bench:
-    def __init__(self, device: str, budget: float, sync=None):
+    """The cases of one run; after each case the run so far is written to ``path`` (marked ``"partial"``), so a
+    run stopped at a time limit still leaves its results."""
+
+    def __init__(self, device: str, budget: float, sync=None, path: Path | None = None, meta: dict | None = None):
         self.device, self.timer, self.cases = device, Timer(budget, sync), []
+        self.path, self.meta = path, meta if meta is not None else {}
+
+    def save(self) -> None:
+        if self.path is not None:
+            self.path.write_text(json.dumps({**self.meta, "partial": True, "cases": self.cases}, indent=1))
 
     def add(self, group: str, impl: str, n: int, m: int, fn=None, skipped: str | None = None, bytes_per_pair=None,
             **extra) -> dict | None:
@@ -219,6 +232,7 @@ class Bench:
                   f"{case['Mpairs_per_s']:9.1f} M/s  (IQR {case['q25_s'] * 1e6:.1f}-{case['q75_s'] * 1e6:.1f} us,"
                   f" {case['repeat']} runs)", flush=True)
         self.cases.append(case)
+        self.save()
         return case
 
 
@@ -238,9 +252,9 @@ def torch_peer():
 
 
 def run_cpu(args) -> dict:
-    b = Bench("cpu", args.budget)
     res = {"device": "cpu", "cores": os.cpu_count(), "processor": platform.processor() or platform.machine(),
-           "python": platform.python_version(), "numpy": np.__version__}
+           "python": platform.python_version(), "numpy": np.__version__, "date": time.strftime("%Y-%m-%d")}
+    b = Bench("cpu", args.budget, path=args.partial_path, meta=res)
     import warp as wp
 
     res["warp"] = wp.__version__
@@ -304,7 +318,7 @@ def run_cpu(args) -> dict:
         # OpenCV (projection only, float64)
         if cv2 is None:
             b.add(g, "OpenCV projectPoints", n, m, skipped=cv_skip)
-        elif m == 1 and n <= 10_000_000:
+        elif m == 1 and n <= 1_000_000:
             rvec = cv2.Rodrigues(cams[0].R)[0]
             X64 = X.astype(np.float64)
             b.add(g, "OpenCV projectPoints", n, m,
@@ -369,9 +383,9 @@ def run_cuda(args) -> dict:
     wp.init()
     dev = "cuda:0"
     sync = torch.cuda.synchronize
-    b = Bench("cuda", args.budget, sync)
     res = {"device": torch.cuda.get_device_name(0), "torch": torch.__version__, "warp": wp.__version__,
-           "numpy": np.__version__, "python": platform.python_version()}
+           "numpy": np.__version__, "python": platform.python_version(), "date": time.strftime("%Y-%m-%d")}
+    b = Bench("cuda", args.budget, sync, path=args.partial_path, meta=res)
     from warpcam.engine import kernels
     from warpcam.engine.cameras import camera_data, camera_rows, camera_specs, camera_struct
     from warpcam.engine.launch import GPU_BLOCK, GPU_CAMERA_BLOCK
@@ -541,7 +555,7 @@ def main() -> int:
     ap.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     ap.add_argument("--sizes", default=None, help="comma-separated N (default 1e3..1e8 on CPU, 1e3..1e9 on CUDA)")
     ap.add_argument("--max-n-many", type=float, default=None, help="largest N with 64 cameras")
-    ap.add_argument("--max-numpy", type=float, default=2e8, help="largest N × M for NumPy and PyTorch on the CPU")
+    ap.add_argument("--max-numpy", type=float, default=1e7, help="largest N × M for NumPy and PyTorch on the CPU")
     ap.add_argument("--budget", type=float, default=0.3, help="seconds of timed repeats per case")
     ap.add_argument("--quick", action="store_true", help="sizes 1e3..1e6, 0.1 s per case (a smoke run)")
     ap.add_argument("--out", type=Path, default=None)
@@ -553,8 +567,10 @@ def main() -> int:
     if args.max_n_many is None:
         args.max_n_many = 10**6 if args.device == "cpu" else 10**7
     t0 = time.time()
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+    args.partial_path = None if args.out is None else args.out / f"bench_{args.device}.json"
     res = run_cpu(args) if args.device == "cpu" else run_cuda(args)
-    res["date"] = time.strftime("%Y-%m-%d")
     res["seconds"] = round(time.time() - t0, 1)
     res["command"] = " ".join(["python", "benchmarks/run.py", *sys.argv[1:]])
     name = f"cpu-{os.cpu_count() or 1}core" if args.device == "cpu" else res["device"].replace(" ", "_")

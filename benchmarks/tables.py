@@ -44,7 +44,10 @@ def fmt_time(t: float | None) -> str:
 
 
 def fmt_rate(n: int, m: int, t: float | None) -> str:
-    return "–" if t is None else f"{n * m / t / 1e6:,.0f}"
+    if t is None:
+        return "–"
+    r = n * m / t / 1e6
+    return f"{r:,.0f}" if r >= 10 else f"{r:.2g}"
 
 
 def exp(n: int) -> str:
@@ -69,7 +72,7 @@ def cpu_tables(name: str, r: dict) -> dict[str, str]:
     ix = index(r["cases"])
     sizes = sorted({c["n"] for c in r["cases"] if c["group"] == "project" and c["m"] == 1})
     head = (f"Measured {r['date']} on `{name}` ({r['cores']} cores, {r['processor']}, NumPy {r['numpy']}, Warp "
-            f"{r['warp']}{', PyTorch ' + r['torch'] if 'torch' in r else ''}; `{r['command']}`, "
+            f"{r['warp']}{', PyTorch ' + r['torch'] if 'torch' in r else ''}; `{r.get('command', 'a partial run')}`, "
             f"`benchmarks/results/{name}/bench_cpu.json`). Copy bandwidth in the same process: "
             f"{r['copy_bandwidth_GBps_start']:.1f} GB/s before, {r['copy_bandwidth_GBps_end']:.1f} GB/s after. "
             "Medians after warm-up; the machine is shared and noisy, so compare within a column.")
@@ -157,8 +160,9 @@ def cpu_summary(name: str, r: dict, ix: dict, sizes: list[int]) -> str:
 
 def gpu_tables(name: str, r: dict) -> dict[str, str]:
     ix = index(r["cases"])
+    cmd = r.get("command", "a partial run")
     head = (f"Measured {r['date']} on the lent **{r['device']}** (Warp {r['warp']}, PyTorch {r['torch']}, NumPy "
-            f"{r['numpy']}; `{r['command']}`, `benchmarks/results/{name}/bench_cuda.json`), device-to-device copy "
+            f"{r['numpy']}; `{cmd}`, `benchmarks/results/{name}/bench_cuda.json`), device-to-device copy "
             f"of 1 GiB at {r['copy_bandwidth_GBps']:,.0f} GB/s in the same run, float32 points already on the GPU. "
             "Kernel and 'events' rows: median over repeats of 10 back-to-back calls between CUDA events; the others "
             "wall-clock per call with the device synchronised.")
