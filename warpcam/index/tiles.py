@@ -95,12 +95,17 @@ class PointTiles:
         # buffers), 10⁸ points in ~1 s instead of ~15 s
         tile = np.empty(n, np.uint16 if n_tiles < np.iinfo(np.uint16).max else np.int32)
         scale = np.array(shape) / np.maximum(hi - lo, 1e-300)
+        # exact bounds of each tile's points, gathered in the same pass (slot n_tiles: the rows in no tile)
+        t_lo, t_hi = np.full((3, n_tiles + 1), np.inf), np.full((3, n_tiles + 1), -np.inf)
         for s in range(0, n, _BUILD_CHUNK):
             x = _positions(p[s:s + _BUILD_CHUNK])
             ok = np.isfinite(x).all(axis=1)
             ijk = np.clip(((np.where(ok[:, None], x, lo) - lo) * scale).astype(np.int64), 0, np.array(shape) - 1)
-            t = (ijk[:, 0] * shape[1] + ijk[:, 1]) * shape[2] + ijk[:, 2]
-            tile[s:s + len(x)] = np.where(ok, t, n_tiles)  # past the last tile: in none
+            t = np.where(ok, (ijk[:, 0] * shape[1] + ijk[:, 1]) * shape[2] + ijk[:, 2], n_tiles)
+            tile[s:s + len(x)] = t  # past the last tile: in none
+            for axis in range(3):
+                np.minimum.at(t_lo[axis], t, x[:, axis])
+                np.maximum.at(t_hi[axis], t, x[:, axis])
         self.order = np.argsort(tile, kind="stable")  # within a tile: ascending point index
         self.starts = np.zeros(n_tiles + 2, np.int64)
         np.cumsum(np.bincount(tile, minlength=n_tiles + 1), out=self.starts[1:])
@@ -109,20 +114,8 @@ class PointTiles:
         counts = np.diff(self.starts)
         nonempty = np.flatnonzero(counts)
         self.tiles = nonempty  # tile ids with points
-        self.lo = np.zeros((len(nonempty), 3))
-        self.hi = np.zeros((len(nonempty), 3))
-        # exact bounds of each tile's points (batches of whole tiles, ~_BUILD_CHUNK points each)
-        k = 0
-        while k < len(nonempty):
-            first = self.starts[nonempty[k]]
-            stop = int(np.searchsorted(self.starts[nonempty + 1], first + _BUILD_CHUNK, side="right"))
-            stop = max(stop, k + 1)
-            a, b = first, self.starts[nonempty[stop - 1] + 1]
-            x = _positions(p[self.order[a:b]])
-            seg = self.starts[nonempty[k:stop]] - a
-            self.lo[k:stop] = np.minimum.reduceat(x, seg, axis=0)
-            self.hi[k:stop] = np.maximum.reduceat(x, seg, axis=0)
-            k = stop
+        self.lo = np.ascontiguousarray(t_lo[:, nonempty].T)
+        self.hi = np.ascontiguousarray(t_hi[:, nonempty].T)
         # float32 rounding of x / w in the engine's float64 re-centring is exact for w = 1; pad for general w
         if p.shape[1] == 4:
             pad = 1e-7 * np.maximum(np.abs(self.lo), np.abs(self.hi))
