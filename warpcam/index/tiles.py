@@ -95,7 +95,7 @@ class PointTiles:
         # buffers), 10⁸ points in ~1 s instead of ~15 s
         tile = np.empty(n, np.uint16 if n_tiles < np.iinfo(np.uint16).max else np.int32)
         scale = np.array(shape) / np.maximum(hi - lo, 1e-300)
-        # exact bounds of each tile's points, gathered in the same pass (slot n_tiles: the rows in no tile)
+        # exact bounds of each tile's points, gathered in the same pass
         t_lo, t_hi = np.full((3, n_tiles + 1), np.inf), np.full((3, n_tiles + 1), -np.inf)
         for s in range(0, n, _BUILD_CHUNK):
             x = _positions(p[s:s + _BUILD_CHUNK])
@@ -103,9 +103,10 @@ class PointTiles:
             ijk = np.clip(((np.where(ok[:, None], x, lo) - lo) * scale).astype(np.int64), 0, np.array(shape) - 1)
             t = np.where(ok, (ijk[:, 0] * shape[1] + ijk[:, 1]) * shape[2] + ijk[:, 2], n_tiles)
             tile[s:s + len(x)] = t  # past the last tile: in none
+            t_ok, x_ok = (t, x) if ok.all() else (t[ok], x[ok])
             for axis in range(3):
-                np.minimum.at(t_lo[axis], t, x[:, axis])
-                np.maximum.at(t_hi[axis], t, x[:, axis])
+                np.minimum.at(t_lo[axis], t_ok, x_ok[:, axis])
+                np.maximum.at(t_hi[axis], t_ok, x_ok[:, axis])
         self.order = np.argsort(tile, kind="stable")  # within a tile: ascending point index
         self.starts = np.zeros(n_tiles + 2, np.int64)
         np.cumsum(np.bincount(tile, minlength=n_tiles + 1), out=self.starts[1:])
