@@ -52,7 +52,7 @@ class PointTiles:
         The array :func:`warpcam.project` would get. Rows with NaN/inf are left out of every tile (the engine
         never shows them).
     points_per_tile : int
-        Tile count ≈ N / points_per_tile (default 16384).
+        Tile count ≈ N / points_per_tile (default 4096).
 
     Examples
     --------
@@ -66,7 +66,7 @@ class PointTiles:
     True
     """
 
-    def __init__(self, points, *, points_per_tile: int = 16384):
+    def __init__(self, points, *, points_per_tile: int = 4096):
         p = points
         if not isinstance(p, np.ndarray) or p.ndim != 2 or p.shape[1] not in (3, 4) or p.dtype not in (
                 np.float32, np.float64):
