@@ -428,7 +428,7 @@ def dask_case(args) -> None:
     n_chunks = -(-n // rows)
     n = n_chunks * rows
     store = Path(args.workdir) / "stars.zarr"
-    cams = dask_cameras()
+    cams = dask_cameras() if args.device == "cpu" else dask_cameras()[:1]  # GPU: 1e9 stars through one camera
     result = {"case": f"{n:.3g} synthetic stars (zarr, float32 (N, 3), w = 0 implicit, {rows} rows a chunk), "
               f"{len(cams)} cameras 8 deg 1024^2", "device": args.device, "cores": os.cpu_count(),
               "load_avg_at_start": os.getloadavg(), "disk_free_gb_before": shutil.disk_usage(args.workdir).free / 1e9}
@@ -535,9 +535,9 @@ def plot(_args) -> None:
         r = json.loads(ter.read_text())
         vals = [r["tiles_s_per_camera"], r["brute_s_per_camera"]]
         axes[1].bar(["tiles", "no tiles"], vals, color=["#3b7dd8", "#999999"])
-        axes[1].set_yscale("log")
         axes[1].set_ylabel("seconds per camera")
-        axes[1].set_title(f"terrain {r['tiles']['n_points']:.2g} points", fontsize=9)
+        axes[1].set_title(f"terrain {r['tiles']['n_points']:.2g} points, {r['tiles']['n_cameras']} cameras "
+                          f"(tile build {r['tiles']['build_s']:.0f} s)", fontsize=9)
         for i, v in enumerate(vals):
             axes[1].text(i, v, f"{v:.3g}", ha="center", va="bottom", fontsize=8)
     dk = sorted(out.glob("scale_dask_*.json"))

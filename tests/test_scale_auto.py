@@ -39,7 +39,7 @@ def test_auto_project_takes_the_sky_index_when_it_pays():
 
 def test_auto_project_leaves_small_point_clouds_alone():
     pts = np.random.default_rng(0).uniform(-1, 1, (50000, 3))
-    cams = [wc.Camera.look_at([0, -5, 0], [0, 0, 0], [0, 0, 1], wc.K_from_fov(30, 64, 64), 64, 64)] * 130
+    cams = [wc.Camera.look_at([0, -5, 0], [0, 0, 0], [0, 0, 1], wc.K_from_fov(30, 64, 64), 64, 64)] * 260
     with mock.patch.object(PointTiles, "project", autospec=True, side_effect=PointTiles.project) as used:
-        assert auto_project(pts, cams) is None  # N · M = 6.5e6 < 2e8
+        assert auto_project(pts, cams) is None  # N · M = 1.3e7 < 2e8
     assert used.call_count == 0

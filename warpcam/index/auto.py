@@ -8,9 +8,9 @@ The rule (pure; docs/scale.md):
   M ≥ :data:`SKY_MIN_CAMERAS` and the estimated visible fraction — the mean over the cameras of the solid
   angle of their field cone over 4π — is at most :data:`SKY_MAX_FRACTION`;
 - **points** (no w = 0): :class:`~warpcam.index.tiles.PointTiles` when M ≥ :data:`TILES_MIN_CAMERAS` and
-  N · M ≥ :data:`TILES_MIN_PAIRS`: building tiles costs about as much as 40 to 80 brute-force passes of one
-  camera over the points (measured: 10⁸ points, ``benchmarks/scale.py terrain``), so it pays only for many
-  cameras;
+  N · M ≥ :data:`TILES_MIN_PAIRS`: building tiles costs about as much as 100 brute-force passes of one camera
+  over the points, and saves about half of each pass (measured: 10⁸ terrain points seen from a low orbit,
+  ``benchmarks/scale.py terrain``), so it pays from about 200 cameras;
 - anything else (mixed w, few cameras, small catalogs, wide fields): the plain engine.
 
 An index built here serves one call; callers that project the same catalog again should keep their own
@@ -26,7 +26,7 @@ from .batch import is_plain_engine
 SKY_MIN_POINTS = 20_000
 SKY_MIN_CAMERAS = 8
 SKY_MAX_FRACTION = 0.05
-TILES_MIN_CAMERAS = 128
+TILES_MIN_CAMERAS = 256
 TILES_MIN_PAIRS = 2e8
 
 
