@@ -550,6 +550,75 @@ def numpy_like_cupy(cupy, X, P):
     return uv, z, (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
 
 
+def run_ratios(args) -> dict:
+    """Ratios that survive a noisy machine: in each of ``--rounds`` rounds every implementation is timed once
+    (the median of a few calls) back to back, so a load spike hits all of them alike; the ratio of each round is
+    kept and the median and range over the rounds reported (CPU)."""
+    res = {"device": "cpu", "cores": os.cpu_count(), "processor": platform.processor() or platform.machine(),
+           "numpy": np.__version__, "date": time.strftime("%Y-%m-%d"), "rounds": args.rounds}
+    nb_project, nb_skip = make_numba()
+    torch, torch_skip = torch_peer()
+    res["skipped"] = {k: v for k, v in (("numba", nb_skip), ("PyTorch", torch_skip)) if v}
+    project = wc.project
+
+    def once(fn, budget=0.05, lo=3, hi=400):
+        fn()
+        t = time.perf_counter()
+        fn()
+        first = time.perf_counter() - t
+        k = int(min(hi, max(lo, budget / max(first, 1e-7))))
+        ts = []
+        for _ in range(k):
+            t = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t)
+        return statistics.median(ts)
+
+    def size_row(n: int) -> dict:
+        X, cams = scene(n, 1)
+        cam = cams[0]
+        proj = wc.Projector(cam, device="cpu", reuse_outputs=True)
+        proj1 = wc.Projector(cam, device="cpu", threads=1, reuse_outputs=True)
+        impls = {"warpcam Projector": lambda: proj(X), "warpcam Projector 1 thread": lambda: proj1(X),
+                 "warpcam plain": lambda: project(X, cam, device="cpu"),
+                 "NumPy": lambda: numpy_project(X, cam.P, W, H)}
+        if nb_project is not None:
+            R, C, intr = numba_args(cams)
+            outs = (np.empty((1, n, 2), np.float32), np.empty((1, n), np.float32), np.empty((1, n), np.uint8))
+            impls["numba float32"] = lambda: nb_project(X, R, C, intr, *outs)
+        if torch is not None:
+            Xt, Pt = torch.from_numpy(X), [torch.as_tensor(np.array(cam.P), dtype=torch.float32)]
+            impls["PyTorch"] = lambda: torch_project(torch, Xt, Pt, [W], [H])
+        if n >= 10**6:
+            c = project(X, cam, device="cpu", compact=True)
+            d = project(X, cam, device="cpu")
+            impls["compact"] = lambda: project(X, cam, device="cpu", compact=True)
+            impls["compact out="] = lambda: project(X, cam, device="cpu", compact=True, out=c)
+            impls["zbuffer out="] = lambda: project(X, cam, device="cpu", zbuffer=True, out=d)
+        if n == 10**7:
+            a = np.ones(64_000_000, np.float32)
+            bb = np.empty_like(a)
+            impls["copy 512 MB"] = lambda: np.copyto(bb, a)
+        times = {k: [] for k in impls}
+        names = list(impls)
+        for r in range(args.rounds):  # each round starts one implementation later (no fixed first place)
+            for k in names[r % len(names):] + names[:r % len(names)]:
+                times[k].append(once(impls[k]))
+        row = {"n": n, "times_s": times}
+        base = times["warpcam Projector"]
+        row["ratios"] = {k: [t / b for t, b in zip(v, base, strict=True)] for k, v in times.items()}
+        if "copy 512 MB" in times:
+            row["fraction_of_copy"] = [25 * n / tb / (2 * a.nbytes / tc)
+                                       for tb, tc in zip(base, times["copy 512 MB"], strict=True)]
+        for k, v in row["ratios"].items():
+            print(f"ratios n={n:>10,d} {k:28s} t/t_Projector median {statistics.median(v):7.2f} "
+                  f"range {min(v):.2f}-{max(v):.2f}", flush=True)
+        return row
+
+    res["rows"] = [size_row(n) for n in args.sizes if n <= 10**7]
+    return res
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
@@ -559,6 +628,8 @@ def main() -> int:
     ap.add_argument("--budget", type=float, default=0.3, help="seconds of timed repeats per case")
     ap.add_argument("--quick", action="store_true", help="sizes 1e3..1e6, 0.1 s per case (a smoke run)")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--ratios", action="store_true", help="CPU: interleaved rounds, ratios to the Projector")
+    ap.add_argument("--rounds", type=int, default=7)
     args = ap.parse_args()
     top = 8 if args.device == "cpu" else 9
     args.sizes = [int(float(s)) for s in args.sizes.split(",")] if args.sizes else [10**k for k in range(3, top + 1)]
@@ -570,6 +641,14 @@ def main() -> int:
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
     args.partial_path = None if args.out is None else args.out / f"bench_{args.device}.json"
+    if args.ratios:
+        res = run_ratios(args)
+        res["command"] = " ".join(["python", "benchmarks/run.py", *sys.argv[1:]])
+        out = args.out or Path(__file__).parent / "results" / f"cpu-{os.cpu_count() or 1}core"
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "ratios_cpu.json").write_text(json.dumps(res, indent=1))
+        print(f"wrote {out / 'ratios_cpu.json'}")
+        return 0
     res = run_cpu(args) if args.device == "cpu" else run_cuda(args)
     res["seconds"] = round(time.time() - t0, 1)
     res["command"] = " ".join(["python", "benchmarks/run.py", *sys.argv[1:]])

@@ -213,8 +213,46 @@ def gpu_tables(name: str, r: dict) -> dict[str, str]:
     return {"gpu": "\n".join(out).strip() + "\n"}
 
 
+def ratio_table(name: str, r: dict) -> str:
+    """The interleaved-rounds ratios (benchmarks/run.py --ratios): median and range over the rounds."""
+    import statistics
+
+    def cell(v):
+        return f"{statistics.median(v):.2f} ({min(v):.2f}–{max(v):.2f})"
+
+    rows = r["rows"]
+    impls = [k for k in rows[0]["ratios"] if k != "warpcam Projector"]
+    for row in rows[1:]:
+        impls += [k for k in row["ratios"] if k not in impls and k != "warpcam Projector"]
+    out = [f"Interleaved rounds ({r['date']}, `{name}`, {r['rounds']} rounds, `{r.get('command', '')}`, "
+           f"`benchmarks/results/{name}/ratios_cpu.json`): in each round every implementation is timed back to "
+           "back, so a load spike from other jobs hits them alike. Each cell: the time of the implementation over "
+           "the time of `wc.Projector` (default threads, reused outputs) in the same round — median (range) over "
+           "the rounds; above 1 means warpcam is faster.", "",
+           "| time / time of warpcam Projector | " + " | ".join(exp(row["n"]) for row in rows) + " |",
+           "| --- |" + " --- |" * len(rows)]
+    for k in impls:
+        out.append(f"| {k} | " + " | ".join(cell(row["ratios"][k]) if k in row["ratios"] else "–" for row in rows)
+                   + " |")
+    out.append("| warpcam Projector, median time | " + " | ".join(
+        fmt_time(statistics.median(row["times_s"]["warpcam Projector"])) for row in rows) + " |")
+    for row in rows:
+        if "fraction_of_copy" in row:
+            f = row["fraction_of_copy"]
+            out.append("")
+            out.append(f"At {exp(row['n'])} points the Projector moves {statistics.median(f):.0%} "
+                       f"({min(f):.0%}–{max(f):.0%}) of the copy bandwidth measured in the same rounds (25 bytes a "
+                       "point; the row 'copy 512 MB': a NumPy copy of 256 MB, 512 MB read and written).")
+    if r.get("skipped"):
+        out.append("Skipped: " + "; ".join(f"{k}: {v}" for k, v in r["skipped"].items()) + ".")
+    return "\n".join(out) + "\n"
+
+
 def blocks() -> dict[str, str]:
     out = {}
+    ratios = load("cpu-*/ratios_cpu.json")
+    if ratios:
+        out["ratios"] = ratio_table(*ratios)
     cpu = load("cpu-*/bench_cpu.json")
     if cpu:
         out.update(cpu_tables(*cpu))
