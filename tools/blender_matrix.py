@@ -27,7 +27,8 @@ REPO = Path(__file__).resolve().parents[1]
 CACHE = REPO / ".blender-matrix"
 VERSIONS = ("4.2.23", "4.5.17", "5.0.1", "5.2.4", "5.3.1")
 TEST_FILES = ("tests/test_blender_bpy.py", "tests/test_render_check.py", "tests/test_scenes.py",
-              "tests/test_blender_conversion.py", "tests/test_stock_blender.py")
+              "tests/test_blender_conversion.py", "tests/test_stock_blender.py", "tests/test_blender_camera_formats.py",
+              "tests/test_wheel.py")
 
 
 def python_for(version: str) -> str:
