@@ -12,13 +12,13 @@ export PYTHONPATH="$PWD:/tmp/site:${PYTHONPATH:-}" PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee "$OUT/device.txt"
 what=${1:-all}
 t_tests=420; t_bench=480
-[ "$what" = all ] && t_tests=200 && t_bench=330  # both within one 10-minute call
+[ "$what" = all ] && t_tests=170 && t_bench=300  # both within one 10-minute call
 if [ "$what" = tests ] || [ "$what" = all ]; then
   timeout $t_tests python3 -m pytest -q -m gpu -p no:cacheprovider --continue-on-collection-errors tests/ 2>&1 \
     | tee "$OUT/gpu_tests.log" | grep -v "^SKIPPED\|^ERROR tests.*ModuleNotFound" | tail -40
 fi
 if [ "$what" = bench ] || [ "$what" = all ]; then
-  timeout $t_bench python3 benchmarks/run.py --device cuda --budget 0.1 --out "$OUT" 2>&1 | tee "$OUT/bench.log" \
+  timeout $t_bench python3 benchmarks/run.py --device cuda --budget 0.05 --out "$OUT" 2>&1 | tee "$OUT/bench.log" \
     | grep -v "^project    \(PyTorch\|CuPy\)" | tail -45
   if [ -f benchmarks/scale.py ]; then
     timeout 40 python3 benchmarks/scale.py hipparcos --device cuda 2>&1 | tee "$OUT/scale.log" | tail -5

@@ -33,13 +33,16 @@ def main() -> int:
         print("no results under", HERE)
         return 1
     fig, axes = plt.subplots(len(runs), 2, figsize=(13, 4.8 * len(runs)), squeeze=False)
+    colors = plt.get_cmap("tab20").colors
     for (name, r), (ax_t, ax_l) in zip(runs, axes, strict=True):
-        for impl, pts in series(r["cases"]).items():
+        for k, (impl, pts) in enumerate(series(r["cases"]).items()):
             n = [p[0] for p in pts]
             t = [p[1] for p in pts]
             style = "-" if impl.startswith("warpcam") else "--"
-            ax_t.plot(n, [a / b / 1e6 for a, b in zip(n, t, strict=True)], style, marker="o", ms=3, label=impl)
-            ax_l.plot(n, [b * 1e6 for b in t], style, marker="o", ms=3, label=impl)
+            color = colors[k % len(colors)]
+            ax_t.plot(n, [a / b / 1e6 for a, b in zip(n, t, strict=True)], style, marker="o", ms=3, label=impl,
+                      color=color)
+            ax_l.plot(n, [b * 1e6 for b in t], style, marker="o", ms=3, label=impl, color=color)
         for ax, ylabel in ((ax_t, "points per second (millions)"), (ax_l, "time per call (µs)")):
             ax.set_xscale("log")
             ax.set_yscale("log")
