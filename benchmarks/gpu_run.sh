@@ -12,7 +12,7 @@ export PYTHONPATH="$PWD:/tmp/site:${PYTHONPATH:-}" PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee "$OUT/device.txt"
 what=${1:-all}
 t_tests=420; t_bench=480
-[ "$what" = all ] && t_tests=170 && t_bench=300  # both within one 10-minute call
+[ "$what" = all ] && t_tests=200 && t_bench=300  # both within one 10-minute call
 if [ "$what" = tests ] || [ "$what" = all ]; then
   timeout $t_tests python3 -m pytest -q -m gpu -p no:cacheprovider --continue-on-collection-errors tests/ 2>&1 \
     | tee "$OUT/gpu_tests.log" | grep -v "^SKIPPED\|^ERROR tests.*ModuleNotFound" | tail -40
