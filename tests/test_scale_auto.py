@@ -43,3 +43,16 @@ def test_auto_project_leaves_small_point_clouds_alone():
     with mock.patch.object(PointTiles, "project", autospec=True, side_effect=PointTiles.project) as used:
         assert auto_project(pts, cams) is None  # N · M = 1.3e7 < 2e8
     assert used.call_count == 0
+
+
+def test_wc_project_indexes_on_its_own():
+    """wc.project(..., compact=True) takes the sky index for many narrow cameras, with brute force's result."""
+    d = wc.synthetic_catalog(40000, seed=9).directions()
+    cams = narrow_cameras(10)
+    ref, _ = brute_force(d, cams)
+    with mock.patch.object(SkyIndex, "project", autospec=True, side_effect=SkyIndex.project) as used:
+        out = wc.project(d, cams, compact=True)
+        dense = wc.project(d, cams)  # dense results never go through an index
+    assert used.call_count == 1
+    assert_same(out, ref)
+    np.testing.assert_array_equal((np.asarray(dense.culled) == 0).sum(axis=1), ref["counts"])

@@ -136,6 +136,14 @@ def project(
     dev = resolve_device(device, pts.device)
     check_flags(zbuffer, return_depth_image, compact, out)
     table = camera_data(specs, near, far, margin_px, body, body_tol)
+    if compact and out is None and pts.kind == "numpy":  # spatial culling where it pays: warpcam.index.auto
+        from ..index.auto import auto_project
+
+        indexed = auto_project(pts.host, cameras, image_size=image_size, near=near, far=far, margin_px=margin_px,
+                               body=body, body_tol=body_tol, zbuffer=zbuffer, return_depth_image=return_depth_image,
+                               device=dev, threads=threads)
+        if indexed is not None:
+            return indexed
     request = ProjectRequest(
         points=pts, cameras=specs, table=table, device=dev, zbuffer=zbuffer,
         return_depth_image=bool(return_depth_image), compact=compact,
