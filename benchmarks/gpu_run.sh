@@ -19,7 +19,7 @@ if [ "$what" = tests ] || [ "$what" = all ]; then
     | tee "$OUT/gpu_tests.log" | grep -v "^SKIPPED\|^ERROR tests.*ModuleNotFound" | tail -40
 fi
 if [ "$what" = bench ] || [ "$what" = all ]; then
-  timeout $t_bench python3 benchmarks/run.py --device cuda --budget 0.05 --out "$OUT" 2>&1 | tee "$OUT/bench.log" \
+  timeout $t_bench python3 benchmarks/run.py --device cuda --budget 0.05 ${BENCH_ARGS:-} --out "$OUT" 2>&1 | tee "$OUT/bench.log" \
     | grep -v "^project    \(PyTorch\|CuPy\)" | tail -45
   if [ -f benchmarks/scale.py ]; then
     timeout 40 python3 benchmarks/scale.py hipparcos --device cuda 2>&1 | tee "$OUT/scale.log" | tail -5
