@@ -89,7 +89,7 @@ def test_heightmap_errors(tmp_path):
     bad.write_bytes(b"not a png")
     with pytest.raises(ValueError, match="cannot read height map"):
         heightmap_from_image(bad)
-    with pytest.raises(FileNotFoundError, match="missing.exr does not exist"):
+    with pytest.raises(ValueError, match="cannot read height map"):
         heightmap_from_image(tmp_path / "missing.exr")
     with pytest.raises(ValueError, match="2-D grid"):
         terrain_on_plane(np.zeros(5), 1.0)
