@@ -28,7 +28,7 @@ class CameraData:
     without a body stages only the fields before them."""
 
     R: wp.mat33d  # world → camera rotation
-    C: wp.vec3d  # camera centre (perspective) or a point on the camera plane (affine)
+    C: wp.vec3d  # camera center (perspective) or a point on the camera plane (affine)
     fx: wp.float32
     fy: wp.float32
     skew: wp.float32
@@ -42,7 +42,7 @@ class CameraData:
     near: wp.float32
     far: wp.float32
     has_body: wp.int32
-    body_c: wp.vec3d  # camera centre in the body's unit-sphere frame
+    body_c: wp.vec3d  # camera center in the body's unit-sphere frame
     body_S: wp.mat33d  # world vector → body unit-sphere frame: diag(1/radii) R_body
     body_cc1: wp.float64  # |body_c|² − 1
     body_tol: wp.float64  # world units

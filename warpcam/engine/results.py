@@ -18,7 +18,7 @@ class Projection:
     Attributes
     ----------
     uv : (M, N, 2) float32
-        Pixel coordinates (top-left corner origin, centres at +0.5). Finite everywhere; 0 where the
+        Pixel coordinates (top-left corner origin, centers at +0.5). Finite everywhere; 0 where the
         image is at infinity or the input was invalid.
     depth : (M, N) float32
         Depth along the principal axis (world units); for directions (w = 0) the component of the

@@ -30,7 +30,7 @@ class FieldBounds:
     perspective : (M,) bool
         False for affine (orthographic) cameras, which see no direction.
     center : (M, 3) float64
-        Camera centres C.
+        Camera centers C.
     axis : (M, 3) float64
         Unit axis of the field cone (the normalised mean of the padded corner rays).
     radius_rad : (M,) float64
@@ -103,7 +103,7 @@ def field_bounds_from_specs(specs: list[CameraSpec], margin_px) -> FieldBounds:
         nxt = np.roll(rays, -1, axis=1)
         n = _unit(np.cross(rays, nxt))
         inner = _unit(rays.sum(axis=1))
-        n *= np.sign(np.einsum("mkj,mj->mk", n, inner))[..., None]  # inward: the field's centre ray is inside
+        n *= np.sign(np.einsum("mkj,mj->mk", n, inner))[..., None]  # inward: the field's center ray is inside
         planes[persp] = n
         axis[persp] = inner
         ang = np.arccos(np.clip(np.einsum("mkj,mj->mk", rays, inner), -1.0, 1.0)).max(axis=1)
@@ -128,7 +128,7 @@ def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def caps_meet_pyramids(cap_center: np.ndarray, cap_radius_rad: np.ndarray, planes: np.ndarray) -> np.ndarray:
     """Which sky caps may meet which direction pyramids (conservative).
 
-    A cap (unit centre c, radius ρ ≤ 90°) misses the half-space ``n · x ≥ 0`` exactly when ``n · c < −sin ρ``;
+    A cap (unit center c, radius ρ ≤ 90°) misses the half-space ``n · x ≥ 0`` exactly when ``n · c < −sin ρ``;
     a cap that meets all four half-spaces is kept.
 
     Parameters

@@ -8,7 +8,7 @@ Two cell grids share one algorithm (measured in ``benchmarks/scale.py``; see doc
 - ``"healpix"`` (``pip install warpcam[healpix]``, healpy): HEALPix NESTED pixels, whose children are
   contiguous by construction.
 
-Every cell has a bounding cap (centre, radius). A group of nearby cameras keeps the coarse cells within its
+Every cell has a bounding cap (center, radius). A group of nearby cameras keeps the coarse cells within its
 cone, their fine cells within it, and of those the cells whose cap meets at least one camera's padded field
 pyramid (:func:`~warpcam.index.cones.caps_meet_pyramids`); the engine then projects the stars of those cells
 through the group's cameras. See :mod:`warpcam.index.batch` for why the result equals brute force bit for bit.

@@ -42,7 +42,7 @@ def _scaled_lines_of_sight(K, R, body: Ellipsoid, x: np.ndarray):
 
 
 def C_from_limb(K, R, x_px, body: Ellipsoid, *, sigma_px: float | None = None) -> PositionSolution:
-    """Camera centre from N ≥ 3 limb points of an ellipsoid (Christian–Robinson; see the module docstring).
+    """Camera center from N ≥ 3 limb points of an ellipsoid (Christian–Robinson; see the module docstring).
 
     Parameters
     ----------
@@ -120,7 +120,7 @@ def limb_points_from_body(K, R, C, body: Ellipsoid, n: int, width: int, height: 
     """(M, 2) exact limb pixels of ``body`` seen from C (the tangent circle sampled at n angles; those on the
     image kept): the reference for :func:`C_from_limb` and its tests.
 
-    In the scaled frame the limb is the circle ``{X' : |X'| = 1, X'·r' = 1}``: centre ``r'/|r'|²``, radius
+    In the scaled frame the limb is the circle ``{X' : |X'| = 1, X'·r' = 1}``: center ``r'/|r'|²``, radius
     ``√(1 − 1/|r'|²)``.
     """
     K = as_K(K)
@@ -145,7 +145,7 @@ def limb_points_from_body(K, R, C, body: Ellipsoid, n: int, width: int, height: 
 
 
 def _bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Bilinear samples at continuous pixel coordinates (centres at +0.5), clamped at the border."""
+    """Bilinear samples at continuous pixel coordinates (centers at +0.5), clamped at the border."""
     H, W = img.shape
     fx = np.clip(x - 0.5, 0, W - 1.000001)
     fy = np.clip(y - 0.5, 0, H - 1.000001)
