@@ -1,4 +1,4 @@
-"""Write images through OpenImageIO (``warpcam[io]``): PNG, TIFF and OpenEXR, atomically.
+"""Images through OpenImageIO (``warpcam[io]``): PNG, TIFF and OpenEXR written atomically; one channel read.
 
 The pixel values are written as they are, in the array's own type: no scaling, no gamma, no silent
 conversion. Which types each format takes:
