@@ -34,9 +34,8 @@ import sys
 import time
 from pathlib import Path
 
-# peers' thread pools sleep when idle instead of spinning (a spinning pool steals the cores from the next case)
+# OpenMP pools (PyTorch, numba) sleep when idle instead of spinning (that steals the cores from the next case)
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 
 import numpy as np
 
