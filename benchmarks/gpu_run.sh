@@ -15,7 +15,7 @@ t_tests=420; t_bench=480
 [ "$what" = all ] && t_tests=200 && t_bench=300  # both within one 10-minute call
 t_tests=${T_TESTS:-$t_tests}; t_bench=${T_BENCH:-$t_bench}
 if [ "$what" = tests ] || [ "$what" = all ]; then
-  timeout $t_tests python3 -m pytest -q -m gpu -p no:cacheprovider --continue-on-collection-errors tests/ 2>&1 \
+  timeout $t_tests python3 -m pytest -q -m gpu -p no:cacheprovider --continue-on-collection-errors ${TESTS:-tests/} 2>&1 \
     | tee "$OUT/gpu_tests.log" | grep -v "^SKIPPED\|^ERROR tests.*ModuleNotFound" | tail -40
 fi
 if [ "$what" = bench ] || [ "$what" = all ]; then
