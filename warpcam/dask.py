@@ -27,6 +27,7 @@ import numpy as np
 
 from .engine.cameras import camera_specs
 from .engine.results import CompactProjection
+from .io.points import memmap_npy
 
 
 @dataclass
@@ -239,9 +240,7 @@ def points_from_npy(path, chunk_rows: int = 1 << 22):
     import dask.array as da
 
     path = os.fspath(path)
-    head = np.load(path, mmap_mode="r")
-    if head.ndim != 2 or head.shape[1] not in (3, 4):
-        raise ValueError(f"{path}: points must have shape (N, 3) or (N, 4), got {head.shape}")
+    head = memmap_npy(path)
     n, width, dtype = head.shape[0], head.shape[1], head.dtype
     del head
     if int(chunk_rows) < 1:
@@ -253,4 +252,4 @@ def points_from_npy(path, chunk_rows: int = 1 << 22):
 
 
 def _read_rows(path: str, start: int, stop: int) -> np.ndarray:
-    return np.array(np.load(path, mmap_mode="r")[start:stop])
+    return np.array(memmap_npy(path)[start:stop])

@@ -146,6 +146,23 @@ def load_npy(path, what: str, ncols: tuple[int, ...]) -> np.ndarray:
     return a.astype(a.dtype.newbyteorder("="), copy=False)
 
 
+def memmap_npy(path, what: str = "points", ncols: tuple[int, ...] = (3, 4)) -> np.ndarray:
+    """Read-only memory map of an (N, k) ``.npy`` of real numbers, k in ``ncols``, after :func:`npy_header`.
+
+    Nothing is read but the header: for files larger than memory (chunked projection, ``warpcam.dask``).
+    """
+    path = Path(path)
+    shape, dtype, _, _ = npy_header(path)
+    if dtype.names is not None or dtype.subdtype is not None or dtype.kind not in "fiu":
+        raise ValueError(f"{path}: {what} must be real numbers, got dtype {dtype}")
+    if len(shape) != 2 or shape[1] not in ncols:
+        raise ValueError(f"{path}: {what} must have shape {' or '.join(f'(N, {k})' for k in ncols)}, got {shape}")
+    try:
+        return np.load(path, mmap_mode="r", allow_pickle=False)
+    except (ValueError, OSError, EOFError) as exc:
+        raise ValueError(f"{path}: cannot read: {exc}") from None
+
+
 # ---------------------------------------------------------------------------------------------------
 # .csv
 

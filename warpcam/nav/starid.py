@@ -38,6 +38,7 @@ import numpy as np
 from ..data.catalogs import StarCatalog
 from ..geometry.camera import Camera, as_K
 from ..geometry.checks import as_float_array, as_rotation, as_size
+from ..io.archives import read_archive, write_archive
 from .rays import bearings_from_pixels
 from .wahba import AttitudeSolution, R_from_directions, _R_svd
 
@@ -92,36 +93,17 @@ class PatternDatabase:
                 "pattern_size_deg", "bins")
 
     def save(self, path) -> Path:
-        """Write the database to a ``.npz`` (atomically)."""
-        from ..io.atomic import atomic_path
-
-        path = Path(path)
-        with atomic_path(path, suffix=".npz") as tmp:
-            np.savez_compressed(tmp, format=np.array(DB_FORMAT), **{k: getattr(self, k) for k in self._ARRAYS},
-                                **{k: np.array(getattr(self, k)) for k in self._SCALARS})
-        return path
+        """Write the database to a ``.npz`` (atomically; :func:`warpcam.io.archives.write_archive`)."""
+        return write_archive(path, DB_FORMAT, {**{k: getattr(self, k) for k in self._ARRAYS},
+                                               **{k: getattr(self, k) for k in self._SCALARS}})
 
     @classmethod
     def load(cls, path) -> PatternDatabase:
         """Read a database written by :meth:`save`; ValueError naming the file and what is wrong."""
-        path = Path(path)
-        try:
-            z = np.load(path, allow_pickle=False)
-        except (OSError, EOFError, ValueError) as exc:
-            raise ValueError(f"{path}: cannot read a pattern database: {exc}") from exc
-        with z:
-            if not hasattr(z, "files"):
-                raise ValueError(f"{path}: cannot read a pattern database: a single array, not an .npz archive")
-            fmt = str(z["format"]) if "format" in z.files else None
-            if fmt != DB_FORMAT:
-                raise ValueError(f"{path}: not a warpcam pattern database (format {fmt!r}, expected {DB_FORMAT!r})")
-            missing = [k for k in cls._ARRAYS + cls._SCALARS if k not in z.files]
-            if missing:
-                raise ValueError(f"{path}: pattern database lacks {missing}")
-            arrays = {k: z[k] for k in cls._ARRAYS}
-            scalars = {k: z[k].item() for k in cls._SCALARS}
+        z = read_archive(path, DB_FORMAT, cls._ARRAYS + cls._SCALARS, what="warpcam pattern database")
+        scalars = {k: z[k].item() for k in cls._SCALARS}
         scalars["bins"] = int(scalars["bins"])
-        return cls(**scalars, **arrays)
+        return cls(**scalars, **{k: z[k] for k in cls._ARRAYS})
 
     def __len__(self) -> int:
         return len(self.keys)

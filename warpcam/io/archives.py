@@ -1,0 +1,54 @@
+"""``.npz`` archives of named arrays with a format tag (e.g. the star-identification pattern database).
+
+:func:`write_archive` writes atomically (compressed); :func:`read_archive` checks the file, the tag and the
+keys before handing the arrays back, and names the file and what is wrong. No pickles either way.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_path
+
+
+def write_archive(path, fmt: str, arrays: dict) -> Path:
+    """Write ``arrays`` (name → array_like) and the tag ``format = fmt`` to a compressed ``.npz``, atomically."""
+    path = Path(path)
+    if "format" in arrays:
+        raise ValueError("'format' is the archive's tag, not an array name")
+    with atomic_path(path, suffix=".npz") as tmp:
+        np.savez_compressed(tmp, format=np.array(fmt), **{k: np.asarray(v) for k, v in arrays.items()})
+    return path
+
+
+def read_archive(path, fmt: str, keys, *, what: str = "archive") -> dict[str, np.ndarray]:
+    """The arrays ``keys`` of an ``.npz`` written by :func:`write_archive` with tag ``fmt``.
+
+    Raises
+    ------
+    ValueError
+        Not an ``.npz`` archive (or unreadable), another format tag, or keys missing; the message names
+        ``path`` and ``what``.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:       # our handle: closed even when NumPy's zip reader fails half-way
+            z = np.load(f, allow_pickle=False)
+            if not hasattr(z, "files"):
+                raise ValueError(f"{path}: cannot read a {what}: a single array, not an .npz archive")
+            tag = str(z["format"]) if "format" in z.files else None
+            if tag != fmt:
+                raise ValueError(f"{path}: not a {what} (format {tag!r}, expected {fmt!r})")
+            missing = [k for k in keys if k not in z.files]
+            if missing:
+                raise ValueError(f"{path}: {what} lacks {missing}")
+            return {k: z[k] for k in keys}
+    except ValueError as exc:
+        if str(exc).startswith(str(path)):
+            raise
+        raise ValueError(f"{path}: cannot read a {what}: {exc}") from exc
+    except (OSError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        raise ValueError(f"{path}: cannot read a {what}: {exc}") from exc
