@@ -168,15 +168,4 @@ def _menu_import(self, context):
 CLASSES = (WARPCAM_OT_export_camera_format, WARPCAM_OT_import_camera_format)
 
 
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-    bpy.types.TOPBAR_MT_file_export.append(_menu_export)
-    bpy.types.TOPBAR_MT_file_import.append(_menu_import)
-
-
-def unregister():
-    bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
-    bpy.types.TOPBAR_MT_file_export.remove(_menu_export)
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = operators.registration(CLASSES, _menu_export, _menu_import)

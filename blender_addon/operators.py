@@ -179,15 +179,22 @@ def _menu_import(self, context):
 CLASSES = (WARPCAM_OT_export_cameras, WARPCAM_OT_import_cameras, WARPCAM_OT_compare_render)
 
 
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-    bpy.types.TOPBAR_MT_file_export.append(_menu_export)
-    bpy.types.TOPBAR_MT_file_import.append(_menu_import)
+def registration(classes, menu_export, menu_import):
+    """``(register, unregister)`` for operator ``classes`` with entries in File › Export and File › Import."""
+
+    def register():
+        for cls in classes:
+            bpy.utils.register_class(cls)
+        bpy.types.TOPBAR_MT_file_export.append(menu_export)
+        bpy.types.TOPBAR_MT_file_import.append(menu_import)
+
+    def unregister():
+        bpy.types.TOPBAR_MT_file_import.remove(menu_import)
+        bpy.types.TOPBAR_MT_file_export.remove(menu_export)
+        for cls in reversed(classes):
+            bpy.utils.unregister_class(cls)
+
+    return register, unregister
 
 
-def unregister():
-    bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
-    bpy.types.TOPBAR_MT_file_export.remove(_menu_export)
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = registration(CLASSES, _menu_export, _menu_import)
