@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,8 +20,9 @@ def write_archive(path, fmt: str, arrays: dict) -> Path:
     path = Path(path)
     if "format" in arrays:
         raise ValueError("'format' is the archive's tag, not an array name")
+    payload: dict[str, Any] = {"format": np.array(fmt), **{k: np.asarray(v) for k, v in arrays.items()}}
     with atomic_path(path, suffix=".npz") as tmp:
-        np.savez_compressed(tmp, format=np.array(fmt), **{k: np.asarray(v) for k, v in arrays.items()})
+        np.savez_compressed(tmp, **payload)
     return path
 
 
