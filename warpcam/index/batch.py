@@ -157,6 +157,20 @@ def project_groups(points: np.ndarray, groups, call: Call) -> CompactProjection:
     return CompactProjection(camera_index, point_index, uv, depth, counts, offsets, call.specs, depth_images)
 
 
+def indices_of_runs(order: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``order[lo[0]:hi[0]]``, ``order[lo[1]:hi[1]]``, ... concatenated: the members of bucketed items.
+
+    ``order`` lists item indices bucket by bucket, ``[lo, hi)`` the runs of the buckets wanted (in that order).
+    """
+    n = hi - lo
+    total = int(n.sum())
+    if total == 0:
+        return np.zeros(0, np.int64)
+    first = np.zeros(len(n), np.int64)
+    np.cumsum(n[:-1], out=first[1:])
+    return order[np.repeat(lo - first, n) + np.arange(total)]
+
+
 def camera_order(axis: np.ndarray) -> np.ndarray:
     """(M,) an order of unit vectors (M, 3) along a space-filling path (cube face, then Morton order of a
     64 × 64 grid on it): neighbours in it point nearly the same way, so consecutive cameras share candidates."""

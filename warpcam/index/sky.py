@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from .batch import camera_groups, project_groups, validate_call
+from .batch import camera_groups, indices_of_runs, project_groups, validate_call
 from .cones import PAD_RAD, field_bounds_from_specs
 
 #: fine cells per coarse cell along each axis (cube) — 8 × 8 = 64 = 4³ HEALPix children
@@ -222,15 +222,7 @@ class SkyIndex:
 
     def candidates(self, cells: np.ndarray) -> np.ndarray:
         """(k,) int64 ascending catalog indices of the directions in ``cells``."""
-        lo, hi = self.starts[cells], self.starts[cells + 1]
-        n = hi - lo
-        total = int(n.sum())
-        if total == 0:
-            return np.zeros(0, np.int64)
-        first = np.zeros(len(n), np.int64)
-        np.cumsum(n[:-1], out=first[1:])
-        idx = np.repeat(lo - first, n) + np.arange(total)
-        return np.sort(self.order[idx])
+        return np.sort(indices_of_runs(self.order, self.starts[cells], self.starts[cells + 1]))
 
     def project(self, cameras, *, image_size=None, near=None, far=None, margin_px=0.0, body=None, body_tol=None,
                 zbuffer: bool = False, return_depth_image: bool = False, device: str | None = None,

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .batch import project_groups, validate_call
+from .batch import indices_of_runs, project_groups, validate_call
 from .cones import boxes_meet_frusta, field_bounds_from_specs
 
 _BUILD_CHUNK = 1 << 22  # points per step while building (bounded working memory)
@@ -135,14 +135,7 @@ class PointTiles:
         """(k,) int64 point indices of the tiles ``kept`` (indices into :attr:`tiles`), tile by tile (each tile
         ascending, tiles in order: not sorted overall)."""
         t = self.tiles[kept]
-        lo, hi = self.starts[t], self.starts[t + 1]
-        n = hi - lo
-        total = int(n.sum())
-        if total == 0:
-            return np.zeros(0, np.int64)
-        first = np.zeros(len(n), np.int64)
-        np.cumsum(n[:-1], out=first[1:])
-        return self.order[np.repeat(lo - first, n) + np.arange(total)]
+        return indices_of_runs(self.order, self.starts[t], self.starts[t + 1])
 
     def project(self, cameras, *, image_size=None, near=None, far=None, margin_px=0.0, body=None, body_tol=None,
                 zbuffer: bool = False, return_depth_image: bool = False, device: str | None = None,
