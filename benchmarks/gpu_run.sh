@@ -23,6 +23,8 @@ if [ "$what" = bench ] || [ "$what" = all ]; then
     | grep -v "^project    \(PyTorch\|CuPy\)" | tail -45
   if [ -f benchmarks/scale.py ]; then
     timeout 40 python3 benchmarks/scale.py hipparcos --device cuda 2>&1 | tee "$OUT/scale.log" | tail -5
-    cp benchmarks/results/*/scale_*.json "$OUT/" 2>/dev/null
+    timeout 90 python3 benchmarks/scale.py stars --stars ${STARS:-1e9} --device cuda --repeats 3 2>&1 \
+      | tee "$OUT/stars.log" | tail -3
+    for f in benchmarks/results/*/scale_*.json; do case $f in *cpu-*) ;; *) cp "$f" "$OUT/";; esac; done
   fi
 fi

@@ -3,6 +3,7 @@
     python benchmarks/scale.py hipparcos [--cameras 10000] [--device cpu|cuda]
     python benchmarks/scale.py terrain [--points 1e8] [--brute-cameras 100]
     python benchmarks/scale.py dask [--stars 1e9] [--device cpu|cuda]
+    python benchmarks/scale.py stars [--stars 1e9] --device cuda
     python benchmarks/scale.py plot
 
 Each case writes ``benchmarks/results/<device>/scale_<case>.json`` (``cpu-2core`` on this machine, the GPU's name
@@ -559,6 +560,59 @@ def plot(_args) -> None:
     print("wrote", out / "scale.png")
 
 
+# ----------------------------------------------------------------------------------------------------- stars
+def stars_case(args) -> None:
+    """10⁹ star directions (w = 0) on the GPU through one star tracker, ``compact=True``: the whole call timed with
+    the device synchronised, and its visible set checked against a float64 PyTorch reference on the same data."""
+    import torch
+
+    import warpcam as wc
+
+    n, dev = int(args.stars), args.device
+    cam = orbit_cameras(7)[3]
+    g = torch.Generator(device="cuda").manual_seed(args.seed)
+    d = torch.empty((n, 4), dtype=torch.float32, device="cuda")
+    step = 50_000_000
+    for s in range(0, n, step):  # unit vectors, uniform on the sphere, generated in slices (no float64 copy)
+        v = torch.randn((min(step, n - s), 3), generator=g, device="cuda")
+        d[s:s + len(v), :3] = v / v.norm(dim=1, keepdim=True)
+    d[:, 3] = 0.0
+
+    def call():
+        r = wc.project(d, cam, compact=True, device=dev)
+        torch.cuda.synchronize()
+        return r
+
+    med, times, r = timed(call, args.repeats)
+    idx = torch.as_tensor(r.point_index, device="cuda").long()  # the caller's kind: a torch tensor on the GPU
+    P = torch.as_tensor(cam.P[:, :3], dtype=torch.float64, device="cuda")
+    ref = []
+    for s in range(0, n, step):  # float64 reference: x = P[:, :3] d, inside the sensor, in front
+        x = d[s:s + step, :3].double() @ P.T
+        z = x[:, 2]
+        u, v = x[:, 0] / z, x[:, 1] / z
+        ok = (z > 0) & (u >= 0) & (u < cam.width) & (v >= 0) & (v < cam.height)
+        ref.append(torch.nonzero(ok).flatten() + s)
+    ref = torch.cat(ref)
+    ours = torch.unique(idx)
+    only_ours = ours[~torch.isin(ours, ref)]
+    only_ref = ref[~torch.isin(ref, ours)]
+    edge = []
+    for k in torch.cat([only_ours, only_ref]).tolist()[:1000]:  # distance of each disagreement from the sensor edge
+        x = P @ d[k, :3].double()
+        u, v = float(x[0] / x[2]), float(x[1] / x[2])
+        edge.append(min(abs(u), abs(v), abs(u - cam.width), abs(v - cam.height)))
+    result = {"case": f"{n:.0e} synthetic star directions (w = 0, float32 (N, 4) on the GPU), one star tracker "
+                      "20 deg 1024^2, wc.project(compact=True)",
+              "device": dev, "n_stars": n, "median_s": med, "times_s": times, "visible": len(idx),
+              "visible_float64_reference": len(ref), "only_warpcam": len(only_ours),
+              "only_reference": len(only_ref), "indices_unique": len(ours) == len(idx),
+              "disagreements_max_px_from_edge": max(edge, default=0.0),
+              "Gstars_per_s": n / med / 1e9, "input_GB": d.numel() * 4 / 1e9}
+    print(json.dumps({k: v for k, v in result.items() if k != "times_s"}), flush=True)
+    write(dev, f"stars_{n:.0e}".replace("+", ""), result)
+
+
 def main() -> int:
     if len(sys.argv) > 1 and sys.argv[1] == "_one":
         case, rest = sys.argv[2], sys.argv[3:]
@@ -569,7 +623,7 @@ def main() -> int:
         print(json.dumps(res))
         return 0
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("case", choices=["hipparcos", "terrain", "dask", "plot"])
+    p.add_argument("case", choices=["hipparcos", "terrain", "dask", "stars", "plot"])
     p.add_argument("--device", default="cpu", help="cpu or cuda (hipparcos, dask)")
     p.add_argument("--cameras", type=int, default=None)
     p.add_argument("--repeats", type=int, default=5)
@@ -590,6 +644,8 @@ def main() -> int:
         terrain(args)
     elif args.case == "dask":
         dask_case(args)
+    elif args.case == "stars":
+        stars_case(args)
     else:
         plot(args)
     return 0
