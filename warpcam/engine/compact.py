@@ -380,3 +380,94 @@ def _views(store: CompactStorage, total: int) -> tuple:
 def _host_copy(a) -> np.ndarray:
     """A NumPy view or copy of a Warp or NumPy array."""
     return a if isinstance(a, np.ndarray) else a.numpy()
+
+
+def compact_groups(host: np.ndarray, groups: list, table: np.ndarray, threads: int) -> tuple[tuple, np.ndarray,
+                                                                                              np.ndarray]:
+    """The visible points of each group's candidate points through the group's cameras, on the CPU, written
+    straight into one camera-major result with the catalog's point indices (no per-group result, no merge copy).
+
+    Parameters
+    ----------
+    host : (N, 3) or (N, 4) float32 or float64 C-contiguous NumPy array
+        The whole catalog.
+    groups : list of (cams, cand)
+        ``cams`` (g,) int64 indices into ``table``, each camera in exactly one group; ``cand`` (k,) int64 distinct
+        catalog indices, **ascending**, a superset of what any of the group's cameras sees.
+    table : (M,) CameraData NumPy array (:func:`~warpcam.engine.cameras.camera_data`)
+    threads : int
+        CPU threads: the (group, block range) tasks of each pass are shared out by their camera × point pairs.
+
+    Returns
+    -------
+    arrays : (camera_index (K,) int32, point_index (K,) int64, uv (K, 2) float32, depth (K,) float32) NumPy arrays
+    counts : (M,) int64
+    offsets : (M + 1,) int64
+
+    Each (camera, point) pair runs through the same block kernel as :func:`compact_project`, so the values are
+    those of one brute-force ``compact=True`` call over the whole catalog, bit for bit; camera j's points come in
+    its group's candidate order, which is ascending catalog order.
+    """
+    m = len(table)
+    block = CPU_COMPACT_BLOCK
+    work = []  # (cams, cand, gathered points, camera rows, slots (g, nb))
+    for cams, cand in groups:
+        cams, cand = np.asarray(cams, np.int64), np.asarray(cand, np.int64)
+        if len(cams) and len(cand):
+            rows = np.ascontiguousarray(table[cams])
+            work.append((cams, cand, np.ascontiguousarray(host[cand]), rows,
+                         np.zeros((len(cams), -(-len(cand) // block)), np.int64)))
+    # tasks of ≤ TASK_PAIRS camera × point pairs (a group of many candidates is split by blocks)
+    tasks = []
+    for w, (cams, _cand, _pts, _rows, slots) in enumerate(work):
+        per = max(1, TASK_PAIRS // max(1, len(cams) * block))
+        tasks += [(w, b0, min(b0 + per, slots.shape[1])) for b0 in range(0, slots.shape[1], per)]
+    pairs = np.array([len(work[w][0]) * min(len(work[w][1]) - b0 * block, (b1 - b0) * block) for w, b0, b1 in tasks])
+    k = max(1, min(threads, len(tasks)))
+    cut = np.searchsorted(np.cumsum(pairs), np.linspace(0, pairs.sum(), k + 1)[1:-1]) if len(tasks) else []
+    bounds = np.concatenate([[0], np.asarray(cut, np.int64) + 1, [len(tasks)]]).clip(0, len(tasks))
+
+    def run_pass(write: bool, arrays) -> None:
+        kernel = _k.compact_block_kernels[(host.shape[1], host.dtype, write)]
+        outs = [0, 0, 0, 0] if arrays is None else [a.ctypes.data for a in arrays]
+
+        def run(t0: int, t1: int) -> None:
+            scratch = (np.empty(2 * block, np.float32), np.empty(block, np.float32), np.empty(block, np.uint8),
+                       np.empty(block, np.int32))
+            sp = [a.ctypes.data for a in scratch]
+            for w, b0, b1 in tasks[t0:t1]:
+                _cams, cand, pts, rows, slots = work[w]
+                cw = wp.array(ptr=rows.ctypes.data, dtype=CameraData, shape=(len(rows),), device="cpu")
+                sl = slots if not write else offs[w]
+                wp.launch(kernel, dim=b1 - b0, inputs=[pts.ctypes.data, len(cand), cw, block, b0, sl.shape[1], *sp,
+                                                       sl.ctypes.data, wp.int64(0), *outs], device="cpu")
+
+        on_pool((kernel, "groups"), run, bounds, threads)
+
+    run_pass(False, None)
+    counts = np.zeros(m, np.int64)
+    for cams, _cand, _pts, _rows, slots in work:
+        counts[cams] = slots.sum(axis=1)
+    offsets = np.zeros(m + 1, np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    total = int(offsets[-1])
+    offs = [offsets[cams][:, None] + np.cumsum(slots, axis=1) - slots for cams, _c, _p, _r, slots in work]
+    arrays = (np.empty(total, np.int32), np.empty(total, np.int64), np.empty((total, 2), np.float32),
+              np.empty(total, np.float32))
+    if total:
+        run_pass(True, arrays)
+    point_index = arrays[1]
+    for cams, cand, _pts, _rows, _slots in work:  # the kernel wrote candidate positions: catalog indices instead
+        if len(cams) == 1 or bool((np.diff(cams) == 1).all()):
+            lo, hi = offsets[cams[0]], offsets[cams[-1] + 1]
+            point_index[lo:hi] = cand[point_index[lo:hi]]
+        else:
+            for j in cams:
+                lo, hi = offsets[j], offsets[j + 1]
+                point_index[lo:hi] = cand[point_index[lo:hi]]
+    arrays[0][:] = np.repeat(np.arange(m, dtype=np.int32), counts)  # the kernel wrote each group's own camera rank
+    return arrays, counts, offsets
+
+
+#: camera × point pairs per task of :func:`compact_groups` (enough to hide a launch, few enough to balance)
+TASK_PAIRS = 1 << 18

@@ -105,6 +105,9 @@ def project_groups(points: np.ndarray, groups, call: Call) -> CompactProjection:
     import warpcam as wc
 
     m = len(call.specs)
+    fast = _cpu_groups(points, groups, call)
+    if fast is not None:
+        return fast
     parts = []
     counts = np.zeros(m, np.int64)
     depth_images = [None] * m if call.return_depth_image else None
@@ -155,6 +158,29 @@ def project_groups(points: np.ndarray, groups, call: Call) -> CompactProjection:
         depth[dest] = pdepth
     camera_index = np.repeat(np.arange(m, dtype=np.int32), counts)
     return CompactProjection(camera_index, point_index, uv, depth, counts, offsets, call.specs, depth_images)
+
+
+def _cpu_groups(points, groups, call: Call) -> CompactProjection | None:
+    """All groups in two CPU passes writing one result (:func:`~warpcam.engine.compact.compact_groups`), for
+    NumPy points on the CPU without a z-buffer; None otherwise (``groups`` is then untouched)."""
+    from ..engine.arrays import points_in
+    from ..engine.compact import compact_groups
+    from ..engine.device import resolve_device
+    from ..engine.pool import call_threads
+
+    if call.zbuffer or not isinstance(points, np.ndarray) or resolve_device(call.device, "cpu") != "cpu":
+        return None
+    host = points_in(points).host
+    if host is None or not host.flags.c_contiguous:
+        return None
+    work = []
+    for cams, cand, ascending in groups:
+        cand = np.asarray(cand, np.int64)
+        work.append((np.asarray(cams, np.int64), cand if ascending else np.sort(cand)))
+    table = camera_data(call.specs, call.near, call.far, call.margin_px, call.body, call.body_tol)
+    pairs = sum(len(c) * len(k) for c, k in work)
+    arrays, counts, offsets = compact_groups(host, work, table, call_threads(call.threads, pairs, "cpu"))
+    return CompactProjection(*arrays, counts, offsets, call.specs, None)
 
 
 def indices_of_runs(order: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
