@@ -147,3 +147,48 @@ def test_representative_cameras_of_a_large_group(seed, roll_spread, fov):
                                    -90, 90), rng.uniform(-roll_spread, roll_spread) + 0.0) for _ in range(60)]
     ref, _ = brute_force(d, cams)
     assert_same(SkyIndex(d, cell_deg=1.0).project(cams, group_deg=30.0), ref)
+
+
+@settings(max_examples=25)
+@given(seed=st.integers(0, 2**32 - 1), batch=st.sampled_from([1, 500, 1 << 25]), task_pairs=st.sampled_from(
+       [1, 5000, 1 << 18]), threads=st.sampled_from([1, 2]), shuffle=st.booleans(), dtype=st.sampled_from(
+       [np.float32, np.float64]), occlude=st.booleans())
+def test_cpu_batches_and_tasks_equal_brute_force(seed, batch, task_pairs, threads, shuffle, dtype, occlude):
+    """The CPU path (groups in batches, each batch in two passes over (group, block-range) tasks on the pool):
+    any batch and task size, cameras in any order (groups that are not runs of the caller's order)."""
+    import warpcam.engine.compact as compact
+    import warpcam.index.batch as batch_mod
+
+    rng = np.random.default_rng(seed)
+    d = catalog(seed, 40000, dtype)
+    cams = [wc.star_tracker_camera(25.0, 200, 150, 5.5, 40.0 + 3.0 * i, 10.0 + 0.5 * i, 11.0 * i) for i in range(30)]
+    # wide fields: groups of several blocks of candidates (tasks split by block ranges)
+    cams += [wc.star_tracker_camera(120.0, 64, 48, 5.5, rng.uniform(0, 360), rng.uniform(-90, 90), 0.0)
+             for _ in range(5)]
+    if shuffle:
+        cams = [cams[i] for i in rng.permutation(len(cams))]
+    body = wc.Ellipsoid.sphere([2.0, 1.0, 0.5], 1.2) if occlude else None
+    ref, _ = brute_force(d, cams, body=body)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(batch_mod, "BATCH_CANDIDATES", batch)
+        mp.setattr(compact, "TASK_PAIRS", task_pairs)
+        got = SkyIndex(d, cell_deg=2.0).project(cams, threads=threads, body=body)
+    assert_same(got, ref)
+
+
+def test_out_reuses_the_arrays_of_an_earlier_result():
+    d = catalog(7, 20000, np.float32)
+    index = SkyIndex(d)
+    wide = [wc.star_tracker_camera(40.0, 256, 256, 5.5, 10.0 * i, 20.0, 0.0) for i in range(12)]
+    narrow = [wc.star_tracker_camera(15.0, 256, 256, 5.5, 10.0 * i + 3, 25.0, 5.0) for i in range(12)]
+    first = index.project(wide)
+    again = index.project(narrow, out=first)  # fewer visible stars: the same arrays hold them
+    ref, _ = brute_force(d, narrow)
+    assert_same(again, ref)
+    assert np.shares_memory(np.asarray(again.uv), np.asarray(first.uv))
+    more = [wc.star_tracker_camera(120.0, 256, 256, 5.5, 0.0, 0.0, 0.0)] * 12
+    bigger = index.project(more, out=again)  # more than they hold: new arrays
+    ref_more, _ = brute_force(d, more)
+    assert_same(bigger, ref_more)
+    with pytest.raises(TypeError, match="out must be an earlier CompactProjection"):
+        index.project(narrow, out=np.zeros(3))

@@ -382,8 +382,9 @@ def _host_copy(a) -> np.ndarray:
     return a if isinstance(a, np.ndarray) else a.numpy()
 
 
-def compact_groups(host: np.ndarray, groups: list, table: np.ndarray, threads: int) -> tuple[tuple, np.ndarray,
-                                                                                              np.ndarray]:
+
+def compact_groups(host: np.ndarray, groups: list, table: np.ndarray, threads: int,
+                   out: CompactStorage | None = None) -> tuple[tuple, np.ndarray, np.ndarray, CompactStorage]:
     """The visible points of each group's candidate points through the group's cameras, on the CPU, written
     straight into one camera-major result with the catalog's point indices (no per-group result, no merge copy).
 
@@ -392,40 +393,45 @@ def compact_groups(host: np.ndarray, groups: list, table: np.ndarray, threads: i
     host : (N, 3) or (N, 4) float32 or float64 C-contiguous NumPy array
         The whole catalog.
     groups : list of (cams, cand)
-        ``cams`` (g,) int64 indices into ``table``, each camera in exactly one group; ``cand`` (k,) int64 distinct
+        ``cams`` (g,) int64 indices into ``table``, each camera in at most one group; ``cand`` (k,) int64 distinct
         catalog indices, **ascending**, a superset of what any of the group's cameras sees.
     table : (M,) CameraData NumPy array (:func:`~warpcam.engine.cameras.camera_data`)
     threads : int
         CPU threads: the (group, block range) tasks of each pass are shared out by their camera × point pairs.
+    out : CompactStorage, optional
+        Arrays of an earlier result to write into when they have room.
 
     Returns
     -------
-    arrays : (camera_index (K,) int32, point_index (K,) int64, uv (K, 2) float32, depth (K,) float32) NumPy arrays
+    arrays : (camera_index (K,) int32, point_index (K,) int64, uv (K, 2) float32, depth (K,) float32) NumPy views
     counts : (M,) int64
+        Cameras in no group have none.
     offsets : (M + 1,) int64
+    storage : CompactStorage
 
     Each (camera, point) pair runs through the same block kernel as :func:`compact_project`, so the values are
     those of one brute-force ``compact=True`` call over the whole catalog, bit for bit; camera j's points come in
-    its group's candidate order, which is ascending catalog order.
+    its group's candidate order, which is ascending catalog order. A task gathers its own candidates' rows (memory:
+    the tasks in flight, not every group's points).
     """
     m = len(table)
     block = CPU_COMPACT_BLOCK
-    work = []  # (cams, cand, gathered points, camera rows, slots (g, nb))
+    work = []  # (cams, cand, camera rows, slots (g, nb))
     for cams, cand in groups:
         cams, cand = np.asarray(cams, np.int64), np.asarray(cand, np.int64)
         if len(cams) and len(cand):
-            rows = np.ascontiguousarray(table[cams])
-            work.append((cams, cand, np.ascontiguousarray(host[cand]), rows,
+            work.append((cams, cand, np.ascontiguousarray(table[cams]),
                          np.zeros((len(cams), -(-len(cand) // block)), np.int64)))
-    # tasks of ≤ TASK_PAIRS camera × point pairs (a group of many candidates is split by blocks)
-    tasks = []
-    for w, (cams, _cand, _pts, _rows, slots) in enumerate(work):
+    tasks = []  # (group, first block, end block): at most TASK_PAIRS camera × point pairs each
+    for w, (cams, _cand, _rows, slots) in enumerate(work):
         per = max(1, TASK_PAIRS // max(1, len(cams) * block))
         tasks += [(w, b0, min(b0 + per, slots.shape[1])) for b0 in range(0, slots.shape[1], per)]
-    pairs = np.array([len(work[w][0]) * min(len(work[w][1]) - b0 * block, (b1 - b0) * block) for w, b0, b1 in tasks])
+    pairs = np.array([len(work[w][0]) * (min(len(work[w][1]), b1 * block) - b0 * block) for w, b0, b1 in tasks])
     k = max(1, min(threads, len(tasks)))
-    cut = np.searchsorted(np.cumsum(pairs), np.linspace(0, pairs.sum(), k + 1)[1:-1]) if len(tasks) else []
-    bounds = np.concatenate([[0], np.asarray(cut, np.int64) + 1, [len(tasks)]]).clip(0, len(tasks))
+    cut = np.searchsorted(np.cumsum(pairs), np.linspace(0, pairs.sum(), k + 1)[1:-1]) + 1 if len(tasks) else []
+    bounds = np.concatenate([[0], np.asarray(cut, np.int64), [len(tasks)]]).clip(0, len(tasks))
+    stride = host.shape[1] * host.itemsize
+    offs: list = []
 
     def run_pass(write: bool, arrays) -> None:
         kernel = _k.compact_block_kernels[(host.shape[1], host.dtype, write)]
@@ -436,37 +442,45 @@ def compact_groups(host: np.ndarray, groups: list, table: np.ndarray, threads: i
                        np.empty(block, np.int32))
             sp = [a.ctypes.data for a in scratch]
             for w, b0, b1 in tasks[t0:t1]:
-                _cams, cand, pts, rows, slots = work[w]
+                _cams, cand, rows, slots = work[w]
+                pts = np.ascontiguousarray(host[cand[b0 * block:b1 * block]])
                 cw = wp.array(ptr=rows.ctypes.data, dtype=CameraData, shape=(len(rows),), device="cpu")
-                sl = slots if not write else offs[w]
-                wp.launch(kernel, dim=b1 - b0, inputs=[pts.ctypes.data, len(cand), cw, block, b0, sl.shape[1], *sp,
+                sl = offs[w] if write else slots
+                # the kernel reads candidate rows [b0·block, b1·block) at ptr + row·stride: point ptr at row 0
+                ptr = (pts.ctypes.data - b0 * block * stride) % (1 << 64)
+                wp.launch(kernel, dim=b1 - b0, inputs=[ptr, len(cand), cw, block, b0, sl.shape[1], *sp,
                                                        sl.ctypes.data, wp.int64(0), *outs], device="cpu")
 
         on_pool((kernel, "groups"), run, bounds, threads)
 
     run_pass(False, None)
     counts = np.zeros(m, np.int64)
-    for cams, _cand, _pts, _rows, slots in work:
+    for cams, _cand, _rows, slots in work:
         counts[cams] = slots.sum(axis=1)
     offsets = np.zeros(m + 1, np.int64)
     np.cumsum(counts, out=offsets[1:])
     total = int(offsets[-1])
-    offs = [offsets[cams][:, None] + np.cumsum(slots, axis=1) - slots for cams, _c, _p, _r, slots in work]
-    arrays = (np.empty(total, np.int32), np.empty(total, np.int64), np.empty((total, 2), np.float32),
-              np.empty(total, np.float32))
+    offs += [offsets[cams][:, None] + np.cumsum(slots, axis=1) - slots for cams, _c, _r, slots in work]
+    store = _storage("cpu", True, total, out)
+    arrays = _views(store, total)
     if total:
         run_pass(True, arrays)
-    point_index = arrays[1]
-    for cams, cand, _pts, _rows, _slots in work:  # the kernel wrote candidate positions: catalog indices instead
-        if len(cams) == 1 or bool((np.diff(cams) == 1).all()):
-            lo, hi = offsets[cams[0]], offsets[cams[-1] + 1]
-            point_index[lo:hi] = cand[point_index[lo:hi]]
-        else:
-            for j in cams:
-                lo, hi = offsets[j], offsets[j + 1]
-                point_index[lo:hi] = cand[point_index[lo:hi]]
-    arrays[0][:] = np.repeat(np.arange(m, dtype=np.int32), counts)  # the kernel wrote each group's own camera rank
-    return arrays, counts, offsets
+    cam_index, point_index = arrays[0], arrays[1]
+
+    def relabel(w0: int, w1: int) -> None:
+        """The kernel wrote each group's own camera rank and candidate positions: the call's camera indices and
+        the catalog's point indices instead (NumPy releases the GIL in these loops: groups in parallel)."""
+        for cams, cand, _rows, _slots in work[w0:w1]:
+            runs = [cams] if len(cams) == 1 or bool((np.diff(cams) == 1).all()) else [[j] for j in cams]
+            for run in runs:
+                lo, hi = offsets[run[0]], offsets[run[-1] + 1]
+                np.take(cand, point_index[lo:hi], out=point_index[lo:hi])
+                cam_index[lo:hi] = np.repeat(np.asarray(run, np.int32), counts[run])
+
+    if total:
+        on_pool(("compact_groups", "relabel"), relabel, np.linspace(0, len(work), min(threads, len(work)) + 1
+                                                                     ).astype(np.int64), threads)
+    return arrays, counts, offsets, store
 
 
 #: camera × point pairs per task of :func:`compact_groups` (enough to hide a launch, few enough to balance)

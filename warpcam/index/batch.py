@@ -18,6 +18,7 @@ from ..engine.cameras import CameraSpec, camera_data, camera_specs
 from ..engine.results import CompactProjection
 from ..geometry.bodies import Ellipsoid
 from ..geometry.camera import Camera, OrthographicCamera
+from .cones import CameraStacks, stacks_from_specs
 
 #: set while an index runs the engine on its parts: the automatic rule then leaves those calls alone
 _INSIDE = contextvars.ContextVar("warpcam_index_inside", default=False)
@@ -54,6 +55,8 @@ class Call:
     return_depth_image: bool
     device: str | None
     threads: int | None
+    table: np.ndarray  # (M,) the engine's camera rows (:func:`~warpcam.engine.cameras.camera_data`)
+    stacks: CameraStacks  # the cameras as arrays
 
 
 def _per_camera(value, m: int, default: float) -> np.ndarray:
@@ -71,7 +74,7 @@ def validate_call(cameras, image_size, near, far, margin_px, body, body_tol, zbu
     if return_depth_image and not zbuffer:
         raise ValueError("return_depth_image needs zbuffer=True")
     specs = camera_specs(cameras, image_size)
-    camera_data(specs, near, far, margin_px, body, body_tol)  # validation only: raises the engine's messages
+    table = camera_data(specs, near, far, margin_px, body, body_tol)  # raises the engine's messages
     if isinstance(cameras, (Camera, OrthographicCamera)):
         objs = [cameras]
     elif isinstance(cameras, (list, tuple)) and all(isinstance(c, (Camera, OrthographicCamera)) for c in cameras):
@@ -80,10 +83,11 @@ def validate_call(cameras, image_size, near, far, margin_px, body, body_tol, zbu
         objs = [Camera(s.K, s.R, s.C, s.width, s.height, s.name) for s in specs]
     m = len(specs)
     return Call(specs, objs, _per_camera(near, m, -np.inf), _per_camera(far, m, np.inf),
-                _per_camera(margin_px, m, 0.0), body, body_tol, zbuffer, bool(return_depth_image), device, threads)
+                _per_camera(margin_px, m, 0.0), body, body_tol, zbuffer, bool(return_depth_image), device, threads,
+                table, stacks_from_specs(specs))
 
 
-def project_groups(points: np.ndarray, groups, call: Call) -> CompactProjection:
+def project_groups(points: np.ndarray, groups, call: Call, out: CompactProjection | None = None) -> CompactProjection:
     """Project each group's candidates through its cameras and merge.
 
     Parameters
@@ -96,26 +100,56 @@ def project_groups(points: np.ndarray, groups, call: Call) -> CompactProjection:
         sorted (required with a z-buffer, whose ties go to the lower index; otherwise the visible points are put
         back in index order).
     call : Call
+    out : CompactProjection, optional
+        An earlier result whose arrays are overwritten when they have room (CPU, no z-buffer, one batch).
 
     Returns
     -------
     CompactProjection
         Equal to ``wc.project(points, cameras, compact=True, ...)``: counts, indices, uv and depth.
+
+    On the CPU without a z-buffer the groups go in batches of about :data:`BATCH_CANDIDATES` candidates through
+    :func:`~warpcam.engine.compact.compact_groups` (two passes writing one result); otherwise each group is one
+    :func:`warpcam.project` call and the parts are merged.
     """
     import warpcam as wc
 
+    if out is not None and not isinstance(out, CompactProjection):
+        raise TypeError(f"out must be an earlier CompactProjection of this index, got {type(out).__name__}")
     m = len(call.specs)
-    fast = _cpu_groups(points, groups, call)
-    if fast is not None:
-        return fast
+    host = _cpu_host(points, call)
     parts = []
     counts = np.zeros(m, np.int64)
     depth_images = [None] * m if call.return_depth_image else None
     seen = np.zeros(m, bool)
+    batch: list = []
+    batch_size = 0
+
+    def flush():
+        from ..engine.compact import compact_groups
+        from ..engine.pool import call_threads
+
+        pairs = sum(len(c) * len(k) for c, k in batch)
+        store = getattr(out, "_storage", None) if not parts else None
+        arrays, cnt, _off, store = compact_groups(host, batch, call.table, call_threads(call.threads, pairs, "cpu"),
+                                                  store)
+        cams = np.sort(np.concatenate([c for c, _ in batch]))
+        counts[cams] = cnt[cams]
+        parts.append((cams, cnt[cams], *arrays[1:], arrays, store))
+        batch.clear()
+
     with plain_engine():
         for cams, cand, ascending in groups:
             cams = np.asarray(cams, np.int64)
             seen[cams] = True
+            if host is not None:
+                cand = np.asarray(cand, np.int64)
+                batch.append((cams, cand if ascending else np.sort(cand)))
+                batch_size += len(cand)
+                if batch_size >= BATCH_CANDIDATES:
+                    flush()
+                    batch_size = 0
+                continue
             if len(cand) == 0:
                 if depth_images is not None:
                     for j in cams:
@@ -136,16 +170,21 @@ def project_groups(points: np.ndarray, groups, call: Call) -> CompactProjection:
                 if len(key) > 1 and bool((np.diff(key) < 0).any()):
                     perm = np.argsort(key, kind="stable")
                     pidx, puv, pdepth = pidx[perm], puv[perm], pdepth[perm]
-            parts.append((cams, r.counts, pidx, puv, pdepth))
+            parts.append((cams, r.counts, pidx, puv, pdepth, None, None))
+    if batch:
+        flush()
     if not seen.all():
         raise RuntimeError("internal: a camera was left out of every group")
     offsets = np.zeros(m + 1, np.int64)
     np.cumsum(counts, out=offsets[1:])
+    if host is not None and len(parts) == 1 and len(parts[0][0]) == m:  # one batch: already the whole result
+        arrays, store = parts[0][5], parts[0][6]
+        return CompactProjection(*arrays, counts, offsets, call.specs, None, store)
     total = int(offsets[-1])
     point_index = np.empty(total, np.int64)
     uv = np.empty((total, 2), np.float32)
     depth = np.empty(total, np.float32)
-    for cams, cnt, pidx, puv, pdepth in parts:
+    for cams, cnt, pidx, puv, pdepth, _arrays, _store in parts:
         if cams[-1] - cams[0] + 1 == len(cams) and (len(cams) == 1 or bool((np.diff(cams) == 1).all())):
             lo, hi = offsets[cams[0]], offsets[cams[-1] + 1]  # a run of cameras in the caller's order: one copy
             point_index[lo:hi], uv[lo:hi], depth[lo:hi] = pidx, puv, pdepth
@@ -160,27 +199,20 @@ def project_groups(points: np.ndarray, groups, call: Call) -> CompactProjection:
     return CompactProjection(camera_index, point_index, uv, depth, counts, offsets, call.specs, depth_images)
 
 
-def _cpu_groups(points, groups, call: Call) -> CompactProjection | None:
-    """All groups in two CPU passes writing one result (:func:`~warpcam.engine.compact.compact_groups`), for
-    NumPy points on the CPU without a z-buffer; None otherwise (``groups`` is then untouched)."""
+#: candidate indices per batch of :func:`project_groups`'s CPU path (int64: 256 MiB of them at most in flight)
+BATCH_CANDIDATES = 1 << 25
+
+
+def _cpu_host(points, call: Call) -> np.ndarray | None:
+    """The C-contiguous host array of NumPy ``points`` when the call runs on the CPU without a z-buffer (the
+    batched two-pass path of :func:`project_groups`); else None."""
     from ..engine.arrays import points_in
-    from ..engine.compact import compact_groups
     from ..engine.device import resolve_device
-    from ..engine.pool import call_threads
 
     if call.zbuffer or not isinstance(points, np.ndarray) or resolve_device(call.device, "cpu") != "cpu":
         return None
     host = points_in(points).host
-    if host is None or not host.flags.c_contiguous:
-        return None
-    work = []
-    for cams, cand, ascending in groups:
-        cand = np.asarray(cand, np.int64)
-        work.append((np.asarray(cams, np.int64), cand if ascending else np.sort(cand)))
-    table = camera_data(call.specs, call.near, call.far, call.margin_px, call.body, call.body_tol)
-    pairs = sum(len(c) * len(k) for c, k in work)
-    arrays, counts, offsets = compact_groups(host, work, table, call_threads(call.threads, pairs, "cpu"))
-    return CompactProjection(*arrays, counts, offsets, call.specs, None)
+    return host if host is not None and host.flags.c_contiguous else None
 
 
 def indices_of_runs(order: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

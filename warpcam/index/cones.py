@@ -57,7 +57,29 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def field_bounds_from_specs(specs: list[CameraSpec], margin_px) -> FieldBounds:
+@dataclass(frozen=True)
+class CameraStacks:
+    """The engine cameras of one call as arrays (stacked once per call)."""
+
+    K: np.ndarray  # (M, 3, 3) float64
+    R: np.ndarray  # (M, 3, 3) float64, world → camera
+    C: np.ndarray  # (M, 3) float64, world units
+    size: np.ndarray  # (M, 2) float64, (width, height) pixels
+    perspective: np.ndarray  # (M,) bool
+
+
+def stacks_from_specs(specs: list[CameraSpec]) -> CameraStacks:
+    """:class:`CameraStacks` of engine cameras (:func:`warpcam.engine.cameras.camera_specs`)."""
+    m = len(specs)
+    if m == 0:
+        return CameraStacks(np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 2)),
+                            np.zeros(0, bool))
+    return CameraStacks(np.array([s.K for s in specs]), np.array([s.R for s in specs]), np.array([s.C for s in specs]),
+                        np.array([[s.width, s.height] for s in specs], dtype=np.float64),
+                        np.array([not s.affine for s in specs]))
+
+
+def field_bounds_from_specs(specs: list[CameraSpec], margin_px, stacks: CameraStacks | None = None) -> FieldBounds:
     """Field pyramids and cones of engine cameras, widened by ``margin_px + PAD_PX`` pixels.
 
     Parameters
@@ -66,6 +88,8 @@ def field_bounds_from_specs(specs: list[CameraSpec], margin_px) -> FieldBounds:
         The engine's cameras (:func:`warpcam.engine.cameras.camera_specs`).
     margin_px : (M,) array_like
         The ``margin_px`` of the call, one per camera.
+    stacks : CameraStacks, optional
+        The same cameras as arrays, when the caller has them already.
 
     Returns
     -------
@@ -76,11 +100,8 @@ def field_bounds_from_specs(specs: list[CameraSpec], margin_px) -> FieldBounds:
     if m == 0:
         z3 = np.zeros((0, 3))
         return FieldBounds(np.zeros(0, bool), z3, z3, np.zeros(0), np.zeros((0, 4, 3)), np.zeros((0, 4)), z3)
-    K = np.stack([s.K for s in specs])
-    R = np.stack([s.R for s in specs])
-    C = np.stack([s.C for s in specs])
-    size = np.array([[s.width, s.height] for s in specs], dtype=np.float64)
-    persp = np.array([not s.affine for s in specs])
+    st = stacks if stacks is not None else stacks_from_specs(specs)
+    K, R, C, size, persp = st.K, st.R, st.C, st.size, st.perspective
     # the engine's own rounding scales with the pixel coordinates: pad by a relative amount of them as well
     scale = np.abs(K[:, :2, :]).sum(axis=(1, 2)) + size.sum(axis=1)
     pad = margin + PAD_PX + 1e-5 * scale

@@ -128,27 +128,29 @@ def _grid(name: str, n: int, cell_deg: float | None):
     raise ValueError(f"grid must be 'cube' or 'healpix', got {name!r}")
 
 
-def representatives(specs, n_reps: int = 8) -> tuple[np.ndarray, float]:
+def representatives(K: np.ndarray, size: np.ndarray, R: np.ndarray, n_reps: int = 8) -> tuple[np.ndarray, float]:
     """A few of a group's cameras whose fields, widened by ``slack_rad``, hold all the others' fields.
 
     Cameras with the same K and image size have congruent field pyramids, turned by ``R_jᵀ R_r`` from one to
     another; a turn by θ moves every direction by at most θ, so a cell that meets camera j's pyramid is within θ
     of camera r's. Every ⌈g / n_reps⌉-th camera stands for those after it, and the slack is the largest such θ.
-    Returns (indices into ``specs``, slack in radians); all cameras and no slack when their K or sizes differ.
+    Returns (indices into the group, slack in radians); all cameras and no slack when their K or sizes differ.
 
     Parameters
     ----------
-    specs : list of CameraSpec
-        Perspective cameras of one group.
+    K : (g, 3, 3) float64
+        Intrinsics of one group's perspective cameras.
+    size : (g, 2) int
+        Their (width, height), pixels.
+    R : (g, 3, 3) float64
+        Their rotations (world → camera).
     n_reps : int
         About this many representatives.
     """
-    g = len(specs)
-    K0, size0 = specs[0].K, (specs[0].width, specs[0].height)
-    if g <= n_reps or any((s.width, s.height) != size0 or not np.array_equal(s.K, K0) for s in specs):
+    g = len(K)
+    if g <= n_reps or not (bool((K == K[0]).all()) and bool((size == size[0]).all())):
         return np.arange(g), 0.0
     step = -(-g // n_reps)
-    R = np.stack([s.R for s in specs])
     rep_of = (np.arange(g) // step) * step
     trace = np.einsum("mij,mij->m", R, R[rep_of])  # trace(R_j R_rᵀ) = trace(R_jᵀ R_r)
     theta = np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0))
@@ -227,7 +229,7 @@ class SkyIndex:
     def project(self, cameras, *, image_size=None, near=None, far=None, margin_px=0.0, body=None, body_tol=None,
                 zbuffer: bool = False, return_depth_image: bool = False, device: str | None = None,
                 threads: int | None = None, compact: bool = True, group_deg: float | None = None,
-                max_group: int = 256):
+                max_group: int = 256, out=None):
         """Project the indexed directions through ``cameras``, visiting only the cells each field meets.
 
         Takes :func:`warpcam.project`'s camera and culling arguments and returns what
@@ -245,6 +247,10 @@ class SkyIndex:
             (default: 20 % of the median field cone's radius, at least 0.5°).
         max_group : int
             At most this many cameras per engine call.
+        out : CompactProjection, optional
+            An earlier result of this index (CPU, no z-buffer): its arrays are overwritten when they have room for
+            this call's visible points (for loops over frames; fresh memory costs a page fault per 4 KiB). The
+            earlier result then holds this call's values.
 
         Returns
         -------
@@ -255,11 +261,11 @@ class SkyIndex:
                              "M × N, which no index makes smaller)")
         call = validate_call(cameras, image_size, near, far, margin_px, body, body_tol, zbuffer,
                              return_depth_image, device, threads)
-        return project_groups(self.directions, self.groups(call, group_deg, int(max_group)), call)
+        return project_groups(self.directions, self.groups(call, group_deg, int(max_group)), call, out)
 
     def groups(self, call, group_deg, max_group):
         """(cams, candidates) per group of cameras (see :func:`warpcam.index.batch.project_groups`)."""
-        bounds = field_bounds_from_specs(call.specs, call.margin_px)
+        bounds = field_bounds_from_specs(call.specs, call.margin_px, call.stacks)
         persp = np.flatnonzero(bounds.perspective)
         affine = np.flatnonzero(~bounds.perspective)
         if len(affine):  # an affine camera has no finite image of a direction: nothing to project
@@ -271,9 +277,10 @@ class SkyIndex:
         spread = math.radians(group_deg) if group_deg is not None else max(
             0.2 * float(np.median(finite)) if len(finite) else 0.0, math.radians(0.5))
         axis = bounds.axis[persp]
+        K, R, size = call.stacks.K[persp], call.stacks.R[persp], call.stacks.size[persp]
         for grp in camera_groups(axis, spread, max(1, max_group)):
             a0 = axis[grp[0]]
             cone = np.max(np.arccos(np.clip(axis[grp] @ a0, -1.0, 1.0)) + radius[grp]) + 1e-9
-            reps, slack = representatives([call.specs[j] for j in persp[grp]])
+            reps, slack = representatives(K[grp], size[grp], R[grp])
             cells = self.cells_for(a0, float(cone), bounds.planes[persp[grp][reps]], slack)
             yield persp[grp], self.candidates(cells), True

@@ -139,7 +139,7 @@ class PointTiles:
 
     def project(self, cameras, *, image_size=None, near=None, far=None, margin_px=0.0, body=None, body_tol=None,
                 zbuffer: bool = False, return_depth_image: bool = False, device: str | None = None,
-                threads: int | None = None, compact: bool = True):
+                threads: int | None = None, compact: bool = True, out=None):
         """Project the tiled points through ``cameras``, each camera only over the tiles its frustum may see.
 
         Takes :func:`warpcam.project`'s camera and culling arguments and returns what
@@ -151,6 +151,10 @@ class PointTiles:
             As :func:`warpcam.project`.
         compact : bool
             Must be True.
+        out : CompactProjection, optional
+            An earlier result of this index (CPU, no z-buffer): its arrays are overwritten when they have room for
+            this call's visible points (for loops over frames; fresh memory costs a page fault per 4 KiB). The
+            earlier result then holds this call's values.
 
         Returns
         -------
@@ -161,11 +165,11 @@ class PointTiles:
                              "is M × N, which no index makes smaller)")
         call = validate_call(cameras, image_size, near, far, margin_px, body, body_tol, zbuffer,
                              return_depth_image, device, threads)
-        return project_groups(self.points, self.groups(call), call)
+        return project_groups(self.points, self.groups(call), call, out)
 
     def tiles_for(self, call) -> np.ndarray:
         """(n_tiles, M) bool: which tiles each camera of a validated call may see."""
-        bounds = field_bounds_from_specs(call.specs, call.margin_px)
+        bounds = field_bounds_from_specs(call.specs, call.margin_px, call.stacks)
         return boxes_meet_frusta(self.lo, self.hi, bounds, call.near, call.far, call.body, call.body_tol)
 
     def groups(self, call):
