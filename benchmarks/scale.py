@@ -192,6 +192,16 @@ def hipparcos_one(method: str, m: int, device: str, repeats: int) -> dict:
         res.update(median_s=med, times_s=times, peak_extra_mb=hwm_mb() - base, rss_before_mb=base,
                    digest=digest(out.counts, out.point_index, out.uv, out.depth),
                    counts_digest=digest(out.counts, out.point_index), visible=int(out.counts.sum()))
+        if device == "cpu":  # a loop over frames: each call writes into the previous result's arrays
+            prev = [out]
+
+            def again():
+                prev[0] = index.project(cams, device=device, out=prev[0])
+                return prev[0]
+
+            med_o, times_o, out_o = timed(again, repeats)
+            res.update(median_out_s=med_o, times_out_s=times_o, peak_extra_mb_out=hwm_mb() - base,
+                       digest_out=digest(out_o.counts, out_o.point_index, out_o.uv, out_o.depth))
     elif method == "brute":
         batch = 500
         base = rss_mb()
@@ -263,6 +273,8 @@ def hipparcos(args) -> None:
             r["identical_to_brute"] = r.get("digest", r["counts_digest"]) == (
                 brute["digest"] if "digest" in r else brute["counts_digest"])
             r["counts_and_indices_equal_brute"] = r["counts_digest"] == brute["counts_digest"]
+            if "digest_out" in r:
+                r["out_identical_to_brute"] = r["digest_out"] == brute["digest"]
     result["numba"] = numba_installed()
     result["load_avg_at_end"] = os.getloadavg()
     write(dev, f"hipparcos_{m}", result)
