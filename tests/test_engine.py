@@ -197,17 +197,23 @@ def test_compaction_matches_nonzero_order(device):
     np.testing.assert_array_equal(c.offsets, np.concatenate([[0], np.cumsum(vis.sum(axis=1))]))
 
 
-def test_zbuffer_matches_sort_reference(device):
+@pytest.mark.parametrize("split", [{}, {"threads": 2, "chunk_size": 7_777}])
+def test_zbuffer_matches_sort_reference(device, split):
+    """Against a lexsort over (pixel, depth, index); also with several threads (CPU row bands, pixel blocks) and
+    chunks (winners from earlier chunks)."""
+    if device != "cpu" and "threads" in split:
+        split = {"chunk_size": 7_777}
     rng = np.random.default_rng(6)
     cams = [wc.Camera.look_at([0, -6, 1], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 64, 48), 64, 48),
-            wc.Camera.look_at([5, 1, 2], [0, 0, 0], [0, 0, 1], wc.K_from_fov(40, 40, 30), 40, 30)]
+            wc.Camera.look_at([5, 1, 2], [0, 0, 0], [0, 0, 1], wc.K_from_fov(40, 40, 30), 40, 30),
+            wc.Camera.look_at([1, 4, -3], [0, 0, 0], [0, 0, 1], wc.K_from_fov(50, 320, 240), 320, 240)]  # many blocks
     X = rng.normal(size=(30_000, 3))
     X[::7] = X[::7 - 1][: len(X[::7])]  # exact duplicates: ties broken by index
     Xh = np.hstack([X, np.ones((len(X), 1))])
     d = rng.normal(size=(500, 3))
     Xh = np.vstack([Xh, np.hstack([d, np.zeros((500, 1))])])  # stars: behind any point in their pixel
     plain = wc.project(Xh, cams, device=device)
-    z = wc.project(Xh, cams, device=device, zbuffer=True, return_depth_image=True)
+    z = wc.project(Xh, cams, device=device, zbuffer=True, return_depth_image=True, **split)
     for m, cam in enumerate(cams):
         culled = np.asarray(plain.culled)[m]
         uv = np.asarray(plain.uv)[m]

@@ -8,7 +8,9 @@ Three deterministic passes over the projected points (no ordering-dependent atom
 
 On the CPU passes 1 and 2 are one ordered pass instead (``zfirst``): a launch visits its points in index order,
 so "strictly nearer than what the pixel holds" keeps the nearest point and, among equally near ones, the
-first; the threads of the pool take disjoint bands of image rows, so no two write one pixel.
+first; the threads of the pool take disjoint bands of image rows, so no two write one pixel. Pass 3 is a
+sequential pass that marks every visible point on the sensor (``zmark``) and one access per pixel that unmarks
+its winner (``zunmark``): the same bits with one random access per pixel rather than per point.
 
 Pixel buffers of all cameras live in one flat array, camera m starting at ``offset[m]``.
 Points inside the margin but outside the sensor have no pixel and are left as they are.
@@ -94,36 +96,6 @@ def zindex_kernel(
 
 
 @wp.kernel
-def zfirst_kernel(
-    points: wp.array(dtype=Any),
-    uv: wp.array2d(dtype=wp.vec2),
-    depth: wp.array2d(dtype=wp.float32),
-    culled: wp.array2d(dtype=wp.uint8),
-    width: wp.array(dtype=wp.int32),
-    height: wp.array(dtype=wp.int32),
-    offset: wp.array(dtype=wp.int64),
-    row_lo: int,
-    row_hi: int,
-    base: wp.int64,
-    zdepth: wp.array(dtype=wp.float32),
-    zidx: wp.array(dtype=wp.int64),
-):
-    """CPU only (a launch runs its (m, i) in order on one thread): pixels of rows [row_lo, row_hi) take the
-    first point, then any strictly nearer one."""
-    m, i = wp.tid()
-    if culled[m, i] == wp.uint8(0):
-        pix = pixel_of(uv[m, i], m, width, height, offset)
-        if pix >= wp.int64(0):
-            row = int(wp.floor(uv[m, i][1]))
-            if row >= row_lo and row < row_hi:
-                d = zbuffer_depth(point_w(points[i]), depth[m, i])
-                # an empty pixel (zidx still at its fill) goes to the first point, directions at FLT_MAX included
-                if d < zdepth[pix] or zidx[pix] == NO_POINT:
-                    zdepth[pix] = d
-                    zidx[pix] = base + wp.int64(i)
-
-
-@wp.kernel
 def zcull_kernel(
     uv: wp.array2d(dtype=wp.vec2),
     width: wp.array(dtype=wp.int32),
@@ -138,6 +110,92 @@ def zcull_kernel(
         pix = pixel_of(uv[m, i], m, width, height, offset)
         if pix >= wp.int64(0) and zidx[pix] != base + wp.int64(i):
             culled[m, i] = culled[m, i] | ZBUFFER
+
+
+ZBLOCK = 4096  # points per (camera, block) task of the CPU z-buffer kernels
+
+
+@wp.kernel
+def zfirst_block_kernel(
+    points: wp.array(dtype=Any),
+    uv: wp.array2d(dtype=wp.vec2),
+    depth: wp.array2d(dtype=wp.float32),
+    culled: wp.array2d(dtype=wp.uint8),
+    width: wp.array(dtype=wp.int32),
+    height: wp.array(dtype=wp.int32),
+    offset: wp.array(dtype=wp.int64),
+    row_lo: int,
+    row_hi: int,
+    base: wp.int64,
+    block: int,
+    zdepth: wp.array(dtype=wp.float32),
+    zidx: wp.array(dtype=wp.int64),
+):
+    """CPU only, launch dim (M, blocks of ``block`` points): pixels of rows [row_lo, row_hi) take the first point,
+    then any strictly nearer one. A CPU launch runs its tasks in order on one thread, so each camera's points are
+    visited in index order: the nearest point wins, and among equally near ones the first. The CPU fill of
+    ``zdepth`` is +inf, so an empty pixel loses to every point, directions (``FLT_MAX``) included, and ``zidx``
+    is only written."""
+    m, b = wp.tid()
+    n = culled.shape[1]
+    start = b * block
+    end = wp.min(start + block, n)
+    for i in range(start, end):
+        if culled[m, i] == wp.uint8(0):
+            pix = pixel_of(uv[m, i], m, width, height, offset)
+            if pix >= wp.int64(0):
+                row = int(wp.floor(uv[m, i][1]))
+                if row >= row_lo and row < row_hi:
+                    d = zbuffer_depth(point_w(points[i]), depth[m, i])
+                    if d < zdepth[pix]:
+                        zdepth[pix] = d
+                        zidx[pix] = base + wp.int64(i)
+
+
+@wp.kernel
+def zmark_block_kernel(
+    uv: wp.array2d(dtype=wp.vec2),
+    width: wp.array(dtype=wp.int32),
+    height: wp.array(dtype=wp.int32),
+    offset: wp.array(dtype=wp.int64),
+    block: int,
+    culled: wp.array2d(dtype=wp.uint8),
+):
+    """CPU cull, step 1 (a sequential pass, launch dim (M, blocks)): every visible point on the sensor gets the
+    ZBUFFER bit; :func:`zunmark_kernel` then clears it from each pixel's winner."""
+    m, b = wp.tid()
+    n = culled.shape[1]
+    start = b * block
+    end = wp.min(start + block, n)
+    for i in range(start, end):
+        if culled[m, i] == wp.uint8(0) and pixel_of(uv[m, i], m, width, height, offset) >= wp.int64(0):
+            culled[m, i] = ZBUFFER
+
+
+@wp.kernel
+def zunmark_kernel(
+    width: wp.array(dtype=wp.int32),
+    height: wp.array(dtype=wp.int32),
+    offset: wp.array(dtype=wp.int64),
+    zidx: wp.array(dtype=wp.int64),
+    base: wp.int64,
+    count: wp.int64,
+    block: int,
+    b0: int,
+    culled: wp.array2d(dtype=wp.uint8),
+):
+    """CPU cull, step 2 (launch dim (M, blocks of ``block`` pixels from block ``b0``)): the point that won a pixel
+    of camera m, when it is one of this chunk's ``count`` points from ``base``, keeps no ZBUFFER bit — the same
+    bits as :func:`zcull_kernel`, with one random access per pixel instead of one per point. A point wins at most
+    one pixel of a camera, so launches over disjoint pixel blocks never write the same byte."""
+    m, bl = wp.tid()
+    npix = width[m] * height[m]
+    start = (b0 + bl) * block
+    end = wp.min(start + block, npix)
+    for p in range(start, end):
+        k = zidx[offset[m] + wp.int64(p)]
+        if k != NO_POINT and k >= base and k < base + count:
+            culled[m, int(k - base)] = culled[m, int(k - base)] & ~ZBUFFER
 
 
 def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool, progress: bool,
@@ -172,7 +230,7 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
         zdepth = wp.empty(pixels, dtype=wp.float32, device=dev)
         zidx = wp.empty(pixels, dtype=wp.int64, device=dev)
     if dev == "cpu":
-        zdepth.numpy().fill(far)
+        zdepth.numpy().fill(np.inf)  # (zfirst_block_kernel: an empty pixel is farther than any point)
         zidx.numpy().fill(NO_POINT_INDEX)
     else:
         zdepth.fill_(far)
@@ -213,14 +271,24 @@ def _zbuffer_cpu(buf: Buffers, sizes, max_height: int, zdepth, zidx, threads: in
         points = buf.points(s, e)
 
         def first(lo: int, hi: int, uv=uv, depth=depth, culled=culled, points=points, s=s, n=e - s) -> None:
-            wp.launch(zfirst_kernel, dim=(m, n), inputs=[points, uv, depth, culled, *sizes, int(lo), int(hi),
-                                                         wp.int64(s)], outputs=[zdepth, zidx], device="cpu")
+            wp.launch(zfirst_block_kernel, dim=(m, -(-n // ZBLOCK)), inputs=[
+                points, uv, depth, culled, *sizes, int(lo), int(hi), wp.int64(s), ZBLOCK], outputs=[zdepth, zidx],
+                device="cpu")
 
-        on_pool((zfirst_kernel, buf.pts.vec), first, bands, threads)  # one overload per point type
+        on_pool((zfirst_block_kernel, buf.pts.vec), first, bands, threads)  # one overload per point type
+    max_pixels = int((sizes[0].numpy().astype(np.int64) * sizes[1].numpy()).max())
     for s, e in progress_over(buf.chunks, progress, "z-buffer cull"):
-        def cull(a: int, b: int) -> None:
+        def mark(a: int, b: int) -> None:
             uv, _, culled = buf.outputs(int(a), int(b))
-            wp.launch(zcull_kernel, dim=(m, int(b - a)), inputs=[uv, *sizes, zidx, wp.int64(a)], outputs=[culled],
-                      device="cpu")
+            wp.launch(zmark_block_kernel, dim=(m, -(-int(b - a) // ZBLOCK)), inputs=[uv, *sizes, ZBLOCK],
+                      outputs=[culled], device="cpu")
 
-        on_pool(zcull_kernel, cull, np.linspace(s, e, max(1, threads) + 1).astype(int), threads)
+        on_pool(zmark_block_kernel, mark, np.linspace(s, e, max(1, threads) + 1).astype(int), threads)
+        _, _, culled = buf.outputs(s, e)
+
+        def unmark(b0: int, b1: int, culled=culled, s=s, n=e - s) -> None:
+            wp.launch(zunmark_kernel, dim=(m, b1 - b0), inputs=[*sizes, zidx, wp.int64(s), wp.int64(n), ZBLOCK,
+                                                                int(b0)], outputs=[culled], device="cpu")
+
+        nb = -(-max_pixels // ZBLOCK)
+        on_pool(zunmark_kernel, unmark, np.linspace(0, nb, max(1, threads) + 1).astype(int), threads)
