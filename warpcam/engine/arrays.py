@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from .device import _init
+
 
 def kind_of(a) -> str:
     """'numpy', 'warp', 'torch' or 'cupy' — by type, without importing torch or cupy."""
@@ -69,6 +71,8 @@ def points_in(points) -> PointsIn:
     """Validate points of any supported kind (shape, dtype); NaN/inf are left to the kernel to flag."""
     kind = kind_of(points)
     dev = device_of(points, kind)
+    if kind in ("torch", "cupy") and dev is not None:
+        _init()  # wp.from_torch and Warp arrays on a CUDA device need the runtime, even in a process's first call
     if kind == "warp":
         vec_dtypes = {wp.vec3: (3, np.float32), wp.vec3d: (3, np.float64), wp.vec4: (4, np.float32),
                       wp.vec4d: (4, np.float64)}

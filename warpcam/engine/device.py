@@ -43,7 +43,22 @@ def caller_stream(points, kind: str, dev: str):
 
         if points.device.type != "cuda":
             return None
-        return wp.stream_from_torch(torch.cuda.current_stream(points.device))
+        ts = torch.cuda.current_stream(points.device)
+        key = (dev, ts.cuda_stream)
+        if key not in _STREAMS:  # a Warp stream registers its handle: once per caller stream, not per call
+            if len(_STREAMS) >= 64:
+                _STREAMS.clear()
+            _STREAMS[key] = wp.stream_from_torch(ts)
+        return _STREAMS[key]
     import cupy
 
-    return wp.Stream(dev, cuda_stream=cupy.cuda.get_current_stream().ptr)
+    handle = cupy.cuda.get_current_stream().ptr
+    if (dev, handle) not in _STREAMS:
+        if len(_STREAMS) >= 64:
+            _STREAMS.clear()
+        _STREAMS[(dev, handle)] = wp.Stream(dev, cuda_stream=handle)
+    return _STREAMS[(dev, handle)]
+
+
+#: Warp streams wrapping the callers' PyTorch / CuPy streams, by (device, handle); each keeps its source alive
+_STREAMS: dict = {}

@@ -10,6 +10,7 @@ record_cmd=True)``, replayed with new pointers) and, with ``reuse_outputs=True``
 from __future__ import annotations
 
 import numpy as np
+import warp as wp
 
 from ..geometry.bodies import Ellipsoid
 from .arrays import points_in
@@ -89,7 +90,8 @@ class Projector:
         check_flags(zbuffer, return_depth_image, compact, out)
         if out is None and self.reuse_outputs:
             last = self._last_compact if compact else self._last
-            out = last if last is not None and (compact or _fits(last, m, pts.n)) else None
+            on_device = self.device != "cpu" and pts.device_array is not None  # else host outputs
+            out = last if last is not None and (compact or _fits(last, m, pts.n, on_device)) else None
         request = ProjectRequest(
             points=pts, cameras=self.cameras, table=self.table, device=self.device, zbuffer=zbuffer,
             return_depth_image=bool(return_depth_image), compact=compact,
@@ -108,7 +110,7 @@ class Projector:
         """The lean path: host NumPy points, dense outputs, CPU."""
         host = points if points.flags.c_contiguous else np.ascontiguousarray(points)
         m, n = len(self.cameras), host.shape[0]
-        if out is None and self.reuse_outputs and self._last is not None and _fits(self._last, m, n):
+        if out is None and self.reuse_outputs and self._last is not None and _fits(self._last, m, n, False):
             out = self._last
         if out is not None:
             if not isinstance(out, Projection):
@@ -133,6 +135,8 @@ class Projector:
         return result
 
 
-def _fits(result: Projection | CompactProjection, m: int, n: int) -> bool:
-    """Whether an earlier dense result has this call's (M, N)."""
-    return isinstance(result, Projection) and result._dense is not None and result._dense[1].shape == (m, n)
+def _fits(result: Projection | CompactProjection, m: int, n: int, on_device: bool) -> bool:
+    """Whether an earlier dense result has this call's (M, N) and side (Warp arrays on the device for device
+    points, host NumPy arrays for host points)."""
+    return (isinstance(result, Projection) and result._dense is not None and result._dense[1].shape == (m, n)
+            and isinstance(result._dense[1], wp.array) == on_device)
