@@ -76,3 +76,52 @@ def test_host_data_streams_through_the_gpu_in_chunks(cuda_device):
     plain = wc.project(X, cams, device=cuda_device)
     _, bits, away = _reference(X, cams)
     np.testing.assert_array_equal(plain.culled[away], bits[away])
+
+
+@pytest.mark.parametrize("m", [1, 5])
+def test_projector_replays_its_launches_on_device_points(cuda_device, m):
+    """A Projector with reused outputs replays the recorded launches while the device points stay the same
+    tensor: the values follow the tensor's contents (changed in place), a new tensor is recorded anew, and every
+    result equals the float64 reference; a first call in a fresh process takes PyTorch input too."""
+    torch = pytest.importorskip("torch")
+    X, cams = _scene(50_000, seed=m)
+    cams = cams[:m]
+    Xt = torch.from_numpy(X).to(cuda_device)
+    proj = wc.Projector(cams, device=cuda_device, reuse_outputs=True)
+    first = proj(Xt)
+    Xt.mul_(1.25).add_(0.1)  # in place: the same pointer, new values
+    again = proj(Xt)
+    assert again is first  # the reused result, its arrays overwritten by the replay
+    Yt = torch.from_numpy(X[::-1].copy()).to(cuda_device)
+    other = proj(Yt)  # another tensor: recorded anew
+    for pts, r in ((Xt.cpu().numpy(), again), (X[::-1], other)):
+        torch.cuda.synchronize()
+        uv, bits, away = _reference(pts, cams)
+        culled = r.culled.cpu().numpy()
+        np.testing.assert_array_equal(culled[away], bits[away])
+        both = (bits == 0) & (culled == 0)
+        np.testing.assert_allclose(r.uv.cpu().numpy()[both], uv[both], atol=1e-3)
+        plain = wc.project(torch.from_numpy(np.ascontiguousarray(pts)).to(cuda_device), cams)
+        np.testing.assert_array_equal(r.culled.cpu().numpy(), plain.culled.cpu().numpy())
+        np.testing.assert_array_equal(r.uv.cpu().numpy(), plain.uv.cpu().numpy())
+
+
+def test_first_call_of_a_process_with_torch_points():
+    """wc.project on a CUDA tensor as a process's very first warpcam call (Warp initialised on the way), its
+    count against a float64 NumPy count of the same points."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("torch")
+    code = ("import numpy as np, torch, warpcam as wc\n"
+            "X = torch.randn(1000, 3, device='cuda') + torch.tensor([0.0, 0.0, 3.0], device='cuda')\n"
+            "cam = wc.Camera(wc.K_from_params(100, 100, 50, 50), np.eye(3), [0, 0, 0], 100, 100)\n"
+            "r = wc.project(X, cam, compact=True)\n"
+            "x = X.double().cpu().numpy()\n"
+            "u, v = 100 * x[:, 0] / x[:, 2] + 50, 100 * x[:, 1] / x[:, 2] + 50\n"
+            "ref = int(((x[:, 2] > 0) & (u >= 0) & (u < 100) & (v >= 0) & (v < 100)).sum())\n"
+            "print(int(r.counts[0]), ref)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    got, ref = map(int, out.stdout.split()[-2:])
+    assert got == ref and ref > 100

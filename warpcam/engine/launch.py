@@ -31,16 +31,29 @@ def project_chunk(buf: Buffers, cams, s: int, e: int, threads: int) -> None:
                     host, s, e, bases, buf.pts.n, threads)
         return
     outs = buf.outputs(s, e)
-    points = buf.points(s, e)
+    cuda_launches(buf.points(s, e), cams, outs, e - s, dev)
+    buf.download(s, e, outs)
+
+
+def cuda_launches(points: wp.array, cams, outs, count: int, dev: str, record: bool = False) -> list:
+    """Launch (or, with ``record``, record and launch) the CUDA projection of ``count`` points into ``outs``
+    ((M, count) uv, depth, culled): the one-camera kernel, or the table kernel per group of up to TABLE_CAMERAS
+    cameras. Returns the recorded :class:`warp.Launch` objects (empty without ``record``)."""
+    launches = []
     if isinstance(cams, list):  # groups of up to TABLE_CAMERAS cameras, each table in shared memory
         for m0, m1, rows, with_body in cams:
-            wp.launch_tiled(_k.project_table_kernels[with_body], dim=[-(-(e - s) // GPU_BLOCK)],
-                            inputs=[points, rows, e - s], outputs=[o[m0:m1] for o in outs], block_dim=GPU_BLOCK,
-                            device=dev)
+            cmd = wp.launch_tiled(_k.project_table_kernels[with_body], dim=[-(-count // GPU_BLOCK)],
+                                  inputs=[points, rows, count], outputs=[o[m0:m1] for o in outs],
+                                  block_dim=GPU_BLOCK, device=dev, record_cmd=record)
+            launches.append(cmd)
     else:
-        wp.launch(_k.project_camera_kernel, dim=e - s, inputs=[points, cams], outputs=[o[0] for o in outs],
-                  block_dim=GPU_CAMERA_BLOCK, device=dev)
-    buf.download(s, e, outs)
+        launches.append(wp.launch(_k.project_camera_kernel, dim=count, inputs=[points, cams],
+                                  outputs=[o[0] for o in outs], block_dim=GPU_CAMERA_BLOCK, device=dev,
+                                  record_cmd=record))
+    if record:
+        for cmd in launches:  # record_cmd only records: run them now
+            cmd.launch()
+    return launches if record else []
 
 
 class CpuLaunch:

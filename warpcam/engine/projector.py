@@ -9,6 +9,8 @@ record_cmd=True)``, replayed with new pointers) and, with ``reuse_outputs=True``
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import warp as wp
 
@@ -16,7 +18,7 @@ from ..geometry.bodies import Ellipsoid
 from .arrays import points_in
 from .buffers import chunk_points
 from .cameras import camera_data, camera_specs, device_cameras
-from .device import resolve_device
+from .device import caller_stream, resolve_device
 from .kernels import project_block_kernels
 from .launch import cpu_launches, project_cpu
 from .pipeline import ProjectRequest, check_flags, run_on_stream
@@ -68,6 +70,7 @@ class Projector:
         self._launches: dict = {}  # recorded CPU launches, by kernel
         self._last: Projection | CompactProjection | None = None  # the reused result (reuse_outputs)
         self._last_compact: CompactProjection | None = None
+        self._replay: tuple | None = None  # (key, launches, result): the last dense call on device points
 
     def __repr__(self) -> str:
         return f"Projector({len(self.cameras)} camera(s), device={self.device!r})"
@@ -84,6 +87,15 @@ class Projector:
                 and chunk_size is None and points.ndim == 2 and points.dtype.type in (np.float32, np.float64)
                 and points.shape[1] in (3, 4) and m and points.shape[0]):
             return self._dense_cpu(points, out)
+        dense_replayable = (self.reuse_outputs and out is None and self.device != "cpu" and m
+                            and not (zbuffer or compact or progress) and chunk_size is None)
+        if dense_replayable and self._replay is not None:
+            key = _device_key(points)
+            if key is not None and key == self._replay[0] and self._replay[2] is self._last:
+                stream = caller_stream(points, key[0], self.device)
+                for cmd in self._replay[1]:  # the same points, cameras and outputs: the recorded launches again
+                    cmd.launch(stream)
+                return self._last
         pts = points_in(points)
         if pts.device is not None and self.device != "cpu" and pts.device != self.device:
             raise ValueError(f"points live on {pts.device}, this projector's cameras on {self.device}")
@@ -104,7 +116,26 @@ class Projector:
                 self._last_compact = result
             else:
                 self._last = result
+        if dense_replayable and pts.device_array is not None and pts.n:
+            self._record(points, pts, result)
         return result
+
+    def _record(self, points, pts, result: Projection) -> None:
+        """Record the launches of a dense call on device-resident points into ``result``'s outputs, for
+        :meth:`__call__` to replay while the points (same pointer, shape and dtype) and outputs stay the same: a
+        replay costs one ``cuLaunchKernel`` per launch instead of the call's Python-side work."""
+        key = _device_key(points)
+        self._replay = None
+        if key is None:
+            return
+        from .launch import cuda_launches
+
+        n = pts.n
+        uv, depth, culled = result._dense
+        stream = caller_stream(points, pts.kind, self.device)
+        with wp.ScopedStream(stream) if stream is not None else contextlib.nullcontext():
+            launches = cuda_launches(pts.device_array, self._cams, (uv, depth, culled), n, self.device, record=True)
+        self._replay = (key, launches, result)
 
     def _dense_cpu(self, points: np.ndarray, out: Projection | None) -> Projection:
         """The lean path: host NumPy points, dense outputs, CPU."""
@@ -140,3 +171,23 @@ def _fits(result: Projection | CompactProjection, m: int, n: int, on_device: boo
     points, host NumPy arrays for host points)."""
     return (isinstance(result, Projection) and result._dense is not None and result._dense[1].shape == (m, n)
             and isinstance(result._dense[1], wp.array) == on_device)
+
+
+def _device_key(points) -> tuple | None:
+    """(kind, device pointer, shape, dtype) of contiguous PyTorch / Warp / CuPy points on a CUDA device, else None:
+    what a recorded launch depends on."""
+    kind = type(points).__module__.split(".")[0]
+    if kind == "torch":
+        if not points.is_cuda or not points.is_contiguous() or points.requires_grad:
+            return None
+        return ("torch", points.data_ptr(), tuple(points.shape), str(points.dtype), points.device.index)
+    if kind == "warp":
+        if not points.device.is_cuda or not points.is_contiguous:
+            return None
+        return ("warp", points.ptr, tuple(points.shape), str(points.dtype), str(points.device))
+    if kind == "cupy":
+        if not points.flags.c_contiguous:
+            return None
+        return ("cupy", points.data.ptr, tuple(points.shape), str(points.dtype), points.device.id)
+    return None
+
