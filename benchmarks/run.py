@@ -485,7 +485,7 @@ def run_cuda(args) -> dict:
             vis = r.culled[j].cpu().numpy()[idx] == 0
             err = max(err, float(np.abs(r.uv[j].cpu().numpy()[idx][vis] - ref[vis]).max(initial=0)))
         b.cases[-1]["max_uv_err_px_vs_float64"] = err
-        Ps = [torch.as_tensor(c.P, dtype=torch.float32, device="cuda") for c in cams]
+        Ps = [torch.as_tensor(np.array(c.P), dtype=torch.float32, device="cuda") for c in cams]
         del r
         if 13 * n * m + 12 * n * 6 < 0.5 * torch.cuda.mem_get_info()[0]:  # its outputs and one camera's temporaries
             with torch.no_grad():

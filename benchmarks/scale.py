@@ -597,7 +597,7 @@ def stars_case(args) -> None:
 
     med, times, r = timed(call, args.repeats)
     idx = torch.as_tensor(r.point_index, device="cuda").long()  # the caller's kind: a torch tensor on the GPU
-    P = torch.as_tensor(cam.P[:, :3], dtype=torch.float64, device="cuda")
+    P = torch.as_tensor(np.array(cam.P[:, :3]), dtype=torch.float64, device="cuda")
     ref = []
     for s in range(0, n, step):  # float64 reference: x = P[:, :3] d, inside the sensor, in front
         x = d[s:s + step, :3].double() @ P.T
