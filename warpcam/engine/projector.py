@@ -4,7 +4,8 @@ A tracking loop, a per-frame handler or an optimiser projects new points through
 for 10³ points one plain call spends most of its time on Python-side work that does not change between calls
 (validating the cameras, filling the camera table, packing the launch). A :class:`Projector` does that once: it
 holds the camera table, the cameras as the device's kernels take them, recorded CPU launches (``wp.launch(...,
-record_cmd=True)``, replayed with new pointers) and, with ``reuse_outputs=True``, the output arrays.
+record_cmd=True)``, replayed with new pointers) and, with ``reuse_outputs=True``, the output arrays and the
+recorded CUDA launches of the last dense call on device points.
 """
 
 from __future__ import annotations
@@ -45,7 +46,9 @@ class Projector:
     reuse_outputs : bool
         Write every dense call into the same output arrays (allocated on the first call, again when N
         changes): no allocation per call, but each call's result is overwritten by the next one. Compact
-        calls reuse their arrays in the same way while the visible count fits.
+        calls reuse their arrays in the same way while the visible count fits. On CUDA, a dense call on the
+        same device tensor as the previous dense call (same pointer, shape and dtype; values may have changed
+        in place) replays the recorded launches and returns the same result object.
 
     Examples
     --------
