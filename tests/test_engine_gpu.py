@@ -82,28 +82,36 @@ def test_host_data_streams_through_the_gpu_in_chunks(cuda_device):
 def test_projector_replays_its_launches_on_device_points(cuda_device, m):
     """A Projector with reused outputs replays the recorded launches while the device points stay the same
     tensor: the values follow the tensor's contents (changed in place), a new tensor is recorded anew, and every
-    result equals the float64 reference; a first call in a fresh process takes PyTorch input too."""
+    result equals the float64 reference and the plain call (each checked before the next call overwrites it)."""
     torch = pytest.importorskip("torch")
     X, cams = _scene(50_000, seed=m)
     cams = cams[:m]
-    Xt = torch.from_numpy(X).to(cuda_device)
-    proj = wc.Projector(cams, device=cuda_device, reuse_outputs=True)
-    first = proj(Xt)
-    Xt.mul_(1.25).add_(0.1)  # in place: the same pointer, new values
-    again = proj(Xt)
-    assert again is first  # the reused result, its arrays overwritten by the replay
-    Yt = torch.from_numpy(X[::-1].copy()).to(cuda_device)
-    other = proj(Yt)  # another tensor: recorded anew
-    for pts, r in ((Xt.cpu().numpy(), again), (X[::-1], other)):
+
+    def check(r, pts_t):
         torch.cuda.synchronize()
+        pts = pts_t.cpu().numpy()
         uv, bits, away = _reference(pts, cams)
         culled = r.culled.cpu().numpy()
         np.testing.assert_array_equal(culled[away], bits[away])
         both = (bits == 0) & (culled == 0)
         np.testing.assert_allclose(r.uv.cpu().numpy()[both], uv[both], atol=1e-3)
-        plain = wc.project(torch.from_numpy(np.ascontiguousarray(pts)).to(cuda_device), cams)
-        np.testing.assert_array_equal(r.culled.cpu().numpy(), plain.culled.cpu().numpy())
+        plain = wc.project(pts_t, cams)
+        np.testing.assert_array_equal(culled, plain.culled.cpu().numpy())
         np.testing.assert_array_equal(r.uv.cpu().numpy(), plain.uv.cpu().numpy())
+
+    Xt = torch.from_numpy(X).to(cuda_device)
+    proj = wc.Projector(cams, device=cuda_device, reuse_outputs=True)
+    first = proj(Xt)
+    check(first, Xt)
+    Xt.mul_(1.25).add_(0.1)  # in place: the same pointer, new values
+    again = proj(Xt)
+    assert again is first  # the reused result, its arrays overwritten by the replay
+    check(again, Xt)
+    Yt = torch.from_numpy(X[::-1].copy()).to(cuda_device)
+    other = proj(Yt)  # another tensor: the general path, recorded anew
+    check(other, Yt)
+    Yt.mul_(0.5)
+    check(proj(Yt), Yt)  # the new recording replayed
 
 
 def test_first_call_of_a_process_with_torch_points():
