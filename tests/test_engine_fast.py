@@ -189,10 +189,16 @@ def test_projector_refuses_bad_input():
     assert proj(np.zeros((0, 3))).uv.shape == (1, 0, 2)
 
 
+@pytest.mark.parametrize("cpu_blocks", [False, True])
 @pytest.mark.parametrize(("chunk", "streamed"), [(None, False), (6_000, False), (6_000, True), (None, True)])
-def test_gpu_compaction_kernels_on_cpu(chunk, streamed):
-    """The CUDA compaction (one (camera, block) per thread: count kernel, device scan, write kernel; chunked, and
-    host data streamed chunk by chunk) is plain Warp: run it on the CPU against np.nonzero of the dense result."""
+def test_gpu_compaction_kernels_on_cpu(monkeypatch, chunk, streamed, cpu_blocks):
+    """The CUDA compaction (a block of threads per (camera, block of points), one point per thread: count kernel
+    with a tile sum, device scan, write kernel with an exclusive tile scan; chunked, and host data streamed chunk by
+    chunk) is plain Warp: run it on the CPU against np.nonzero of the dense result — with Warp's CPU blocks, the
+    tile sums and scans over blocks of GPU_COMPACT_BLOCK threads as on the GPU."""
+    import warp as wp
+
+    monkeypatch.setattr(wp.config, "enable_cpu_blocks", cpu_blocks, raising=False)
     from warpcam.engine.arrays import points_in
     from warpcam.engine.buffers import Buffers
     from warpcam.engine.cameras import camera_data, camera_specs

@@ -78,49 +78,56 @@ def visible_kernel(culled: wp.array2d(dtype=wp.uint8), visible: wp.array2d(dtype
     visible[m, i] = culled[m, i] == wp.uint8(0)
 
 
-@wp.kernel
-def count_project_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), block: int,
-                         counts: wp.array(dtype=wp.int64)):
-    """GPU count pass of compaction without the dense result. Launch dim (M, blocks): thread (m, b) projects
-    the ``block`` points of block b through camera m and stores how many are visible at ``counts[m·nb + b]``."""
-    m, b = wp.tid()
-    n = points.shape[0]
-    nb = (n + block - 1) // block
-    cam = cams[m]
-    start = b * block
-    end = wp.min(start + block, n)
-    c = wp.int64(0)
-    for i in range(start, end):
-        X = homogeneous(points[i])
-        _u, _v, _z, bits = project_one(X, cam)
-        if body_bits(X, cam, bits) == wp.uint8(0):
-            c += wp.int64(1)
-    counts[m * nb + b] = c
-
-
-@wp.kernel
-def write_project_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), block: int,
-                         offsets: wp.array(dtype=wp.int64), point_base: wp.int64,
-                         cam_index: wp.array(dtype=wp.int32), point_index: wp.array(dtype=wp.int64),
-                         out_uv: wp.array(dtype=wp.vec2), out_depth: wp.array(dtype=wp.float32)):
-    """GPU write pass: thread (m, b) projects its block again and writes the visible points in index order from
-    ``offsets[m·nb + b]`` (the exclusive scan of :func:`count_project_kernel`'s counts, camera-major)."""
-    m, b = wp.tid()
-    n = points.shape[0]
-    nb = (n + block - 1) // block
-    cam = cams[m]
-    start = b * block
-    end = wp.min(start + block, n)
-    o = offsets[m * nb + b]
-    for i in range(start, end):
+@wp.func
+def visible_of(points: wp.array(dtype=Any), cam: CameraData, i: int):
+    """(visible 0/1, u, v, depth) of point i through ``cam`` (0 past the end of ``points``)."""
+    vis = wp.int32(0)
+    u = wp.float32(0.0)
+    v = wp.float32(0.0)
+    z = wp.float32(0.0)
+    if i < points.shape[0]:
         X = homogeneous(points[i])
         u, v, z, bits = project_one(X, cam)
         if body_bits(X, cam, bits) == wp.uint8(0):
-            cam_index[o] = m
-            point_index[o] = point_base + wp.int64(i)
-            out_uv[o] = wp.vec2(u, v)
-            out_depth[o] = z
-            o += wp.int64(1)
+            vis = wp.int32(1)
+    return vis, u, v, z
+
+
+@wp.kernel
+def count_project_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData),
+                         counts: wp.array(dtype=wp.int64)):
+    """GPU count pass of compaction without the dense result: ``wp.launch_tiled`` dim (M, blocks), one point per
+    thread (consecutive threads read consecutive points). Block b of camera m sums its ``block_dim`` visible flags
+    (a tile sum) into ``counts[m·nb + b]``."""
+    m, b, lane = wp.tid()
+    bd = wp.block_dim()
+    nb = (points.shape[0] + bd - 1) // bd
+    vis, _u, _v, _z = visible_of(points, cams[m], b * bd + lane)
+    total = wp.tile_sum(wp.tile(vis))
+    if lane == 0:
+        counts[m * nb + b] = wp.int64(wp.tile_extract(total, 0))
+
+
+@wp.kernel
+def write_project_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData),
+                         offsets: wp.array(dtype=wp.int64), point_base: wp.int64,
+                         cam_index: wp.array(dtype=wp.int32), point_index: wp.array(dtype=wp.int64),
+                         out_uv: wp.array(dtype=wp.vec2), out_depth: wp.array(dtype=wp.float32)):
+    """GPU write pass (launch as :func:`count_project_kernel`): each block projects its points again, an exclusive
+    tile scan of the visible flags gives each visible point its place after ``offsets[m·nb + b]`` (the exclusive
+    scan of the counts, camera-major), in point order."""
+    m, b, lane = wp.tid()
+    bd = wp.block_dim()
+    nb = (points.shape[0] + bd - 1) // bd
+    i = b * bd + lane
+    vis, u, v, z = visible_of(points, cams[m], i)
+    pos = wp.untile(wp.tile_scan_exclusive(wp.tile(vis)))
+    if vis == 1:
+        o = offsets[m * nb + b] + wp.int64(pos)
+        cam_index[o] = m
+        point_index[o] = point_base + wp.int64(i)
+        out_uv[o] = wp.vec2(u, v)
+        out_depth[o] = z
 
 
 def compact_visible(buf: Buffers, threads: int) -> tuple[tuple, np.ndarray, np.ndarray]:
@@ -200,7 +207,7 @@ def _merge_by_camera(parts, m: int, dev: str, total: int):
 
 
 CPU_COMPACT_BLOCK = 4096  # points per CPU compaction task (its scratch: 13 bytes a point, in L2)
-GPU_COMPACT_BLOCK = 256  # points per GPU compaction thread
+GPU_COMPACT_BLOCK = 256  # threads (one point each) per GPU compaction block
 
 
 @dataclass
@@ -293,22 +300,27 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
             return pts.device_array[s:e]
         return wp.array(pts.host[s:e], dtype=pts.vec, device=dev)
 
-    block = GPU_COMPACT_BLOCK if gpu else CPU_COMPACT_BLOCK
+    # GPU kernels: one point per thread, a block of threads per (camera, block of points) — on a CPU (the tests) a
+    # Warp block is one thread unless wp.config.enable_cpu_blocks; CPU kernels: a task per CPU_COMPACT_BLOCK points
+    cpu_blocks = dev == "cpu" and bool(getattr(wp.config, "enable_cpu_blocks", False))
+    block = (GPU_COMPACT_BLOCK if dev != "cpu" or cpu_blocks else 1) if gpu else CPU_COMPACT_BLOCK
+
+    def tiled(kernel, nb: int, inputs: list, outputs: list) -> None:
+        wp.launch_tiled(kernel, dim=[m, nb], inputs=inputs, outputs=outputs, block_dim=block, device=dev)
+
     nbs = [-(-(e - s) // block) for s, e in chunks]
     if gpu and len(chunks) == 1 and not streamed:  # all on the device: one scan there, one sync
         s, e = chunks[0]
         points = device_points(s, e)
         counts_d = wp.empty(m * nbs[0], dtype=wp.int64, device=dev)
-        wp.launch(count_project_kernel, dim=(m, nbs[0]), inputs=[points, cams, block], outputs=[counts_d],
-                  device=dev)
+        tiled(count_project_kernel, nbs[0], [points, cams], [counts_d])
         offs_d = wp.empty_like(counts_d)
         wp.utils.array_scan(counts_d, offs_d, inclusive=False)
         first = offs_d.numpy()[::nbs[0]]  # each camera's first offset (and the last block's count below)
         total = int(offs_d[-1:].numpy()[0] + counts_d[-1:].numpy()[0])
         store = _storage(dev, host_out, total, out)
         if total:
-            wp.launch(write_project_kernel, dim=(m, nbs[0]), inputs=[points, cams, block, offs_d, wp.int64(s)],
-                      outputs=list(store.arrays), device=dev)
+            tiled(write_project_kernel, nbs[0], [points, cams, offs_d, wp.int64(s)], list(store.arrays))
         offsets = np.append(first, total).astype(np.int64)
         return _views(store, total), np.diff(offsets), offsets, store
 
@@ -320,8 +332,7 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
         else:
             points = device_points(s, e)
             counts_d = wp.empty(sl.size, dtype=wp.int64, device=dev)
-            wp.launch(count_project_kernel, dim=sl.shape, inputs=[points, cams, block], outputs=[counts_d],
-                      device=dev)
+            tiled(count_project_kernel, sl.shape[1], [points, cams], [counts_d])
             sl[:] = counts_d.numpy().reshape(sl.shape)
     allc = np.concatenate(slots, axis=1) if slots else np.zeros((m, 0), np.int64)
     counts = allc.sum(axis=1).astype(np.int64)
@@ -346,9 +357,8 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
                 local = np.cumsum(allc[:, col - nb:col].ravel()) - allc[:, col - nb:col].ravel()
                 tmp = (wp.empty(part, dtype=wp.int32, device=dev), wp.empty(part, dtype=wp.int64, device=dev),
                        wp.empty(part, dtype=wp.vec2, device=dev), wp.empty(part, dtype=wp.float32, device=dev))
-                wp.launch(write_project_kernel, dim=sl.shape,
-                          inputs=[points, cams, block, wp.array(local, dtype=wp.int64, device=dev), wp.int64(s)],
-                          outputs=list(tmp), device=dev)
+                tiled(write_project_kernel, nb, [points, cams, wp.array(local, dtype=wp.int64, device=dev),
+                                                 wp.int64(s)], list(tmp))
                 got = [t.numpy() for t in tmp]
                 # the chunk's rows per camera are contiguous in the output: copy camera by camera
                 per_cam = allc[:, col - nb:col].sum(axis=1)
@@ -358,9 +368,8 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
                     for dst, a in zip(store.arrays, got, strict=True):
                         dst[dst0:dst0 + k] = a[src0:src0 + k]
                 continue
-            wp.launch(write_project_kernel, dim=sl.shape,
-                      inputs=[points, cams, block, wp.array(sl.ravel(), dtype=wp.int64, device=dev), wp.int64(s)],
-                      outputs=list(store.arrays), device=dev)
+            tiled(write_project_kernel, nb, [points, cams, wp.array(sl.ravel(), dtype=wp.int64, device=dev),
+                                             wp.int64(s)], list(store.arrays))
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     return _views(store, total), counts, offsets, store
 
