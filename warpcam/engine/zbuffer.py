@@ -6,9 +6,11 @@ Three deterministic passes over the projected points (no ordering-dependent atom
 2. ``zindex``: ``zidx[pixel] = min(index)`` over points whose depth equals ``zdepth[pixel]``;
 3. ``zcull``: every visible point that is not ``zidx[pixel]`` gets the ZBUFFER bit.
 
-On the CPU passes 1 and 2 are one ordered pass instead (``zfirst``): a launch visits its points in index order,
-so "strictly nearer than what the pixel holds" keeps the nearest point and, among equally near ones, the
-first; the threads of the pool take disjoint bands of image rows, so no two write one pixel. Pass 3 is a
+On the CPU passes 1 and 2 are one ordered pass per image tile instead: the visible points are binned by tile of
+``ZTILE`` × ``ZTILE`` pixels in point order (a count pass and a write pass over point ranges, one per pool
+thread, with a tile-major scan between them), then each tile's points take its pixels in order, "strictly
+nearer than what the pixel holds" keeping the nearest point and, among equally near ones, the first; tiles
+hold disjoint pixels, so the threads take disjoint tile ranges, each tile's pixel buffers in cache. Pass 3 is a
 sequential pass that marks every visible point on the sensor (``zmark``) and one access per pixel that unmarks
 its winner (``zunmark``): the same bits with one random access per pixel rather than per point.
 
@@ -113,43 +115,80 @@ def zcull_kernel(
 
 
 ZBLOCK = 4096  # points per (camera, block) task of the CPU z-buffer kernels
+ZBIN_ENTRIES = 1 << 24  # CPU z-buffer: cameras binned together hold at most this many (camera, point) pairs
+
+
+ZTILE = 64  # CPU z-buffer: image tiles of ZTILE × ZTILE pixels (48 KiB of pixel buffers: in L2)
 
 
 @wp.kernel
-def zfirst_block_kernel(
+def zbin_kernel(
     points: wp.array(dtype=Any),
     uv: wp.array2d(dtype=wp.vec2),
     depth: wp.array2d(dtype=wp.float32),
     culled: wp.array2d(dtype=wp.uint8),
     width: wp.array(dtype=wp.int32),
     height: wp.array(dtype=wp.int32),
-    offset: wp.array(dtype=wp.int64),
-    row_lo: int,
-    row_hi: int,
+    tile_base: wp.array(dtype=wp.int64),
+    tiles_x: wp.array(dtype=wp.int32),
+    m0: int,
+    m1: int,
+    lo: int,
+    hi: int,
+    write: int,
+    cursor: wp.array(dtype=wp.int64),
+    entry_pix: wp.array(dtype=wp.int32),
+    entry_idx: wp.array(dtype=wp.int64),
+    entry_depth: wp.array(dtype=wp.float32),
+):
+    """CPU z-buffer, binning (launch dim 1: one task's points [lo, hi) through cameras [m0, m1), in order): with
+    ``write`` 0 count the visible points on the sensor per image tile into ``cursor[tile]``; with ``write`` 1 append
+    each one's pixel, index and z-buffer depth at ``cursor[tile]`` (an exclusive scan of the counts, tile-major
+    then task: every tile's entries come in point order)."""
+    for m in range(m0, m1):
+        for i in range(lo, hi):
+            if culled[m, i] == wp.uint8(0):
+                q = uv[m, i]
+                px = int(wp.floor(q[0]))
+                py = int(wp.floor(q[1]))
+                if px >= 0 and py >= 0 and px < width[m] and py < height[m]:
+                    tile = tile_base[m] + wp.int64((py // ZTILE) * tiles_x[m] + px // ZTILE)
+                    if write == 0:
+                        cursor[tile] = cursor[tile] + wp.int64(1)
+                    else:
+                        o = cursor[tile]
+                        entry_pix[o] = py * width[m] + px
+                        entry_idx[o] = wp.int64(i)
+                        entry_depth[o] = zbuffer_depth(point_w(points[i]), depth[m, i])
+                        cursor[tile] = o + wp.int64(1)
+
+
+@wp.kernel
+def ztile_kernel(
+    tile_start: wp.array(dtype=wp.int64),
+    tile_offset: wp.array(dtype=wp.int64),
+    k0: int,
+    k1: int,
+    entry_pix: wp.array(dtype=wp.int32),
+    entry_idx: wp.array(dtype=wp.int64),
+    entry_depth: wp.array(dtype=wp.float32),
     base: wp.int64,
-    block: int,
     zdepth: wp.array(dtype=wp.float32),
     zidx: wp.array(dtype=wp.int64),
 ):
-    """CPU only, launch dim (M, blocks of ``block`` points): pixels of rows [row_lo, row_hi) take the first point,
-    then any strictly nearer one. A CPU launch runs its tasks in order on one thread, so each camera's points are
-    visited in index order: the nearest point wins, and among equally near ones the first. The CPU fill of
-    ``zdepth`` is +inf, so an empty pixel loses to every point, directions (``FLT_MAX``) included, and ``zidx``
-    is only written."""
-    m, b = wp.tid()
-    n = culled.shape[1]
-    start = b * block
-    end = wp.min(start + block, n)
-    for i in range(start, end):
-        if culled[m, i] == wp.uint8(0):
-            pix = pixel_of(uv[m, i], m, width, height, offset)
-            if pix >= wp.int64(0):
-                row = int(wp.floor(uv[m, i][1]))
-                if row >= row_lo and row < row_hi:
-                    d = zbuffer_depth(point_w(points[i]), depth[m, i])
-                    if d < zdepth[pix]:
-                        zdepth[pix] = d
-                        zidx[pix] = base + wp.int64(i)
+    """CPU z-buffer, per tile (launch dim 1: tiles [k0, k1)): each tile's entries, in point order, take their
+    pixel when strictly nearer than what it holds (the first point of equal depth keeps it; the CPU fill of
+    ``zdepth`` is +inf, so an empty pixel loses to every point, directions at ``FLT_MAX`` included). A tile's
+    pixels are one camera's and no other tile's, so tasks over disjoint tile ranges never meet."""
+    for k in range(k0, k1):
+        j = tile_start[k]
+        while j < tile_start[k + 1]:
+            pix = tile_offset[k] + wp.int64(entry_pix[j])
+            d = entry_depth[j]
+            if d < zdepth[pix]:
+                zdepth[pix] = d
+                zidx[pix] = base + entry_idx[j]
+            j += wp.int64(1)
 
 
 @wp.kernel
@@ -237,7 +276,7 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
         zidx.fill_(NO_POINT_INDEX)
     m = len(specs)
     if dev == "cpu":
-        _zbuffer_cpu(buf, (w_a, h_a, off_a), int(heights.max()), zdepth, zidx, threads, progress)
+        _zbuffer_cpu(buf, (w_a, h_a, off_a), zdepth, zidx, threads, progress)
     else:
         for s, e in progress_over(buf.chunks, progress, "z-buffer depth"):
             uv, depth, culled = buf.outputs(s, e, upload=True)
@@ -261,21 +300,27 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
         (zdepth, zidx)
 
 
-def _zbuffer_cpu(buf: Buffers, sizes, max_height: int, zdepth, zidx, threads: int, progress: bool) -> None:
-    """The CPU z-buffer: the ordered first-nearest pass over bands of image rows, one band per pool thread, then
-    the cull pass over disjoint point slices."""
+def _zbuffer_cpu(buf: Buffers, sizes, zdepth, zidx, threads: int, progress: bool) -> None:
+    """The CPU z-buffer: the visible points binned by image tile (in point order), each tile's pixels resolved
+    in cache, then the cull pass (mark every visible point on the sensor, unmark each pixel's winner)."""
     m = buf.m
-    bands = np.linspace(0, max_height, max(1, threads) + 1).astype(int)
+    w = sizes[0].numpy().astype(np.int64)
+    h = sizes[1].numpy().astype(np.int64)
+    tx, ty = -(-w // ZTILE), -(-h // ZTILE)
+    tile_base = np.concatenate([[0], np.cumsum(tx * ty)]).astype(np.int64)
+    tb_a, tx_a = wp.array(tile_base[:-1], device="cpu"), wp.array(tx.astype(np.int32), device="cpu")
+    pix_offset = sizes[2].numpy()
+    tasks = max(1, threads)
     for s, e in progress_over(buf.chunks, progress, "z-buffer depth"):
         uv, depth, culled = buf.outputs(s, e)
         points = buf.points(s, e)
-
-        def first(lo: int, hi: int, uv=uv, depth=depth, culled=culled, points=points, s=s, n=e - s) -> None:
-            wp.launch(zfirst_block_kernel, dim=(m, -(-n // ZBLOCK)), inputs=[
-                points, uv, depth, culled, *sizes, int(lo), int(hi), wp.int64(s), ZBLOCK], outputs=[zdepth, zidx],
-                device="cpu")
-
-        on_pool((zfirst_block_kernel, buf.pts.vec), first, bands, threads)  # one overload per point type
+        n = e - s
+        bounds = np.linspace(0, n, tasks + 1).astype(np.int64)
+        # cameras in groups of at most ZBIN_ENTRIES possible entries (memory: 16 bytes a visible point of a group)
+        per = max(1, ZBIN_ENTRIES // max(n, 1))
+        for m0 in range(0, m, per):
+            _zbin_group((points, uv, depth, culled), sizes, (tb_a, tx_a, tile_base, tx * ty, pix_offset),
+                        (m0, min(m, m0 + per)), bounds, s, zdepth, zidx, buf.pts.vec, threads)
     max_pixels = int((sizes[0].numpy().astype(np.int64) * sizes[1].numpy()).max())
     for s, e in progress_over(buf.chunks, progress, "z-buffer cull"):
         def mark(a: int, b: int) -> None:
@@ -292,3 +337,48 @@ def _zbuffer_cpu(buf: Buffers, sizes, max_height: int, zdepth, zidx, threads: in
 
         nb = -(-max_pixels // ZBLOCK)
         on_pool(zunmark_kernel, unmark, np.linspace(0, nb, max(1, threads) + 1).astype(int), threads)
+
+
+def _zbin_group(outs, sizes, tiling, cams, bounds: np.ndarray, s: int, zdepth, zidx, vec, threads: int) -> None:
+    """Cameras [m0, m1) of one chunk (points from ``s``): count the entries per (task, tile), scan them tile-major,
+    bin, then resolve the tiles on the pool (see :func:`zbin_kernel`, :func:`ztile_kernel`)."""
+    points, uv, depth, culled = outs
+    tb_a, tx_a, tile_base, tiles_per_cam, pix_offset = tiling
+    m0, m1 = cams
+    tasks = len(bounds) - 1
+    k_lo, k_hi = int(tile_base[m0]), int(tile_base[m1])
+    nt = k_hi - k_lo
+    counts = np.zeros((tasks, int(tile_base[-1])), np.int64)  # per task: its points' entries per tile, then cursors
+
+    def binning(t0: int, t1: int, write: int, arrays) -> None:
+        for t in range(t0, t1):
+            cur = wp.array(counts[t], device="cpu", copy=False)
+            wp.launch(zbin_kernel, dim=1, inputs=[points, uv, depth, culled, sizes[0], sizes[1], tb_a, tx_a, m0, m1,
+                                                  int(bounds[t]), int(bounds[t + 1]), write, cur],
+                      outputs=list(arrays), device="cpu")
+
+    none = (wp.zeros(0, dtype=wp.int32, device="cpu"), wp.zeros(0, dtype=wp.int64, device="cpu"),
+            wp.zeros(0, dtype=wp.float32, device="cpu"))
+    on_pool((zbin_kernel, vec, 0), lambda a, b: binning(a, b, 0, none), range(tasks + 1), threads)
+    flat = counts[:, k_lo:k_hi].T.ravel()  # tile-major, then task: each tile's entries in point order
+    total = int(flat.sum())
+    if not total:
+        return
+    start = np.cumsum(flat) - flat
+    counts[:, k_lo:k_hi] = start.reshape(nt, tasks).T  # the write pass's cursors
+    arrays = (wp.array(np.empty(total, np.int32), device="cpu", copy=False),
+              wp.array(np.empty(total, np.int64), device="cpu", copy=False),
+              wp.array(np.empty(total, np.float32), device="cpu", copy=False))
+    on_pool((zbin_kernel, vec, 1), lambda a, b: binning(a, b, 1, arrays), range(tasks + 1), threads)
+    tile_start = np.append(start.reshape(nt, tasks)[:, 0], total).astype(np.int64)
+    tile_cam = np.repeat(np.arange(m0, m1), tiles_per_cam[m0:m1])
+    ts_a = wp.array(tile_start, device="cpu")
+    to_a = wp.array(pix_offset[tile_cam].astype(np.int64), device="cpu")
+    cut = np.clip(np.searchsorted(tile_start, np.linspace(0, total, tasks + 1)[1:-1]), 0, nt)
+    kb = np.maximum.accumulate(np.concatenate([[0], cut, [nt]]).astype(np.int64))  # tile ranges of equal entries
+
+    def resolve(k0: int, k1: int) -> None:
+        wp.launch(ztile_kernel, dim=1, inputs=[ts_a, to_a, int(k0), int(k1), *arrays, wp.int64(s)],
+                  outputs=[zdepth, zidx], device="cpu")
+
+    on_pool(ztile_kernel, resolve, kb, threads)
