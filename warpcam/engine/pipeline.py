@@ -162,6 +162,10 @@ def run_on_stream(points, request: ProjectRequest) -> Projection | CompactProjec
     return run(request)
 
 
+#: points per device launch of compaction on device-resident points (int32 point indices inside the kernels)
+DEVICE_COMPACT_POINTS = (1 << 31) - (1 << 16)
+
+
 def run(request: ProjectRequest) -> Projection | CompactProjection:
     """Carry out a validated call: allocate, project chunk by chunk, z-buffer, compact, hand back."""
     m, n, dev = len(request.cameras), request.points.n, request.device
@@ -169,8 +173,10 @@ def run(request: ProjectRequest) -> Projection | CompactProjection:
     out = request.out
     if request.compact and not request.zbuffer:  # never the dense result: count pass, scan, write pass
         host_points(request.points, dev)
-        chunks = Buffers.chunk_ranges(n, request.chunk)
         streamed = dev != "cpu" and request.points.device_array is None
+        # device-resident points need no chunks here (no dense outputs): one count pass, one scan, one write pass
+        chunk = request.chunk if dev == "cpu" or streamed else max(request.chunk, min(n, DEVICE_COMPACT_POINTS))
+        chunks = Buffers.chunk_ranges(n, chunk)
         arrays, counts, offsets, storage = compact_project(request.points, request.table, dev, chunks,
                                                            request.threads, streamed,
                                                            None if out is None else out._storage)
