@@ -27,6 +27,7 @@ def test_auto_project_takes_the_sky_index_when_it_pays():
     with mock.patch.object(SkyIndex, "project", autospec=True, side_effect=SkyIndex.project) as used:
         assert auto_project(d, cams[:3]) is None  # too few cameras
         assert auto_project(d[:5000], cams) is None  # too few stars
+        assert auto_project(d, cams, device="cuda:0") is None  # on a GPU brute force is faster
         wide = [wc.star_tracker_camera(120.0, 200, 150, 5.5, 3.0 * i, 0.0, 0.0) for i in range(12)]
         assert auto_project(d, wide) is None  # each sees a third of the sky
         mixed = d.copy()

@@ -2,8 +2,10 @@
 
 The rule (pure; docs/scale.md):
 
-- only for ``compact=True`` on host NumPy points, without ``out`` (a dense result is M × N whatever the index,
-  and device arrays stay with the plain engine);
+- only for ``compact=True`` on host NumPy points, without ``out``, on the CPU (a dense result is M × N whatever
+  the index; device arrays stay with the plain engine; on a GPU brute force is faster — Hipparcos-2 × 10,000
+  star trackers on an H100: 0.39 s brute force, 0.54 s through a :class:`~warpcam.index.sky.SkyIndex`, whose
+  groups are many small calls with host candidates);
 - **directions** (every w = 0): a :class:`~warpcam.index.sky.SkyIndex` when N ≥ :data:`SKY_MIN_POINTS`,
   M ≥ :data:`SKY_MIN_CAMERAS` and the estimated visible fraction — the mean over the cameras of the solid
   angle of their field cone over 4π — is at most :data:`SKY_MAX_FRACTION`;
@@ -70,10 +72,13 @@ def visible_fraction_from_bounds(radius_rad: np.ndarray, perspective: np.ndarray
 
 
 def auto_project(points: np.ndarray, cameras, *, image_size=None, near=None, far=None, margin_px=0.0, body=None,
-                 body_tol=None, zbuffer: bool = False, return_depth_image: bool = False, device=None, threads=None):
+                 body_tol=None, zbuffer: bool = False, return_depth_image: bool = False, device: str = "cpu",
+                 threads=None):
     """:func:`warpcam.project`'s ``compact=True`` through an index when :func:`index_kind` says it pays, else
-    None (the caller then runs the plain engine). Called by :func:`warpcam.project` on validated host points."""
-    if is_plain_engine() or len(points) < min(SKY_MIN_POINTS, TILES_MIN_PAIRS / max(TILES_MIN_CAMERAS, 1)):
+    None (the caller then runs the plain engine). Called by :func:`warpcam.project` on validated host points, with
+    the resolved ``device`` ("cpu" or "cuda:N"; only the CPU indexes)."""
+    if is_plain_engine() or device != "cpu" or len(points) < min(SKY_MIN_POINTS,
+                                                                  TILES_MIN_PAIRS / max(TILES_MIN_CAMERAS, 1)):
         return None
     from ..engine.cameras import camera_specs
     from .cones import field_bounds_from_specs
