@@ -595,9 +595,13 @@ def run_ratios(args) -> dict:
             impls["compact out="] = lambda: project(X, cam, device="cpu", compact=True, out=c)
             impls["zbuffer out="] = lambda: project(X, cam, device="cpu", zbuffer=True, out=d)
         if n == 10**7:
+            from warp_ceiling import DataOnly
+
             a = np.ones(64_000_000, np.float32)
             bb = np.empty_like(a)
             impls["copy 512 MB"] = lambda: np.copyto(bb, a)
+            impls["Warp data-only kernel"] = DataOnly(X, 1)
+            impls["Warp data-only kernel 2 threads"] = DataOnly(X, 2)
         times = {k: [] for k in impls}
         names = list(impls)
         for r in range(args.rounds):  # each round starts one implementation later (no fixed first place)

@@ -243,6 +243,13 @@ def ratio_table(name: str, r: dict) -> str:
             out.append(f"At {exp(row['n'])} points the Projector moves {statistics.median(f):.0%} "
                        f"({min(f):.0%}–{max(f):.0%}) of the copy bandwidth measured in the same rounds (25 bytes a "
                        "point; the row 'copy 512 MB': a NumPy copy of 256 MB, 512 MB read and written).")
+            ratios = row["ratios"]
+            for k in ("Warp data-only kernel", "Warp data-only kernel 2 threads"):
+                if k in ratios:
+                    v = ratios[k]
+                    out.append(f"{k} (the same 25 bytes a point in four streams, no arithmetic: "
+                               "`benchmarks/warp_ceiling.py`): its time over the Projector's "
+                               f"{statistics.median(v):.2f} ({min(v):.2f}–{max(v):.2f}).")
     if r.get("skipped"):
         out.append("Skipped: " + "; ".join(f"{k}: {v}" for k, v in r["skipped"].items()) + ".")
     return "\n".join(out) + "\n"
