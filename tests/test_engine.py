@@ -197,12 +197,14 @@ def test_compaction_matches_nonzero_order(device):
     np.testing.assert_array_equal(c.offsets, np.concatenate([[0], np.cumsum(vis.sum(axis=1))]))
 
 
-@pytest.mark.parametrize("split", [{}, {"threads": 2, "chunk_size": 7_777}])
+@pytest.mark.parametrize("split", [{}, {"threads": 2, "chunk_size": 7_777}, {"threads": 2, "margin_px": 6.0}])
 def test_zbuffer_matches_sort_reference(device, split):
-    """Against a lexsort over (pixel, depth, index); also with several threads (CPU row bands, pixel blocks) and
-    chunks (winners from earlier chunks)."""
+    """Against a lexsort over (pixel, depth, index); also with several threads (CPU point ranges, tiles, pixel
+    blocks), chunks (winners from earlier chunks) and a margin (visible points off the sensor have no pixel and
+    stay visible)."""
     if device != "cpu" and "threads" in split:
-        split = {"chunk_size": 7_777}
+        split = {k: v for k, v in split.items() if k != "threads"}
+    margin = split.get("margin_px", 0.0)
     rng = np.random.default_rng(6)
     cams = [wc.Camera.look_at([0, -6, 1], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 64, 48), 64, 48),
             wc.Camera.look_at([5, 1, 2], [0, 0, 0], [0, 0, 1], wc.K_from_fov(40, 40, 30), 40, 30),
@@ -212,7 +214,7 @@ def test_zbuffer_matches_sort_reference(device, split):
     Xh = np.hstack([X, np.ones((len(X), 1))])
     d = rng.normal(size=(500, 3))
     Xh = np.vstack([Xh, np.hstack([d, np.zeros((500, 1))])])  # stars: behind any point in their pixel
-    plain = wc.project(Xh, cams, device=device)
+    plain = wc.project(Xh, cams, device=device, margin_px=margin)
     z = wc.project(Xh, cams, device=device, zbuffer=True, return_depth_image=True, **split)
     for m, cam in enumerate(cams):
         culled = np.asarray(plain.culled)[m]
@@ -221,6 +223,8 @@ def test_zbuffer_matches_sort_reference(device, split):
         idx = np.nonzero(culled == 0)[0]
         pix = np.floor(uv[idx]).astype(np.int64)
         on = (pix[:, 0] >= 0) & (pix[:, 0] < cam.width) & (pix[:, 1] >= 0) & (pix[:, 1] < cam.height)
+        off = idx[~on]  # inside the margin, off the sensor
+        assert margin == 0.0 or len(off) > 0
         idx, pix = idx[on], pix[on]
         flat = pix[:, 1] * cam.width + pix[:, 0]
         order = np.lexsort((idx, depth[idx], flat))  # by pixel, then depth, then index
@@ -228,13 +232,13 @@ def test_zbuffer_matches_sort_reference(device, split):
         first[1:] = flat[order][1:] != flat[order][:-1]
         keep = np.zeros(len(Xh), bool)
         keep[idx[order][first]] = True
+        keep[off] = True  # no pixel: left visible
         np.testing.assert_array_equal(np.asarray(z.visible)[m], keep)
         image = np.full(cam.width * cam.height, np.inf, np.float32)
         winners = idx[order][first]
         image[flat[order][first]] = np.where(np.isinf(depth[winners]), np.inf, depth[winners])
         np.testing.assert_array_equal(z.depth_images[m].ravel(), image)
         hidden = (culled == 0) & ~keep
-        hidden[idx[~on]] = False
         assert np.all(np.asarray(z.culled)[m][hidden] & BITS["zbuffer"])
 
 

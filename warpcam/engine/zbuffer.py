@@ -27,7 +27,7 @@ import numpy as np
 import warp as wp
 
 from .buffers import progress_over
-from .kernels import FLT_MAX, ZBUFFER, point_w
+from .kernels import FLT_MAX, ZBUFFER, flag, point_w
 from .pool import on_pool
 
 if TYPE_CHECKING:
@@ -124,9 +124,12 @@ ZTILE = 64  # CPU z-buffer: image tiles of ZTILE × ZTILE pixels (48 KiB of pixe
 @wp.kernel
 def zbin_kernel(
     points: wp.array(dtype=Any),
-    uv: wp.array2d(dtype=wp.vec2),
-    depth: wp.array2d(dtype=wp.float32),
-    culled: wp.array2d(dtype=wp.uint8),
+    uv_ptr: wp.uint64,
+    uv_row: wp.int64,
+    depth_ptr: wp.uint64,
+    depth_row: wp.int64,
+    culled_ptr: wp.uint64,
+    culled_row: wp.int64,
     width: wp.array(dtype=wp.int32),
     height: wp.array(dtype=wp.int32),
     tile_base: wp.array(dtype=wp.int64),
@@ -144,23 +147,39 @@ def zbin_kernel(
     """CPU z-buffer, binning (launch dim 1: one task's points [lo, hi) through cameras [m0, m1), in order): with
     ``write`` 0 count the visible points on the sensor per image tile into ``cursor[tile]``; with ``write`` 1 append
     each one's pixel, index and z-buffer depth at ``cursor[tile]`` (an exclusive scan of the counts, tile-major
-    then task: every tile's entries come in point order)."""
+    then task: every tile's entries come in point order). The (M, n) outputs come as camera 0's first point and
+    row strides in bytes (flat rows: see :func:`zmark_block_kernel`); on the sensor ``0 ≤ u < W``, ``0 ≤ v < H``,
+    where truncation is ``floor``."""
+    k = hi - lo
     for m in range(m0, m1):
-        for i in range(lo, hi):
-            if culled[m, i] == wp.uint8(0):
-                q = uv[m, i]
-                px = int(wp.floor(q[0]))
-                py = int(wp.floor(q[1]))
-                if px >= 0 and py >= 0 and px < width[m] and py < height[m]:
-                    tile = tile_base[m] + wp.int64((py // ZTILE) * tiles_x[m] + px // ZTILE)
-                    if write == 0:
-                        cursor[tile] = cursor[tile] + wp.int64(1)
-                    else:
-                        o = cursor[tile]
-                        entry_pix[o] = py * width[m] + px
-                        entry_idx[o] = wp.int64(i)
-                        entry_depth[o] = zbuffer_depth(point_w(points[i]), depth[m, i])
-                        cursor[tile] = o + wp.int64(1)
+        row_uv = wp.array(ptr=uv_ptr + wp.uint64(m) * wp.uint64(uv_row) + wp.uint64(lo) * wp.uint64(8),
+                          shape=(2 * k,), dtype=wp.float32)
+        row_depth = wp.array(ptr=depth_ptr + wp.uint64(m) * wp.uint64(depth_row) + wp.uint64(lo) * wp.uint64(4),
+                             shape=(k,), dtype=wp.float32)
+        row_culled = wp.array(ptr=culled_ptr + wp.uint64(m) * wp.uint64(culled_row) + wp.uint64(lo), shape=(k,),
+                              dtype=wp.uint8)
+        w = width[m]
+        wf = wp.float32(w)
+        hf = wp.float32(height[m])
+        base = tile_base[m]
+        tx = tiles_x[m]
+        j = wp.int32(0)
+        while j < k:
+            u = row_uv[2 * j]
+            v = row_uv[2 * j + 1]
+            on = (flag(row_culled[j] == wp.uint8(0)) & flag(u >= 0.0) & flag(u < wf) & flag(v >= 0.0)
+                  & flag(v < hf))
+            if on == 1:
+                px = int(u)
+                py = int(v)
+                tile = base + wp.int64((py // ZTILE) * tx + px // ZTILE)
+                o = cursor[tile]
+                if write == 1:
+                    entry_pix[o] = py * w + px
+                    entry_idx[o] = wp.int64(lo + j)
+                    entry_depth[o] = zbuffer_depth(point_w(points[lo + j]), row_depth[j])
+                cursor[tile] = o + wp.int64(1)
+            j += 1
 
 
 @wp.kernel
@@ -193,22 +212,39 @@ def ztile_kernel(
 
 @wp.kernel
 def zmark_block_kernel(
-    uv: wp.array2d(dtype=wp.vec2),
+    uv_ptr: wp.uint64,
+    uv_row: wp.int64,
+    culled_ptr: wp.uint64,
+    culled_row: wp.int64,
+    n: int,
     width: wp.array(dtype=wp.int32),
     height: wp.array(dtype=wp.int32),
-    offset: wp.array(dtype=wp.int64),
     block: int,
-    culled: wp.array2d(dtype=wp.uint8),
 ):
-    """CPU cull, step 1 (a sequential pass, launch dim (M, blocks)): every visible point on the sensor gets the
-    ZBUFFER bit; :func:`zunmark_kernel` then clears it from each pixel's winner."""
+    """CPU cull, step 1 (a sequential pass, launch dim (M, blocks of ``block`` of the ``n`` points)): every visible
+    point on the sensor gets the ZBUFFER bit; :func:`zunmark_kernel` then clears it from each pixel's winner.
+    ``uv_ptr``/``culled_ptr`` point at camera 0's first point of the (M, n) outputs, ``*_row`` are their row
+    strides in bytes; flat arrays and a branch-free ``while`` loop, so the CPU compiler vectorises it. On the
+    sensor: ``0 ≤ u < W`` and ``0 ≤ v < H``, the test of :func:`pixel_of` (``floor`` keeps these bounds)."""
     m, b = wp.tid()
-    n = culled.shape[1]
     start = b * block
-    end = wp.min(start + block, n)
-    for i in range(start, end):
-        if culled[m, i] == wp.uint8(0) and pixel_of(uv[m, i], m, width, height, offset) >= wp.int64(0):
-            culled[m, i] = ZBUFFER
+    k = wp.min(start + block, n) - start
+    if start < 0:
+        return  # never taken (non-negative indices for the vectoriser)
+    uv = wp.array(ptr=uv_ptr + wp.uint64(m) * wp.uint64(uv_row) + wp.uint64(start) * wp.uint64(8), shape=(2 * k,),
+                  dtype=wp.float32)
+    culled = wp.array(ptr=culled_ptr + wp.uint64(m) * wp.uint64(culled_row) + wp.uint64(start), shape=(k,),
+                      dtype=wp.uint8)
+    w = wp.float32(width[m])
+    h = wp.float32(height[m])
+    j = wp.int32(0)
+    while j < k:
+        u = uv[2 * j]
+        v = uv[2 * j + 1]
+        c = culled[j]
+        on = flag(c == wp.uint8(0)) & flag(u >= 0.0) & flag(u < w) & flag(v >= 0.0) & flag(v < h)
+        culled[j] = wp.where(on == 1, ZBUFFER, c)
+        j += 1
 
 
 @wp.kernel
@@ -216,25 +252,35 @@ def zunmark_kernel(
     width: wp.array(dtype=wp.int32),
     height: wp.array(dtype=wp.int32),
     offset: wp.array(dtype=wp.int64),
-    zidx: wp.array(dtype=wp.int64),
+    zidx_ptr: wp.uint64,
     base: wp.int64,
     count: wp.int64,
     block: int,
     b0: int,
-    culled: wp.array2d(dtype=wp.uint8),
+    culled_ptr: wp.uint64,
+    culled_row: wp.int64,
 ):
     """CPU cull, step 2 (launch dim (M, blocks of ``block`` pixels from block ``b0``)): the point that won a pixel
     of camera m, when it is one of this chunk's ``count`` points from ``base``, keeps no ZBUFFER bit — the same
     bits as :func:`zcull_kernel`, with one random access per pixel instead of one per point. A point wins at most
-    one pixel of a camera, so launches over disjoint pixel blocks never write the same byte."""
+    one pixel of a camera, so launches over disjoint pixel blocks never write the same byte. ``zidx_ptr`` is the
+    flat pixel buffer, ``culled_ptr`` the chunk's camera 0 outputs with their row stride in bytes (an empty pixel
+    holds NO_POINT, past every chunk)."""
     m, bl = wp.tid()
     npix = width[m] * height[m]
     start = (b0 + bl) * block
-    end = wp.min(start + block, npix)
-    for p in range(start, end):
-        k = zidx[offset[m] + wp.int64(p)]
-        if k != NO_POINT and k >= base and k < base + count:
-            culled[m, int(k - base)] = culled[m, int(k - base)] & ~ZBUFFER
+    k = wp.min(start + block, npix) - start
+    if k <= 0:
+        return
+    zidx = wp.array(ptr=zidx_ptr + wp.uint64(offset[m] + wp.int64(start)) * wp.uint64(8), shape=(k,), dtype=wp.int64)
+    culled = wp.array(ptr=culled_ptr + wp.uint64(m) * wp.uint64(culled_row), shape=(int(count),), dtype=wp.uint8)
+    end = base + count
+    j = wp.int32(0)
+    while j < k:
+        q = zidx[j]
+        if (flag(q >= base) & flag(q < end)) == 1:
+            culled[int(q - base)] = culled[int(q - base)] & ~ZBUFFER
+        j += 1
 
 
 def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool, progress: bool,
@@ -325,15 +371,17 @@ def _zbuffer_cpu(buf: Buffers, sizes, zdepth, zidx, threads: int, progress: bool
     for s, e in progress_over(buf.chunks, progress, "z-buffer cull"):
         def mark(a: int, b: int) -> None:
             uv, _, culled = buf.outputs(int(a), int(b))
-            wp.launch(zmark_block_kernel, dim=(m, -(-int(b - a) // ZBLOCK)), inputs=[uv, *sizes, ZBLOCK],
-                      outputs=[culled], device="cpu")
+            wp.launch(zmark_block_kernel, dim=(m, -(-int(b - a) // ZBLOCK)), inputs=[
+                uv.ptr, wp.int64(uv.strides[0]), culled.ptr, wp.int64(culled.strides[0]), int(b - a), sizes[0],
+                sizes[1], ZBLOCK], device="cpu")
 
         on_pool(zmark_block_kernel, mark, np.linspace(s, e, max(1, threads) + 1).astype(int), threads)
         _, _, culled = buf.outputs(s, e)
 
         def unmark(b0: int, b1: int, culled=culled, s=s, n=e - s) -> None:
-            wp.launch(zunmark_kernel, dim=(m, b1 - b0), inputs=[*sizes, zidx, wp.int64(s), wp.int64(n), ZBLOCK,
-                                                                int(b0)], outputs=[culled], device="cpu")
+            wp.launch(zunmark_kernel, dim=(m, b1 - b0), inputs=[*sizes, wp.uint64(zidx.ptr), wp.int64(s), wp.int64(n),
+                                                                ZBLOCK, int(b0), wp.uint64(culled.ptr),
+                                                                wp.int64(culled.strides[0])], device="cpu")
 
         nb = -(-max_pixels // ZBLOCK)
         on_pool(zunmark_kernel, unmark, np.linspace(0, nb, max(1, threads) + 1).astype(int), threads)
@@ -343,6 +391,8 @@ def _zbin_group(outs, sizes, tiling, cams, bounds: np.ndarray, s: int, zdepth, z
     """Cameras [m0, m1) of one chunk (points from ``s``): count the entries per (task, tile), scan them tile-major,
     bin, then resolve the tiles on the pool (see :func:`zbin_kernel`, :func:`ztile_kernel`)."""
     points, uv, depth, culled = outs
+    rows = [wp.uint64(uv.ptr), wp.int64(uv.strides[0]), wp.uint64(depth.ptr), wp.int64(depth.strides[0]),
+            wp.uint64(culled.ptr), wp.int64(culled.strides[0])]  # camera 0's first point of the chunk; row strides
     tb_a, tx_a, tile_base, tiles_per_cam, pix_offset = tiling
     m0, m1 = cams
     tasks = len(bounds) - 1
@@ -353,7 +403,7 @@ def _zbin_group(outs, sizes, tiling, cams, bounds: np.ndarray, s: int, zdepth, z
     def binning(t0: int, t1: int, write: int, arrays) -> None:
         for t in range(t0, t1):
             cur = wp.array(counts[t], device="cpu", copy=False)
-            wp.launch(zbin_kernel, dim=1, inputs=[points, uv, depth, culled, sizes[0], sizes[1], tb_a, tx_a, m0, m1,
+            wp.launch(zbin_kernel, dim=1, inputs=[points, *rows, sizes[0], sizes[1], tb_a, tx_a, m0, m1,
                                                   int(bounds[t]), int(bounds[t + 1]), write, cur],
                       outputs=list(arrays), device="cpu")
 
