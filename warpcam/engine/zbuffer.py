@@ -114,7 +114,7 @@ def zcull_kernel(
             culled[m, i] = culled[m, i] | ZBUFFER
 
 
-ZBLOCK = 4096  # points per (camera, block) task of the CPU z-buffer kernels
+ZBLOCK = 4096  # points (mark) or pixels (unmark) per (camera, block) task of the CPU cull kernels
 ZBIN_ENTRIES = 1 << 24  # CPU z-buffer: cameras binned together hold at most this many (camera, point) pairs
 
 
@@ -315,7 +315,7 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
         zdepth = wp.empty(pixels, dtype=wp.float32, device=dev)
         zidx = wp.empty(pixels, dtype=wp.int64, device=dev)
     if dev == "cpu":
-        zdepth.numpy().fill(np.inf)  # (zfirst_block_kernel: an empty pixel is farther than any point)
+        zdepth.numpy().fill(np.inf)  # (ztile_kernel: an empty pixel is farther than any point)
         zidx.numpy().fill(NO_POINT_INDEX)
     else:
         zdepth.fill_(far)
