@@ -136,19 +136,24 @@ def numpy_cone(d64: np.ndarray, cams, cos_r: float):
 def numba_kernels():
     import numba
 
+    @numba.njit(inline="always")
+    def pixel(d, R, K, wh, cos_r, j, i):
+        """(inside, u, v) of star i in camera j: within the field's cone, then projected in float64."""
+        z = R[j, 2, 0] * d[i, 0] + R[j, 2, 1] * d[i, 1] + R[j, 2, 2] * d[i, 2]
+        if z < cos_r:
+            return False, 0.0, 0.0
+        x = R[j, 0, 0] * d[i, 0] + R[j, 0, 1] * d[i, 1] + R[j, 0, 2] * d[i, 2]
+        y = R[j, 1, 0] * d[i, 0] + R[j, 1, 1] * d[i, 1] + R[j, 1, 2] * d[i, 2]
+        u = K[j, 0, 0] * x / z + K[j, 0, 1] * y / z + K[j, 0, 2]
+        v = K[j, 1, 1] * y / z + K[j, 1, 2]
+        return u >= 0 and u < wh[j, 0] and v >= 0 and v < wh[j, 1], u, v
+
     @numba.njit(parallel=True, cache=True)
     def count(d, R, K, wh, cos_r, out):
         for j in numba.prange(R.shape[0]):
             n = 0
             for i in range(d.shape[0]):
-                z = R[j, 2, 0] * d[i, 0] + R[j, 2, 1] * d[i, 1] + R[j, 2, 2] * d[i, 2]
-                if z < cos_r:
-                    continue
-                x = R[j, 0, 0] * d[i, 0] + R[j, 0, 1] * d[i, 1] + R[j, 0, 2] * d[i, 2]
-                y = R[j, 1, 0] * d[i, 0] + R[j, 1, 1] * d[i, 1] + R[j, 1, 2] * d[i, 2]
-                u = K[j, 0, 0] * x / z + K[j, 0, 1] * y / z + K[j, 0, 2]
-                v = K[j, 1, 1] * y / z + K[j, 1, 2]
-                if u >= 0 and u < wh[j, 0] and v >= 0 and v < wh[j, 1]:
+                if pixel(d, R, K, wh, cos_r, j, i)[0]:
                     n += 1
             out[j] = n
 
@@ -157,14 +162,8 @@ def numba_kernels():
         for j in numba.prange(R.shape[0]):
             k = offsets[j]
             for i in range(d.shape[0]):
-                z = R[j, 2, 0] * d[i, 0] + R[j, 2, 1] * d[i, 1] + R[j, 2, 2] * d[i, 2]
-                if z < cos_r:
-                    continue
-                x = R[j, 0, 0] * d[i, 0] + R[j, 0, 1] * d[i, 1] + R[j, 0, 2] * d[i, 2]
-                y = R[j, 1, 0] * d[i, 0] + R[j, 1, 1] * d[i, 1] + R[j, 1, 2] * d[i, 2]
-                u = K[j, 0, 0] * x / z + K[j, 0, 1] * y / z + K[j, 0, 2]
-                v = K[j, 1, 1] * y / z + K[j, 1, 2]
-                if u >= 0 and u < wh[j, 0] and v >= 0 and v < wh[j, 1]:
+                inside, u, v = pixel(d, R, K, wh, cos_r, j, i)
+                if inside:
                     idx[k] = i
                     uv[k, 0] = u
                     uv[k, 1] = v

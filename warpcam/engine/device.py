@@ -44,21 +44,22 @@ def caller_stream(points, kind: str, dev: str):
         if points.device.type != "cuda":
             return None
         ts = torch.cuda.current_stream(points.device)
-        key = (dev, ts.cuda_stream)
-        if key not in _STREAMS:  # a Warp stream registers its handle: once per caller stream, not per call
-            if len(_STREAMS) >= 64:
-                _STREAMS.clear()
-            _STREAMS[key] = wp.stream_from_torch(ts)
-        return _STREAMS[key]
+        return _wrapped_stream((dev, ts.cuda_stream), lambda: wp.stream_from_torch(ts))
     import cupy
 
     handle = cupy.cuda.get_current_stream().ptr
-    if (dev, handle) not in _STREAMS:
-        if len(_STREAMS) >= 64:
-            _STREAMS.clear()
-        _STREAMS[(dev, handle)] = wp.Stream(dev, cuda_stream=handle)
-    return _STREAMS[(dev, handle)]
+    return _wrapped_stream((dev, handle), lambda: wp.Stream(dev, cuda_stream=handle))
 
 
 #: Warp streams wrapping the callers' PyTorch / CuPy streams, by (device, handle); each keeps its source alive
 _STREAMS: dict = {}
+
+
+def _wrapped_stream(key: tuple, make):
+    """The Warp stream of a caller's stream ``key``, made once (a Warp stream registers its handle: once per
+    caller stream, not per call; at most 64 kept)."""
+    if key not in _STREAMS:
+        if len(_STREAMS) >= 64:
+            _STREAMS.clear()
+        _STREAMS[key] = make()
+    return _STREAMS[key]

@@ -36,9 +36,10 @@ def project_chunk(buf: Buffers, cams, s: int, e: int, threads: int) -> None:
 
 
 def cuda_launches(points: wp.array, cams, outs, count: int, dev: str, record: bool = False) -> list:
-    """Launch (or, with ``record``, record and launch) the CUDA projection of ``count`` points into ``outs``
+    """Launch (or, with ``record``, only record) the CUDA projection of ``count`` points into ``outs``
     ((M, count) uv, depth, culled): the one-camera kernel, or the table kernel per group of up to TABLE_CAMERAS
-    cameras. Returns the recorded :class:`warp.Launch` objects (empty without ``record``)."""
+    cameras. Returns the recorded :class:`warp.Launch` objects, to run with ``.launch(stream)`` (empty without
+    ``record``)."""
     launches = []
     if isinstance(cams, list):  # groups of up to TABLE_CAMERAS cameras, each table in shared memory
         for m0, m1, rows, with_body in cams:
@@ -50,9 +51,6 @@ def cuda_launches(points: wp.array, cams, outs, count: int, dev: str, record: bo
         launches.append(wp.launch(_k.project_camera_kernel, dim=count, inputs=[points, cams],
                                   outputs=[o[0] for o in outs], block_dim=GPU_CAMERA_BLOCK, device=dev,
                                   record_cmd=record))
-    if record:
-        for cmd in launches:  # record_cmd only records: run them now
-            cmd.launch()
     return launches if record else []
 
 

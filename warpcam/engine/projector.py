@@ -10,8 +10,6 @@ recorded CUDA launches of the last dense call on device points.
 
 from __future__ import annotations
 
-import contextlib
-
 import numpy as np
 import warp as wp
 
@@ -124,20 +122,17 @@ class Projector:
         return result
 
     def _record(self, points, pts, result: Projection) -> None:
-        """Record the launches of a dense call on device-resident points into ``result``'s outputs, for
-        :meth:`__call__` to replay while the points (same pointer, shape and dtype) and outputs stay the same: a
-        replay costs one ``cuLaunchKernel`` per launch instead of the call's Python-side work."""
+        """Record (without running: ``result`` already holds this call's values) the launches of a dense call on
+        device-resident points into ``result``'s outputs, for :meth:`__call__` to replay while the points (same
+        pointer, shape and dtype) and outputs stay the same: a replay costs one ``cuLaunchKernel`` per launch
+        instead of the call's Python-side work."""
         key = _device_key(points)
         self._replay = None
         if key is None:
             return
         from .launch import cuda_launches
 
-        n = pts.n
-        uv, depth, culled = result._dense
-        stream = caller_stream(points, pts.kind, self.device)
-        with wp.ScopedStream(stream) if stream is not None else contextlib.nullcontext():
-            launches = cuda_launches(pts.device_array, self._cams, (uv, depth, culled), n, self.device, record=True)
+        launches = cuda_launches(pts.device_array, self._cams, result._dense, pts.n, self.device, record=True)
         self._replay = (key, launches, result)
 
     def _dense_cpu(self, points: np.ndarray, out: Projection | None) -> Projection:

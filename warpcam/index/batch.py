@@ -65,6 +65,13 @@ def _per_camera(value, m: int, default: float) -> np.ndarray:
     return np.broadcast_to(np.asarray(value, dtype=np.float64), (m,)).copy()
 
 
+def check_compact(compact, owner: str) -> None:
+    """An index's ``project`` returns compact results only: refuse anything but ``compact=True``."""
+    if compact is not True:
+        raise ValueError(f"{owner}.project returns compact results only: pass compact=True (a dense result is "
+                         "M × N, which no index makes smaller)")
+
+
 def validate_call(cameras, image_size, near, far, margin_px, body, body_tol, zbuffer, return_depth_image,
                   device, threads) -> Call:
     """Check the arguments as :func:`warpcam.project` does (its own messages) and keep the caller's values, so

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from .batch import camera_groups, indices_of_runs, project_groups, validate_call
+from .batch import camera_groups, check_compact, indices_of_runs, project_groups, validate_call
 from .cones import PAD_RAD, field_bounds_from_specs
 
 #: fine cells per coarse cell along each axis (cube) — 8 × 8 = 64 = 4³ HEALPix children
@@ -256,9 +256,7 @@ class SkyIndex:
         -------
         CompactProjection
         """
-        if compact is not True:
-            raise ValueError("SkyIndex.project returns compact results only: pass compact=True (a dense result is "
-                             "M × N, which no index makes smaller)")
+        check_compact(compact, "SkyIndex")
         call = validate_call(cameras, image_size, near, far, margin_px, body, body_tol, zbuffer,
                              return_depth_image, device, threads)
         return project_groups(self.directions, self.groups(call, group_deg, int(max_group)), call, out)

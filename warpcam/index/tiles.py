@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .batch import indices_of_runs, project_groups, validate_call
+from .batch import check_compact, indices_of_runs, project_groups, validate_call
 from .cones import boxes_meet_frusta, field_bounds_from_specs
 
 _BUILD_CHUNK = 1 << 22  # points per step while building (bounded working memory)
@@ -160,9 +160,7 @@ class PointTiles:
         -------
         CompactProjection
         """
-        if compact is not True:
-            raise ValueError("PointTiles.project returns compact results only: pass compact=True (a dense result "
-                             "is M × N, which no index makes smaller)")
+        check_compact(compact, "PointTiles")
         call = validate_call(cameras, image_size, near, far, margin_px, body, body_tol, zbuffer,
                              return_depth_image, device, threads)
         return project_groups(self.points, self.groups(call), call, out)
