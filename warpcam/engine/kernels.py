@@ -369,9 +369,10 @@ def _make_compact_block_kernel(width: int, dtype, write: bool):
 
     Launch dim = the blocks [b0, b0 + dim) of ``block`` points (one CPU launch runs its tasks in order on one
     thread, so each launch owns one ``scratch`` region of ``block`` uv/depth/culled values). Task t projects its
-    block through every camera (camera-outer) into the scratch with the vectorised loop of
-    :func:`_make_project_block_kernel`, then — ``write`` False — stores the number of visible points of camera m
-    at ``counts[m·nb + b]``, or — ``write`` True — writes them, in point order, from ``offsets[m·nb + b]`` on
+    block through every camera (camera-outer) with the vectorised loop of :func:`_make_project_block_kernel` and
+    — ``write`` False — stores the number of visible points of camera m at ``counts[m·nb + b]`` (counted in the
+    loop, or, for a camera with a body, from the scratch after the body pass), or — ``write`` True — projects
+    into the scratch and writes them, in point order, from ``offsets[m·nb + b]`` on
     (``offsets``: the exclusive scan of the counts, camera-major: the order of ``np.nonzero``)."""
 
     itemsize = wp.types.type_size_in_bytes(dtype)
@@ -411,6 +412,21 @@ def _make_compact_block_kernel(width: int, dtype, write: bool):
         counts = wp.array(ptr=counts_ptr, shape=(cams.shape[0] * nb,), dtype=wp.int64)
         for m in range(cams.shape[0]):
             cam = cams[m]
+            slot = m * nb + b
+            if wp.static(not write):
+                if cam.has_body == 0:  # count without storing (a vectorised reduction; nothing else to keep)
+                    c = wp.int32(0)
+                    j = wp.int32(0)
+                    while j < k:
+                        X = wp.vec4d(wp.float64(points[width * j]), wp.float64(points[width * j + 1]),
+                                     wp.float64(points[width * j + 2]), wp.float64(1.0))
+                        if wp.static(width == 4):
+                            X[3] = wp.float64(points[width * j + 3])
+                        u, v, z, bits = project_one(X, cam)
+                        c += wp.where(bits == wp.uint8(0), 1, 0)
+                        j += 1
+                    counts[slot] = wp.int64(c)
+                    continue
             j = wp.int32(0)
             while j < k:
                 X = wp.vec4d(wp.float64(points[width * j]), wp.float64(points[width * j + 1]),
@@ -432,7 +448,6 @@ def _make_compact_block_kernel(width: int, dtype, write: bool):
                         X[3] = wp.float64(points[width * j + 3])
                     culled[j] = body_bits(X, cam, culled[j])
                     j += 1
-            slot = m * nb + b
             if wp.static(not write):
                 c = wp.int32(0)
                 j = wp.int32(0)
