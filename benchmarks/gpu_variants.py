@@ -15,6 +15,7 @@ benchmarks/results/NVIDIA_H100_80GB_HBM3/variants_run*.txt had a few more, since
   cam_*         one camera by value: block sizes, float32-only math, no culling, 2 points per thread,
                 persistent grids (M = 1 only)
   table_bd*     the camera table staged in shared memory (the engine's M-camera kernel), block sizes
+  table_x2_bd*  the same with two points per thread (each camera's shared-memory reads serve two projections)
   shipped_*     exactly what wc.project launches
 """
 
@@ -34,13 +35,29 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warp as wp
-from run import cuda_median_time
 
 import warpcam as wc
 from warpcam.engine import kernels as K
 from warpcam.engine.kernels import CameraData, body_bits, flag, homogeneous, project_one
 
 wp.set_module_options({"enable_backward": False})
+
+
+def cuda_median_time(torch, fn, repeat: int, warmup: int, inner: int) -> float:
+    """Median device seconds per call over ``inner`` back-to-back calls between CUDA events."""
+    for _ in range(warmup):
+        fn()
+    torch.cuda.synchronize()
+    times = []
+    for _ in range(repeat):
+        a, e = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+        a.record()
+        for _ in range(inner):
+            fn()
+        e.record()
+        torch.cuda.synchronize()
+        times.append(a.elapsed_time(e) / 1e3 / inner)
+    return float(np.median(times))
 
 
 @wp.func_native("""
@@ -263,6 +280,34 @@ def floor16_kernel(pts: wp.uint64, m_cams: int, q: int, uv: wp.uint64, depth: wp
         store_u32(culled + row * wp.uint64(4), t, wp.where(z0 > 0.0, wp.uint32(0), wp.uint32(1)))
 
 
+@wp.kernel
+def table_x2_kernel(points: wp.array(dtype=Any), rows: wp.array2d(dtype=wp.float64), n: int,
+                    uv: wp.array2d(dtype=wp.vec2), depth: wp.array2d(dtype=wp.float32),
+                    culled: wp.array2d(dtype=wp.uint8)):
+    """The shipped M-camera kernel (table in shared memory) with two points per thread (lane and lane + block):
+    each camera's fields are read from shared memory once for two projections."""
+    blk, lane = wp.tid()
+    tab = wp.tile_load(rows, shape=(K.TABLE_CAMERAS, wp.static(K.TABLE_FIELDS_NO_BODY)), storage="shared")
+    i0 = blk * 2 * wp.block_dim() + lane
+    i1 = i0 + wp.block_dim()
+    if i0 >= n:
+        return
+    ok1 = i1 < n
+    X0 = homogeneous(points[i0])
+    X1 = homogeneous(points[wp.where(ok1, i1, i0)])
+    for m in range(rows.shape[0]):
+        cam = K.camera_from_row(tab, m)
+        u0, v0, z0, b0 = project_one(X0, cam)
+        u1, v1, z1, b1 = project_one(X1, cam)
+        uv[m, i0] = wp.vec2(u0, v0)
+        depth[m, i0] = z0
+        culled[m, i0] = b0
+        if ok1:
+            uv[m, i1] = wp.vec2(u1, v1)
+            depth[m, i1] = z1
+            culled[m, i1] = b1
+
+
 def main() -> int:
     import torch
 
@@ -336,7 +381,11 @@ def main() -> int:
         }
         table_np = camera_data(camera_specs(cams_list), None, None, 0.0, None, None)
         rows_w = wp.array(camera_rows(table_np), dtype=wp.float64, device=dev)
-        for bd in (128, 256):
+        for bd in (256, 512):
+            variants[f"table_x2_bd{bd}"] = lambda bd=bd: wp.launch_tiled(
+                table_x2_kernel, dim=[(n + 2 * bd - 1) // (2 * bd)], inputs=[pts, rows_w, n],
+                outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=bd)
+        for bd in (128, 256, 1024):
             variants[f"table_bd{bd}"] = lambda bd=bd: wp.launch_tiled(
                 K.project_table_kernel, dim=[(n + bd - 1) // bd], inputs=[pts, rows_w, n],
                 outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=bd)

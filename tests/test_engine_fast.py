@@ -2,6 +2,8 @@
 (count pass → scan → write pass), and out= reuse of every result kind — each against wc.project's dense result and
 the float64 reference."""
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -187,6 +189,14 @@ def test_projector_refuses_bad_input():
     with pytest.raises(ValueError, match="near must not exceed far"):
         wc.Projector(cam, device="cpu", near=3, far=1)
     assert proj(np.zeros((0, 3))).uv.shape == (1, 0, 2)
+    # result options are validated as wc.project validates them (the lean dense path takes only the defaults)
+    X = np.zeros((5, 3), np.float32)
+    for kw, err in (({"return_depth_image": True}, ValueError), ({"zbuffer": 1}, TypeError),
+                    ({"compact": 0}, TypeError), ({"zbuffer": np.bool_(False)}, TypeError)):
+        with pytest.raises(err) as theirs:
+            wc.project(X, cam, device="cpu", **kw)
+        with pytest.raises(err, match=re.escape(str(theirs.value))):
+            proj(X, **kw)
 
 
 @pytest.mark.parametrize("cpu_blocks", [False, True])

@@ -112,6 +112,20 @@ def test_projector_replays_its_launches_on_device_points(cuda_device, m):
     check(other, Yt)
     Yt.mul_(0.5)
     check(proj(Yt), Yt)  # the new recording replayed
+    view = Yt.view(Yt.shape)  # another object over the same memory: replayed through the full key
+    assert proj(view) is other
+    check(other, view)
+    side = torch.cuda.Stream(device=cuda_device)
+    with torch.cuda.stream(side):  # the replay runs on the caller's current stream, after its producer
+        Yt.add_(0.01)
+        on_side = proj(Yt)
+    side.synchronize()
+    assert on_side is other
+    check(on_side, Yt)
+    Yt.data = torch.from_numpy(X[:1000].copy()).to(cuda_device)  # the same object, new memory and shape
+    small = proj(Yt)
+    assert small.uv.shape == (m, 1000, 2)
+    check(small, Yt)
 
 
 def test_first_call_of_a_process_with_torch_points():

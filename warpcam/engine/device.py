@@ -39,16 +39,27 @@ def caller_stream(points, kind: str, dev: str):
     if dev == "cpu" or kind not in ("torch", "cupy"):
         return None
     if kind == "torch":
-        import torch
-
-        if points.device.type != "cuda":
+        if not points.is_cuda:
             return None
-        ts = torch.cuda.current_stream(points.device)
-        return _wrapped_stream((dev, ts.cuda_stream), lambda: wp.stream_from_torch(ts))
+        return torch_stream(points.get_device(), dev)
     import cupy
 
     handle = cupy.cuda.get_current_stream().ptr
     return _wrapped_stream((dev, handle), lambda: wp.Stream(dev, cuda_stream=handle))
+
+
+def torch_stream(index: int, dev: str):
+    """PyTorch's current stream on CUDA device ``index`` as a Warp stream on ``dev``. The raw handle comes from
+    ``torch._C._cuda_getCurrentRawStream`` where PyTorch has it (one C call; ``torch.cuda.current_stream`` builds
+    a Stream object each time, a few µs)."""
+    import torch
+
+    raw = getattr(torch._C, "_cuda_getCurrentRawStream", None)
+    handle = raw(index) if raw is not None else torch.cuda.current_stream(index).cuda_stream
+    stream = _STREAMS.get((dev, handle))
+    if stream is None:
+        stream = _wrapped_stream((dev, handle), lambda: wp.stream_from_torch(torch.cuda.current_stream(index)))
+    return stream
 
 
 #: Warp streams wrapping the callers' PyTorch / CuPy streams, by (device, handle); each keeps its source alive

@@ -17,7 +17,7 @@ from ..geometry.bodies import Ellipsoid
 from .arrays import points_in
 from .buffers import chunk_points
 from .cameras import camera_data, camera_specs, device_cameras
-from .device import caller_stream, resolve_device
+from .device import caller_stream, resolve_device, torch_stream
 from .kernels import project_block_kernels
 from .launch import cpu_launches, project_cpu
 from .pipeline import ProjectRequest, check_flags, run_on_stream
@@ -71,7 +71,7 @@ class Projector:
         self._launches: dict = {}  # recorded CPU launches, by kernel
         self._last: Projection | CompactProjection | None = None  # the reused result (reuse_outputs)
         self._last_compact: CompactProjection | None = None
-        self._replay: tuple | None = None  # (key, launches, result): the last dense call on device points
+        self._replay: _Replay | None = None  # the last dense call on device points
 
     def __repr__(self) -> str:
         return f"Projector({len(self.cameras)} camera(s), device={self.device!r})"
@@ -83,20 +83,23 @@ class Projector:
 
         The keywords are those of :func:`warpcam.project`; ``out`` overrides ``reuse_outputs`` for this call.
         """
-        m = len(self.cameras)
-        if (type(points) is np.ndarray and self.device == "cpu" and not (zbuffer or compact or progress)
-                and chunk_size is None and points.ndim == 2 and points.dtype.type in (np.float32, np.float64)
-                and points.shape[1] in (3, 4) and m and points.shape[0]):
-            return self._dense_cpu(points, out)
-        dense_replayable = (self.reuse_outputs and out is None and self.device != "cpu" and m
-                            and not (zbuffer or compact or progress) and chunk_size is None)
-        if dense_replayable and self._replay is not None:
-            key = _device_key(points)
-            if key is not None and key == self._replay[0] and self._replay[2] is self._last:
-                stream = caller_stream(points, key[0], self.device)
-                for cmd in self._replay[1]:  # the same points, cameras and outputs: the recorded launches again
+        # the defaults, by identity: anything else (a truthy non-bool included) takes the validated path
+        dense = (zbuffer is False and compact is False and progress is False and return_depth_image is False
+                 and chunk_size is None)
+        replay = self._replay
+        if replay is not None and dense and out is None and replay.result is self._last:
+            launches = replay.launches_for(points)
+            if launches is not None:  # the same points, cameras and outputs: the recorded launches again
+                stream = replay.stream(points)
+                for cmd in launches:
                     cmd.launch(stream)
-                return self._last
+                return replay.result
+        m = len(self.cameras)
+        if (type(points) is np.ndarray and self.device == "cpu" and dense and points.ndim == 2
+                and points.dtype.type in (np.float32, np.float64) and points.shape[1] in (3, 4) and m
+                and points.shape[0]):
+            return self._dense_cpu(points, out)
+        dense_replayable = self.reuse_outputs and out is None and self.device != "cpu" and m and dense
         pts = points_in(points)
         if pts.device is not None and self.device != "cpu" and pts.device != self.device:
             raise ValueError(f"points live on {pts.device}, this projector's cameras on {self.device}")
@@ -133,7 +136,7 @@ class Projector:
         from .launch import cuda_launches
 
         launches = cuda_launches(pts.device_array, self._cams, result._dense, pts.n, self.device, record=True)
-        self._replay = (key, launches, result)
+        self._replay = _Replay(key, points, launches, result, self.device)
 
     def _dense_cpu(self, points: np.ndarray, out: Projection | None) -> Projection:
         """The lean path: host NumPy points, dense outputs, CPU."""
@@ -169,6 +172,42 @@ def _fits(result: Projection | CompactProjection, m: int, n: int, on_device: boo
     points, host NumPy arrays for host points)."""
     return (isinstance(result, Projection) and result._dense is not None and result._dense[1].shape == (m, n)
             and isinstance(result._dense[1], wp.array) == on_device)
+
+
+class _Replay:
+    """The recorded launches of a Projector's last dense call on device points, and what they depend on.
+
+    The common case of a loop — the very same tensor object again — is checked with a few attribute reads
+    (pointer, shape, dtype, contiguity); any other object through the full :func:`_device_key`. The caller's
+    current stream is read each call (a PyTorch raw stream handle needs one C call), so a replay runs ordered
+    with the caller's work on whatever stream is current."""
+
+    __slots__ = ("device", "key", "launches", "obj", "result")
+
+    def __init__(self, key: tuple, points, launches: list, result: Projection, device: str):
+        self.key, self.obj, self.launches, self.result, self.device = key, points, launches, result, device
+
+    def launches_for(self, points) -> list | None:
+        """The launches when ``points`` is what they were recorded for (else None)."""
+        key = self.key
+        if points is self.obj:
+            kind = key[0]
+            if kind == "torch":
+                same = (points.data_ptr() == key[1] and points.shape == key[2] and points.is_contiguous()
+                        and not points.requires_grad and str(points.dtype) == key[3])
+            elif kind == "warp":
+                same = points.ptr == key[1] and points.shape == key[2] and points.is_contiguous
+            else:
+                same = points.data.ptr == key[1] and points.shape == key[2] and points.flags.c_contiguous
+            return self.launches if same else None
+        return self.launches if _device_key(points) == key else None
+
+    def stream(self, points):
+        """The caller's current stream as a Warp stream (None for Warp arrays: the device's stream)."""
+        kind = self.key[0]
+        if kind == "torch":
+            return torch_stream(self.key[4], self.device)
+        return caller_stream(points, kind, self.device)
 
 
 def _device_key(points) -> tuple | None:
