@@ -355,7 +355,8 @@ def run_cpu(args) -> dict:
         b.add("whole", "compact out=", n, m, lambda: project(X, cam, device="cpu", compact=True, out=c))
         if m == 1 or n <= 10**5:
             b.add("whole", "zbuffer", n, m, lambda: project(X, cam, device="cpu", zbuffer=True))
-            b.add("whole", "zbuffer out=", n, m, lambda: project(X, cam, device="cpu", zbuffer=True, out=dense))
+            zb = project(X, cam, device="cpu", zbuffer=True)  # out= of a z-buffer result: its pixel buffers too
+            b.add("whole", "zbuffer out=", n, m, lambda: project(X, cam, device="cpu", zbuffer=True, out=zb))
 
     for m, sizes in ((1, [s for s in args.sizes if 10**5 <= s <= 10**7]), (64, [s for s in args.sizes
                                                                             if 10**4 <= s <= 10**6])):
@@ -526,9 +527,9 @@ def run_cuda(args) -> dict:
         c = project(X, cam, compact=True)
         b.add("whole", "compact out=", n, m, lambda: project(X, cam, compact=True, out=c))
         if m == 1:
-            dense = project(X, cam)
+            zb = project(X, cam, zbuffer=True)  # out= of a z-buffer result: its pixel buffers too
             b.add("whole", "zbuffer", n, m, lambda: project(X, cam, zbuffer=True))
-            b.add("whole", "zbuffer out=", n, m, lambda: project(X, cam, zbuffer=True, out=dense))
+            b.add("whole", "zbuffer out=", n, m, lambda: project(X, cam, zbuffer=True, out=zb))
 
     for m, n in ((1, 10**7), (1, 10**8), (64, 10**6)):
         whole_case(n, m)
@@ -590,10 +591,10 @@ def run_ratios(args) -> dict:
             impls["PyTorch"] = lambda: torch_project(torch, Xt, Pt, [W], [H])
         if n >= 10**6:
             c = project(X, cam, device="cpu", compact=True)
-            d = project(X, cam, device="cpu")
             impls["compact"] = lambda: project(X, cam, device="cpu", compact=True)
             impls["compact out="] = lambda: project(X, cam, device="cpu", compact=True, out=c)
-            impls["zbuffer out="] = lambda: project(X, cam, device="cpu", zbuffer=True, out=d)
+            zb = project(X, cam, device="cpu", zbuffer=True)
+            impls["zbuffer out="] = lambda: project(X, cam, device="cpu", zbuffer=True, out=zb)
         if n == 10**7:
             from warp_ceiling import DataOnly
 

@@ -216,6 +216,9 @@ def test_zbuffer_matches_sort_reference(device, split):
     Xh = np.vstack([Xh, np.hstack([d, np.zeros((500, 1))])])  # stars: behind any point in their pixel
     plain = wc.project(Xh, cams, device=device, margin_px=margin)
     z = wc.project(Xh, cams, device=device, zbuffer=True, return_depth_image=True, **split)
+    # without the depth image the CPU fills only the tiles its points land in, and (one chunk) culls tile by tile
+    np.testing.assert_array_equal(np.asarray(wc.project(Xh, cams, device=device, zbuffer=True, **split).culled),
+                                  np.asarray(z.culled))
     for m, cam in enumerate(cams):
         culled = np.asarray(plain.culled)[m]
         uv = np.asarray(plain.uv)[m]

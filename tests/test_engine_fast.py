@@ -149,6 +149,13 @@ def test_zbuffer_out_reuses_outputs_and_pixels(device):
     _assert_same(again, fresh)
     for a, b in zip(again.depth_images, fresh.depth_images, strict=True):
         np.testing.assert_array_equal(a, b)
+    # without depth images the pixel buffers are filled only where points land: the stale pixels of the first
+    # call's points (elsewhere: X2 lands on fewer tiles) must not reach the second call
+    X3 = X2 * 0.3
+    stale = wc.project(X1, cams, device=device, zbuffer=True)
+    reused = wc.project(X3, cams, device=device, zbuffer=True, out=stale)
+    assert reused._zbuffers[0] is stale._zbuffers[0]
+    _assert_same(reused, wc.project(X3, cams, device=device, zbuffer=True, return_depth_image=True))
 
 
 def test_projector_reuse_outputs_and_out():

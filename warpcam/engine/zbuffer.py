@@ -194,20 +194,98 @@ def ztile_kernel(
     base: wp.int64,
     zdepth: wp.array(dtype=wp.float32),
     zidx: wp.array(dtype=wp.int64),
+    tile_cam: wp.array(dtype=wp.int32),
+    tile_x0: wp.array(dtype=wp.int32),
+    tile_y0: wp.array(dtype=wp.int32),
+    width: wp.array(dtype=wp.int32),
+    height: wp.array(dtype=wp.int32),
+    filled: int,
+    zdepth_ptr: wp.uint64,
+    zidx_ptr: wp.uint64,
+    unmark: int,
+    count: wp.int64,
+    culled_ptr: wp.uint64,
+    culled_row: wp.int64,
 ):
-    """CPU z-buffer, per tile (launch dim 1: tiles [k0, k1)): each tile's entries, in point order, take their
-    pixel when strictly nearer than what it holds (the first point of equal depth keeps it; the CPU fill of
-    ``zdepth`` is +inf, so an empty pixel loses to every point, directions at ``FLT_MAX`` included). A tile's
-    pixels are one camera's and no other tile's, so tasks over disjoint tile ranges never meet."""
+    """CPU z-buffer, per tile (launch dim 1: tiles [k0, k1) of a camera group, tile k of camera ``tile_cam[k]``
+    with its top-left pixel at (``tile_x0[k]``, ``tile_y0[k]``)). Only a tile with entries does any work, so the
+    cost follows the visible points, not the image size:
+
+    1. unless ``filled`` (the caller filled the whole buffer: ``zdepth``/``zidx``, also at ``zdepth_ptr``/
+       ``zidx_ptr``), the pixels its entries land in are reset (depth +inf: an empty pixel is farther than any
+       point, directions at ``FLT_MAX`` included; no point);
+    2. its entries, in point order, take their pixel when strictly nearer than what it holds (the first point of
+       equal depth keeps it);
+    3. with ``unmark``, each pixel's winner, when one of the chunk's ``count`` points from ``base``, loses the
+       ZBUFFER bit that :func:`zmark_block_kernel` gave every visible point on the sensor (``culled_ptr``: the
+       chunk's camera 0 outputs, ``culled_row`` their row stride in bytes) — the cull pass for a call of one
+       chunk, with the tile's pixels still in cache.
+
+    Steps 1 and 3 go entry by entry in a tile with few entries, row by row over the whole tile (flat rows,
+    vectorised) in a tile with at least one entry per four pixels.
+
+    A tile's pixels are one camera's and no other tile's, and a point wins at most one pixel of a camera, so tasks
+    over disjoint tile ranges never write the same element."""
     for k in range(k0, k1):
-        j = tile_start[k]
-        while j < tile_start[k + 1]:
-            pix = tile_offset[k] + wp.int64(entry_pix[j])
+        j0 = tile_start[k]
+        j1 = tile_start[k + 1]
+        if j0 == j1:
+            continue
+        m = tile_cam[k]
+        w = width[m]
+        x0 = tile_x0[k]
+        y0 = tile_y0[k]
+        nx = wp.min(x0 + ZTILE, w) - x0
+        y1 = wp.min(y0 + ZTILE, height[m])
+        off = tile_offset[k]
+        # a tile with few entries touches only their pixels; one with many works on whole pixel rows (vectorised)
+        by_rows = (j1 - j0) * wp.int64(4) >= wp.int64(nx * (y1 - y0))
+        if filled == 0:
+            if by_rows:
+                for y in range(y0, y1):
+                    p0 = wp.uint64(off + wp.int64(y) * wp.int64(w) + wp.int64(x0))
+                    zd = wp.array(ptr=zdepth_ptr + p0 * wp.uint64(4), shape=(nx,), dtype=wp.float32)
+                    zi = wp.array(ptr=zidx_ptr + p0 * wp.uint64(8), shape=(nx,), dtype=wp.int64)
+                    x = wp.int32(0)
+                    while x < nx:
+                        zd[x] = wp.inf
+                        zi[x] = NO_POINT
+                        x += 1
+            else:
+                j = j0
+                while j < j1:
+                    pix = off + wp.int64(entry_pix[j])
+                    zdepth[pix] = wp.inf
+                    zidx[pix] = NO_POINT
+                    j += wp.int64(1)
+        j = j0
+        while j < j1:
+            pix = off + wp.int64(entry_pix[j])
             d = entry_depth[j]
             if d < zdepth[pix]:
                 zdepth[pix] = d
                 zidx[pix] = base + entry_idx[j]
             j += wp.int64(1)
+        if unmark != 0:
+            culled = wp.array(ptr=culled_ptr + wp.uint64(m) * wp.uint64(culled_row), shape=(int(count),),
+                              dtype=wp.uint8)
+            if by_rows:
+                for y in range(y0, y1):
+                    p0 = wp.uint64(off + wp.int64(y) * wp.int64(w) + wp.int64(x0))
+                    zi = wp.array(ptr=zidx_ptr + p0 * wp.uint64(8), shape=(nx,), dtype=wp.int64)
+                    x = wp.int32(0)
+                    while x < nx:
+                        q = zi[x] - base
+                        if (flag(q >= wp.int64(0)) & flag(q < count)) == 1:
+                            culled[int(q)] = culled[int(q)] & ~ZBUFFER
+                        x += 1
+            else:
+                j = j0
+                while j < j1:
+                    q = entry_idx[j]
+                    if zidx[off + wp.int64(entry_pix[j])] == base + q:  # this entry won its pixel
+                        culled[int(q)] = culled[int(q)] & ~ZBUFFER
+                    j += wp.int64(1)
 
 
 @wp.kernel
@@ -220,13 +298,16 @@ def zmark_block_kernel(
     width: wp.array(dtype=wp.int32),
     height: wp.array(dtype=wp.int32),
     block: int,
+    m0: int,
 ):
-    """CPU cull, step 1 (a sequential pass, launch dim (M, blocks of ``block`` of the ``n`` points)): every visible
-    point on the sensor gets the ZBUFFER bit; :func:`zunmark_kernel` then clears it from each pixel's winner.
-    ``uv_ptr``/``culled_ptr`` point at camera 0's first point of the (M, n) outputs, ``*_row`` are their row
-    strides in bytes; flat arrays and a branch-free ``while`` loop, so the CPU compiler vectorises it. On the
-    sensor: ``0 ≤ u < W`` and ``0 ≤ v < H``, the test of :func:`pixel_of` (``floor`` keeps these bounds)."""
-    m, b = wp.tid()
+    """CPU cull, step 1 (a sequential pass, launch dim (cameras, blocks of ``block`` of the ``n`` points) for the
+    cameras from ``m0``): every visible point on the sensor gets the ZBUFFER bit; :func:`zunmark_kernel` (or the
+    unmark step of :func:`ztile_kernel`) then clears it from each pixel's winner. ``uv_ptr``/``culled_ptr`` point
+    at camera 0's first point of the (M, n) outputs, ``*_row`` are their row strides in bytes; flat arrays and a
+    branch-free ``while`` loop, so the CPU compiler vectorises it. On the sensor: ``0 ≤ u < W`` and ``0 ≤ v < H``,
+    the test of :func:`pixel_of` (``floor`` keeps these bounds)."""
+    mt, b = wp.tid()
+    m = m0 + mt
     start = b * block
     k = wp.min(start + block, n) - start
     if start < 0:
@@ -314,15 +395,16 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
     else:
         zdepth = wp.empty(pixels, dtype=wp.float32, device=dev)
         zidx = wp.empty(pixels, dtype=wp.int64, device=dev)
-    if dev == "cpu":
+    fill_all = return_depth_image or len(buf.chunks) > 1  # (the CPU z-buffer else fills only the tiles it uses)
+    if dev == "cpu" and fill_all:
         zdepth.numpy().fill(np.inf)  # (ztile_kernel: an empty pixel is farther than any point)
         zidx.numpy().fill(NO_POINT_INDEX)
-    else:
+    elif dev != "cpu":
         zdepth.fill_(far)
         zidx.fill_(NO_POINT_INDEX)
     m = len(specs)
     if dev == "cpu":
-        _zbuffer_cpu(buf, (w_a, h_a, off_a), zdepth, zidx, threads, progress)
+        _zbuffer_cpu(buf, (w_a, h_a, off_a), zdepth, zidx, threads, progress, fill_all)
     else:
         for s, e in progress_over(buf.chunks, progress, "z-buffer depth"):
             uv, depth, culled = buf.outputs(s, e, upload=True)
@@ -346,9 +428,11 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
         (zdepth, zidx)
 
 
-def _zbuffer_cpu(buf: Buffers, sizes, zdepth, zidx, threads: int, progress: bool) -> None:
-    """The CPU z-buffer: the visible points binned by image tile (in point order), each tile's pixels resolved
-    in cache, then the cull pass (mark every visible point on the sensor, unmark each pixel's winner)."""
+def _zbuffer_cpu(buf: Buffers, sizes, zdepth, zidx, threads: int, progress: bool, filled_all: bool) -> None:
+    """The CPU z-buffer: the visible points binned by image tile (in point order), each tile with entries filled
+    (unless ``filled_all``: the caller filled the whole buffer) and resolved in cache; then the cull pass (mark
+    every visible point on the sensor, unmark each pixel's winner): for a call of one chunk inside each tile's
+    task, else over every pixel after the last chunk."""
     m = buf.m
     w = sizes[0].numpy().astype(np.int64)
     h = sizes[1].numpy().astype(np.int64)
@@ -356,6 +440,7 @@ def _zbuffer_cpu(buf: Buffers, sizes, zdepth, zidx, threads: int, progress: bool
     tile_base = np.concatenate([[0], np.cumsum(tx * ty)]).astype(np.int64)
     tb_a, tx_a = wp.array(tile_base[:-1], device="cpu"), wp.array(tx.astype(np.int32), device="cpu")
     pix_offset = sizes[2].numpy()
+    single = len(buf.chunks) == 1
     tasks = max(1, threads)
     for s, e in progress_over(buf.chunks, progress, "z-buffer depth"):
         uv, depth, culled = buf.outputs(s, e)
@@ -365,18 +450,14 @@ def _zbuffer_cpu(buf: Buffers, sizes, zdepth, zidx, threads: int, progress: bool
         # cameras in groups of at most ZBIN_ENTRIES possible entries (memory: 16 bytes a visible point of a group)
         per = max(1, ZBIN_ENTRIES // max(n, 1))
         for m0 in range(0, m, per):
-            _zbin_group((points, uv, depth, culled), sizes, (tb_a, tx_a, tile_base, tx * ty, pix_offset),
-                        (m0, min(m, m0 + per)), bounds, s, zdepth, zidx, buf.pts.vec, threads)
+            _zbin_group((points, uv, depth, culled), sizes, (tb_a, tx_a, tile_base, tx, ty, pix_offset, filled_all),
+                        (m0, min(m, m0 + per)), bounds, s, zdepth, zidx, buf.pts.vec, threads, single)
+    if single:
+        return
     max_pixels = int((sizes[0].numpy().astype(np.int64) * sizes[1].numpy()).max())
     for s, e in progress_over(buf.chunks, progress, "z-buffer cull"):
-        def mark(a: int, b: int) -> None:
-            uv, _, culled = buf.outputs(int(a), int(b))
-            wp.launch(zmark_block_kernel, dim=(m, -(-int(b - a) // ZBLOCK)), inputs=[
-                uv.ptr, wp.int64(uv.strides[0]), culled.ptr, wp.int64(culled.strides[0]), int(b - a), sizes[0],
-                sizes[1], ZBLOCK], device="cpu")
-
-        on_pool(zmark_block_kernel, mark, np.linspace(s, e, max(1, threads) + 1).astype(int), threads)
-        _, _, culled = buf.outputs(s, e)
+        uv, _, culled = buf.outputs(s, e)
+        _zmark(uv, culled, sizes, 0, m, s, e, threads)
 
         def unmark(b0: int, b1: int, culled=culled, s=s, n=e - s) -> None:
             wp.launch(zunmark_kernel, dim=(m, b1 - b0), inputs=[*sizes, wp.uint64(zidx.ptr), wp.int64(s), wp.int64(n),
@@ -387,15 +468,29 @@ def _zbuffer_cpu(buf: Buffers, sizes, zdepth, zidx, threads: int, progress: bool
         on_pool(zunmark_kernel, unmark, np.linspace(0, nb, max(1, threads) + 1).astype(int), threads)
 
 
-def _zbin_group(outs, sizes, tiling, cams, bounds: np.ndarray, s: int, zdepth, zidx, vec, threads: int) -> None:
+def _zmark(uv, culled, sizes, m0: int, m1: int, s: int, e: int, threads: int) -> None:
+    """:func:`zmark_block_kernel` over cameras [m0, m1) of the chunk [s, e) (its (M, n) outputs ``uv``,
+    ``culled``), the points split over the pool."""
+    def mark(a: int, b: int) -> None:
+        wp.launch(zmark_block_kernel, dim=(m1 - m0, -(-int(b - a) // ZBLOCK)), inputs=[
+            uv.ptr + 8 * (int(a) - s), wp.int64(uv.strides[0]), culled.ptr + (int(a) - s),
+            wp.int64(culled.strides[0]), int(b - a), sizes[0], sizes[1], ZBLOCK, m0], device="cpu")
+
+    on_pool(zmark_block_kernel, mark, np.linspace(s, e, max(1, threads) + 1).astype(int), threads)
+
+
+def _zbin_group(outs, sizes, tiling, cams, bounds: np.ndarray, s: int, zdepth, zidx, vec, threads: int,
+                single: bool) -> None:
     """Cameras [m0, m1) of one chunk (points from ``s``): count the entries per (task, tile), scan them tile-major,
-    bin, then resolve the tiles on the pool (see :func:`zbin_kernel`, :func:`ztile_kernel`)."""
+    bin, then resolve the tiles with entries on the pool (see :func:`zbin_kernel`, :func:`ztile_kernel`); for a
+    call of one chunk (``single``) mark the group's visible points first and unmark the winners tile by tile."""
     points, uv, depth, culled = outs
     rows = [wp.uint64(uv.ptr), wp.int64(uv.strides[0]), wp.uint64(depth.ptr), wp.int64(depth.strides[0]),
             wp.uint64(culled.ptr), wp.int64(culled.strides[0])]  # camera 0's first point of the chunk; row strides
-    tb_a, tx_a, tile_base, tiles_per_cam, pix_offset = tiling
+    tb_a, tx_a, tile_base, tx, ty, pix_offset, filled_all = tiling
     m0, m1 = cams
     tasks = len(bounds) - 1
+    n = int(bounds[-1])
     k_lo, k_hi = int(tile_base[m0]), int(tile_base[m1])
     nt = k_hi - k_lo
     counts = np.zeros((tasks, int(tile_base[-1])), np.int64)  # per task: its points' entries per tile, then cursors
@@ -420,15 +515,22 @@ def _zbin_group(outs, sizes, tiling, cams, bounds: np.ndarray, s: int, zdepth, z
               wp.array(np.empty(total, np.int64), device="cpu", copy=False),
               wp.array(np.empty(total, np.float32), device="cpu", copy=False))
     on_pool((zbin_kernel, vec, 1), lambda a, b: binning(a, b, 1, arrays), range(tasks + 1), threads)
+    if single:  # the binning has read the visible points' bits: now every one on the sensor gets ZBUFFER
+        _zmark(uv, culled, sizes, m0, m1, s, s + n, threads)
     tile_start = np.append(start.reshape(nt, tasks)[:, 0], total).astype(np.int64)
-    tile_cam = np.repeat(np.arange(m0, m1), tiles_per_cam[m0:m1])
-    ts_a = wp.array(tile_start, device="cpu")
-    to_a = wp.array(pix_offset[tile_cam].astype(np.int64), device="cpu")
+    tile_cam = np.repeat(np.arange(m0, m1), (tx * ty)[m0:m1])
+    local = np.arange(k_lo, k_hi) - tile_base[tile_cam]  # each tile's index within its camera, row-major
+    per_tile = [wp.array(a, device="cpu") for a in (
+        tile_start, pix_offset[tile_cam].astype(np.int64), tile_cam.astype(np.int32),
+        (local % tx[tile_cam] * ZTILE).astype(np.int32), (local // tx[tile_cam] * ZTILE).astype(np.int32))]
     cut = np.clip(np.searchsorted(tile_start, np.linspace(0, total, tasks + 1)[1:-1]), 0, nt)
     kb = np.maximum.accumulate(np.concatenate([[0], cut, [nt]]).astype(np.int64))  # tile ranges of equal entries
 
     def resolve(k0: int, k1: int) -> None:
-        wp.launch(ztile_kernel, dim=1, inputs=[ts_a, to_a, int(k0), int(k1), *arrays, wp.int64(s)],
-                  outputs=[zdepth, zidx], device="cpu")
+        wp.launch(ztile_kernel, dim=1, inputs=[*per_tile[:2], int(k0), int(k1), *arrays, wp.int64(s), zdepth, zidx,
+                                               *per_tile[2:], sizes[0], sizes[1], int(filled_all),
+                                               wp.uint64(zdepth.ptr), wp.uint64(zidx.ptr), int(single),
+                                               wp.int64(n), wp.uint64(culled.ptr), wp.int64(culled.strides[0])],
+                  device="cpu")
 
     on_pool(ztile_kernel, resolve, kb, threads)
