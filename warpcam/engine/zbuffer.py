@@ -12,7 +12,10 @@ thread, with a tile-major scan between them), then each tile's points take its p
 nearer than what the pixel holds" keeping the nearest point and, among equally near ones, the first; tiles
 hold disjoint pixels, so the threads take disjoint tile ranges, each tile's pixel buffers in cache. Pass 3 is a
 sequential pass that marks every visible point on the sensor (``zmark``) and one access per pixel that unmarks
-its winner (``zunmark``): the same bits with one random access per pixel rather than per point.
+its winner: the same bits with one random access per pixel rather than per point. In a call of one chunk
+without depth images each tile's task does that unmark itself and resets beforehand only the pixels its points
+land in, so neither the fill nor the cull ever visits the whole image (``ztile``); otherwise the whole buffer is
+filled first and ``zunmark`` scans every pixel after the last chunk.
 
 Pixel buffers of all cameras live in one flat array, camera m starting at ``offset[m]``.
 Points inside the margin but outside the sensor have no pixel and are left as they are.
