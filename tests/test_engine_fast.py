@@ -121,6 +121,35 @@ def test_compaction_hypothesis(seed, m, n, chunk):
         assert len(c.camera_index) == 0 and c.counts.shape == (0,)
 
 
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 30_000), st.sampled_from([1, 2, 3]), st.sampled_from([3, 4]),
+       st.sampled_from([np.float32, np.float64]), st.booleans(), st.sampled_from([None, "small", "large"]))
+def test_one_camera_compaction_in_one_pass(seed, n, threads, width, dtype, body, out_kind):
+    """One camera on the CPU: one pass, the blocks round-robin over the threads, each block writing after the one
+    before it has published where it ends (blocks of 4096 points, the last partial; nothing, one block or many);
+    an ``out`` too small for the visible points is rewritten by the two-pass write from the chain's offsets, a
+    large one is written in place. Against np.nonzero of the dense result (itself checked against float64)."""
+    rng = np.random.default_rng(seed)
+    cam = _cams(rng, 1)[0]
+    X = rng.normal(size=(n, 4)) * rng.choice([0.0, 1.0, np.nan], size=(n, 4), p=[0.05, 0.9, 0.05])
+    X[:, 3] = rng.choice([0.0, 1.0], size=n) if width == 4 else 1.0
+    X = np.ascontiguousarray(X[:, :width], dtype=dtype)
+    kw = {"body": wc.Ellipsoid.sphere(rng.normal(size=3) * 0.3, 0.8)} if body else {}
+    dense = wc.project(X, cam, device="cpu", threads=threads, **kw)
+    ok = np.isfinite(X).all(axis=1) & (np.abs(X[:, :3]).max(axis=1) > 0)  # what the float64 reference takes
+    if ok.any() and not body:
+        _check_against_reference(dense.uv[0][ok], dense.depth[0][ok], dense.culled[0][ok], X[ok].astype(np.float64),
+                                 cam)
+    out = None
+    if out_kind is not None:
+        k = 7 if out_kind == "small" else 2 * n + 1
+        out = wc.project(rng.normal(size=(k, width)) * 0.1 + [0.0] * width, cam, device="cpu", compact=True)
+    c = wc.project(X, cam, device="cpu", compact=True, threads=threads, out=out, **kw)
+    _assert_compact_is_nonzero_of(c, dense)
+    if out_kind == "large":
+        assert c._storage is out._storage
+
+
 def test_compact_out_reuses_its_arrays(device):
     rng = np.random.default_rng(4)
     cams = _cams(rng, 3)

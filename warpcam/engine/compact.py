@@ -324,6 +324,11 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
         offsets = np.append(first, total).astype(np.int64)
         return _views(store, total), np.diff(offsets), offsets, store
 
+    if not gpu and m == 1 and len(chunks) == 1:  # one camera on the CPU: one pass (a chained scan)
+        store = _chain_storage(chunks[0][1] - chunks[0][0], out)
+        if store is not None:
+            return _compact_chain(host, chunks[0], cams, threads, store, out)
+
     # count pass per chunk, then one host scan over (camera, chunk, block) and the write pass per chunk
     slots = [np.zeros((m, nb), np.int64) for nb in nbs]
     for (s, e), sl in zip(chunks, slots, strict=True):
@@ -372,6 +377,37 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
                                              wp.int64(s)], list(store.arrays))
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     return _views(store, total), counts, offsets, store
+
+
+#: the largest fresh one-camera result (24 bytes a point, for all N points) the one-pass CPU compaction allocates
+#: before it knows the count: pages of rows never written are never touched. Above, the two passes.
+CHAIN_FRESH_BYTES = 1 << 31
+
+
+def _chain_storage(n: int, out: CompactStorage | None) -> CompactStorage | None:
+    """Where the one-pass compaction of ``n`` points through one camera writes: ``out``'s host arrays, else new
+    arrays with room for all ``n`` points (None when those would exceed :data:`CHAIN_FRESH_BYTES`)."""
+    if out is not None and out.device == "host":
+        return out
+    if 24 * n > CHAIN_FRESH_BYTES:
+        return None
+    return _storage("cpu", True, n, None)
+
+
+def _compact_chain(host: np.ndarray, chunk: tuple[int, int], cams, threads: int, store: CompactStorage,
+                   out: CompactStorage | None) -> tuple[tuple, np.ndarray, np.ndarray, CompactStorage]:
+    """:func:`compact_project` for one camera and one chunk on the CPU, through :func:`~.chain.compact_chain`;
+    when the visible points overflow ``store`` (an ``out`` too small), they are written again into new arrays by
+    the two-pass write kernel from the chain's block offsets."""
+    from .chain import compact_chain
+
+    s, e = chunk
+    prefix = compact_chain(host, s, e, cams, threads, CPU_COMPACT_BLOCK, store.arrays, store.capacity)
+    total = int(prefix[-1])
+    if total > store.capacity:
+        store = _storage("cpu", True, total, out)
+        _cpu_pass(host, s, e, cams, threads, True, np.ascontiguousarray(prefix[None, :-1]), s, store.arrays)
+    return _views(store, total), np.array([total], np.int64), np.array([0, total], np.int64), store
 
 
 def _views(store: CompactStorage, total: int) -> tuple:
