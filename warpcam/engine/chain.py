@@ -21,10 +21,11 @@ import threading
 import numpy as np
 import warp as wp
 
+from .device import cpu_module_options
 from .kernels import CameraData, body_bits, project_one
 from .pool import _WARMED, cpu_pool
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(cpu_module_options())
 
 #: one chained call at a time on the pool: its lanes wait for each other, so none may queue behind another's
 CHAIN_LOCK = threading.Lock()

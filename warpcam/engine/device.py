@@ -2,9 +2,22 @@
 
 from __future__ import annotations
 
+import platform
+
 import warp as wp
 
 _initialised = False
+
+
+def cpu_module_options() -> dict:
+    """Warp module options of the engine's kernel modules: no adjoints, and on x86-64 the CPU compiler's loop
+    vectoriser allowed 512-bit vectors (``-mprefer-vector-width=512``; LLVM's default for AVX-512 CPUs is 256-bit
+    vectors, and the float64 part of the projection ran 1.4× faster at 512 on this project's AVX-512 machine;
+    without AVX-512 the preference does nothing). ``wp.config.cpu_compiler_flags`` is kept when set."""
+    options: dict = {"enable_backward": False}
+    if platform.machine().lower() in ("x86_64", "amd64"):
+        options["cpu_compiler_flags"] = f"{wp.config.cpu_compiler_flags or '-march=native'} -mprefer-vector-width=512"
+    return options
 
 
 def _init() -> None:

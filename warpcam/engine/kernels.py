@@ -21,8 +21,9 @@ import numpy as np
 import warp as wp
 
 from .cameras import ROW, TABLE_CAMERAS, TABLE_FIELDS, TABLE_FIELDS_NO_BODY, CameraData
+from .device import cpu_module_options
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(cpu_module_options())
 
 #: Meaning of the bits of ``Projection.culled`` (a point is visible exactly when ``culled == 0``).
 CULL_BITS = {

@@ -30,6 +30,7 @@ import numpy as np
 import warp as wp
 
 from .buffers import progress_over
+from .device import cpu_module_options
 from .kernels import FLT_MAX, ZBUFFER, flag, point_w
 from .pool import on_pool
 
@@ -37,7 +38,7 @@ if TYPE_CHECKING:
     from .buffers import Buffers
     from .cameras import CameraSpec
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(cpu_module_options())
 
 NO_POINT_INDEX = np.iinfo(np.int64).max  # zidx fill: the pixel has no point yet
 NO_POINT = wp.constant(wp.int64(NO_POINT_INDEX))
