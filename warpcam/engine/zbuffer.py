@@ -373,15 +373,16 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
     """Give every visible point that a nearer one (or an as near one with a lower index) hides in its pixel the
     ZBUFFER bit, in ``buf``'s culled outputs, over all its chunks.
 
-    ``reuse``: the ``(zdepth, zidx)`` pixel buffers of an earlier call with the same image sizes and device, filled
-    again instead of allocated.
+    ``reuse``: the ``(zdepth, zidx, scratch)`` buffers of an earlier call: its pixel buffers when the image sizes
+    and device are the same, and (CPU) its binning scratch, grown when too small (fresh pages cost more than the
+    binning's writes into them).
 
     Returns
     -------
     depth_images : list of (H, W) float32 ndarray, or None
         With ``return_depth_image``: each camera's nearest depth per pixel, +inf where no point landed.
-    zbuffers : (zdepth, zidx)
-        The pixel buffers (for ``reuse`` by a later call).
+    zbuffers : (zdepth, zidx, scratch)
+        The pixel buffers and the CPU binning's scratch (a dict; for ``reuse`` by a later call).
     """
     dev = buf.device
     widths = np.array([s.width for s in specs], np.int32)
@@ -391,8 +392,9 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
     off_a = wp.array(offsets[:-1], device=dev)
     pixels = int(offsets[-1])
     far = float(np.finfo(np.float32).max)
+    scratch = reuse[2] if reuse is not None else {}
     if reuse is not None and reuse[0].shape == (pixels,) and str(reuse[0].device) == dev:
-        zdepth, zidx = reuse
+        zdepth, zidx = reuse[:2]
     elif dev == "cpu":  # NumPy memory (its fill runs at memset speed; Warp's CPU fill_ element by element)
         zdepth = wp.array(np.empty(pixels, np.float32), device="cpu", copy=False)
         zidx = wp.array(np.empty(pixels, np.int64), device="cpu", copy=False)
@@ -408,7 +410,7 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
         zidx.fill_(NO_POINT_INDEX)
     m = len(specs)
     if dev == "cpu":
-        _zbuffer_cpu(buf, (w_a, h_a, off_a), zdepth, zidx, threads, progress, fill_all)
+        _zbuffer_cpu(buf, (w_a, h_a, off_a), zdepth, zidx, threads, progress, fill_all, scratch)
     else:
         for s, e in progress_over(buf.chunks, progress, "z-buffer depth"):
             uv, depth, culled = buf.outputs(s, e, upload=True)
@@ -425,14 +427,15 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
                       outputs=[outs[2]], device=dev)
             buf.download(s, e, outs, which=(2,))
     if not return_depth_image:
-        return None, (zdepth, zidx)
+        return None, (zdepth, zidx, scratch)
     flat = zdepth.numpy()
     flat = np.where(flat >= np.finfo(np.float32).max, np.float32(np.inf), flat)
     return [flat[offsets[i]:offsets[i + 1]].reshape(specs[i].height, specs[i].width) for i in range(m)], \
-        (zdepth, zidx)
+        (zdepth, zidx, scratch)
 
 
-def _zbuffer_cpu(buf: Buffers, sizes, zdepth, zidx, threads: int, progress: bool, filled_all: bool) -> None:
+def _zbuffer_cpu(buf: Buffers, sizes, zdepth, zidx, threads: int, progress: bool, filled_all: bool,
+                 scratch: dict) -> None:
     """The CPU z-buffer: the visible points binned by image tile (in point order), each tile with entries filled
     (unless ``filled_all``: the caller filled the whole buffer) and resolved in cache; then the cull pass (mark
     every visible point on the sensor, unmark each pixel's winner): for a call of one chunk inside each tile's
@@ -455,7 +458,7 @@ def _zbuffer_cpu(buf: Buffers, sizes, zdepth, zidx, threads: int, progress: bool
         per = max(1, ZBIN_ENTRIES // max(n, 1))
         for m0 in range(0, m, per):
             _zbin_group((points, uv, depth, culled), sizes, (tb_a, tx_a, tile_base, tx, ty, pix_offset, filled_all),
-                        (m0, min(m, m0 + per)), bounds, s, zdepth, zidx, buf.pts.vec, threads, single)
+                        (m0, min(m, m0 + per)), bounds, s, zdepth, zidx, buf.pts.vec, threads, single, scratch)
     if single:
         return
     max_pixels = int((sizes[0].numpy().astype(np.int64) * sizes[1].numpy()).max())
@@ -484,7 +487,7 @@ def _zmark(uv, culled, sizes, m0: int, m1: int, s: int, e: int, threads: int) ->
 
 
 def _zbin_group(outs, sizes, tiling, cams, bounds: np.ndarray, s: int, zdepth, zidx, vec, threads: int,
-                single: bool) -> None:
+                single: bool, scratch: dict) -> None:
     """Cameras [m0, m1) of one chunk (points from ``s``): count the entries per (task, tile), scan them tile-major,
     bin, then resolve the tiles with entries on the pool (see :func:`zbin_kernel`, :func:`ztile_kernel`); for a
     call of one chunk (``single``) mark the group's visible points first and unmark the winners tile by tile."""
@@ -515,9 +518,7 @@ def _zbin_group(outs, sizes, tiling, cams, bounds: np.ndarray, s: int, zdepth, z
         return
     start = np.cumsum(flat) - flat
     counts[:, k_lo:k_hi] = start.reshape(nt, tasks).T  # the write pass's cursors
-    arrays = (wp.array(np.empty(total, np.int32), device="cpu", copy=False),
-              wp.array(np.empty(total, np.int64), device="cpu", copy=False),
-              wp.array(np.empty(total, np.float32), device="cpu", copy=False))
+    arrays = tuple(wp.array(a, device="cpu", copy=False) for a in _entry_arrays(scratch, total))
     on_pool((zbin_kernel, vec, 1), lambda a, b: binning(a, b, 1, arrays), range(tasks + 1), threads)
     if single:  # the binning has read the visible points' bits: now every one on the sensor gets ZBUFFER
         _zmark(uv, culled, sizes, m0, m1, s, s + n, threads)
@@ -538,3 +539,13 @@ def _zbin_group(outs, sizes, tiling, cams, bounds: np.ndarray, s: int, zdepth, z
                   device="cpu")
 
     on_pool(ztile_kernel, resolve, kb, threads)
+
+
+def _entry_arrays(scratch: dict, total: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The binning's entry arrays (pixel int32, index int64, depth float32) for ``total`` entries, from
+    ``scratch`` when they have room (else new ones, 1/8 larger, kept there for the next call)."""
+    have = scratch.get("entries")
+    if have is None or len(have[0]) < total:
+        cap = total + total // 8
+        have = scratch["entries"] = (np.empty(cap, np.int32), np.empty(cap, np.int64), np.empty(cap, np.float32))
+    return have[0][:total], have[1][:total], have[2][:total]
