@@ -10,6 +10,10 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import warp as wp
 
+from warpcam.engine.device import cpu_module_options
+
+wp.set_module_options(cpu_module_options())  # compiled as the engine's kernels are
+
 
 @wp.kernel
 def data_only_kernel(pts_ptr: wp.uint64, n: int, uv_ptr: wp.uint64, depth_ptr: wp.uint64, culled_ptr: wp.uint64):
