@@ -22,7 +22,7 @@ import numpy as np
 import warp as wp
 
 from .device import cpu_module_options
-from .kernels import CameraData, body_bits, project_one
+from .kernels import CameraData, body_bits, point_row, project_one, visible_positions, write_visible
 from .pool import _WARMED, cpu_pool
 
 wp.set_module_options(cpu_module_options())
@@ -99,50 +99,28 @@ def _make_chain_kernel(width: int, dtype):
         cam = cams[0]
         j = wp.int32(0)
         while j < k:
-            X = wp.vec4d(wp.float64(points[width * j]), wp.float64(points[width * j + 1]),
-                         wp.float64(points[width * j + 2]), wp.float64(1.0))
-            if wp.static(width == 4):
-                X[3] = wp.float64(points[width * j + 3])
-            u, v, z, bits = project_one(X, cam)
+            u, v, z, bits = project_one(point_row(points, j, wp.static(width)), cam)
             uv[2 * j] = u
             uv[2 * j + 1] = v
             depth[j] = z
             culled[j] = bits
             j += 1
-        if cam.has_body != 0:
+        if cam.has_body != 0:  # the body test (a square root and branches) in its own, scalar pass
             j = wp.int32(0)
             while j < k:
-                X = wp.vec4d(wp.float64(points[width * j]), wp.float64(points[width * j + 1]),
-                             wp.float64(points[width * j + 2]), wp.float64(1.0))
-                if wp.static(width == 4):
-                    X[3] = wp.float64(points[width * j + 3])
-                culled[j] = body_bits(X, cam, culled[j])
+                culled[j] = body_bits(point_row(points, j, wp.static(width)), cam, culled[j])
                 j += 1
-        # the visible positions (branch-free: q advances when visible)
-        q = wp.int32(0)
-        j = wp.int32(0)
-        while j < k:
-            idx[q] = j
-            q += wp.where(culled[j] == wp.uint8(0), 1, 0)
-            j += 1
+        q = visible_positions(culled, k, idx)
         o = wait_published(prefix_ptr, wp.int64(b))
         publish(prefix_ptr, wp.int64(b + 1), o + wp.int64(q))  # the next block may go on: this one's end is known
         if o + wp.int64(q) > capacity:
             return
         ou = wp.uint64(o)
-        cam_i = wp.array(ptr=cam_ptr + ou * wp.uint64(4), shape=(k,), dtype=wp.int32)
-        pt_i = wp.array(ptr=index_ptr + ou * wp.uint64(8), shape=(k,), dtype=wp.int64)
-        out_uv = wp.array(ptr=uv_ptr + ou * wp.uint64(8), shape=(2 * k,), dtype=wp.float32)
-        out_depth = wp.array(ptr=depth_ptr + ou * wp.uint64(4), shape=(k,), dtype=wp.float32)
-        r = wp.int32(0)
-        while r < q:
-            j = idx[r]
-            cam_i[r] = 0
-            pt_i[r] = point_base + wp.int64(start + j)
-            out_uv[2 * r] = uv[2 * j]
-            out_uv[2 * r + 1] = uv[2 * j + 1]
-            out_depth[r] = depth[j]
-            r += 1
+        write_visible(idx, q, 0, point_base + wp.int64(start), uv, depth,
+                      wp.array(ptr=cam_ptr + ou * wp.uint64(4), shape=(k,), dtype=wp.int32),
+                      wp.array(ptr=index_ptr + ou * wp.uint64(8), shape=(k,), dtype=wp.int64),
+                      wp.array(ptr=uv_ptr + ou * wp.uint64(8), shape=(2 * k,), dtype=wp.float32),
+                      wp.array(ptr=depth_ptr + ou * wp.uint64(4), shape=(k,), dtype=wp.float32))
 
     return compact_chain_kernel
 

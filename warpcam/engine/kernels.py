@@ -278,6 +278,46 @@ project_table_body_kernel = _make_project_table_kernel(TABLE_FIELDS, row_body_bi
 project_table_kernels = {False: project_table_kernel, True: project_table_body_kernel}
 
 
+@wp.func
+def point_row(points: Any, j: int, width: int) -> wp.vec4d:
+    """Point ``j`` of a flat C-contiguous (·, width) array as a homogeneous float64 vector (w = 1 for width 3).
+    Called with a literal ``width``, so the test folds away."""
+    X = wp.vec4d(wp.float64(points[width * j]), wp.float64(points[width * j + 1]), wp.float64(points[width * j + 2]),
+                 wp.float64(1.0))
+    if width == 4:
+        X[3] = wp.float64(points[width * j + 3])
+    return X
+
+
+@wp.func
+def visible_positions(culled: Any, k: int, idx: Any) -> int:
+    """The positions j < k with ``culled[j] == 0``, in order, into ``idx``; returns how many (branch-free: every
+    j is written, the count advances when visible)."""
+    q = wp.int32(0)
+    j = wp.int32(0)
+    while j < k:
+        idx[q] = j
+        q += wp.where(culled[j] == wp.uint8(0), 1, 0)
+        j += 1
+    return q
+
+
+@wp.func
+def write_visible(idx: Any, q: int, m: int, first: wp.int64, uv: Any, depth: Any, cam_i: Any, pt_i: Any,
+                  out_uv: Any, out_depth: Any):
+    """Rows r < q of a compact result from a block's scratch: camera ``m``, point ``first + idx[r]``, its uv and
+    depth (no branch)."""
+    r = wp.int32(0)
+    while r < q:
+        j = idx[r]
+        cam_i[r] = m
+        pt_i[r] = first + wp.int64(j)
+        out_uv[2 * r] = uv[2 * j]
+        out_uv[2 * r + 1] = uv[2 * j + 1]
+        out_depth[r] = depth[j]
+        r += 1
+
+
 def _make_project_block_kernel(width: int, dtype):
     """The CPU kernel for points of ``width`` 3 or 4 and scalar ``dtype`` (compile-time constants: (N, 3)
     input folds w = 1 away)."""
@@ -315,27 +355,19 @@ def _make_project_block_kernel(width: int, dtype):
             uv = wp.array(ptr=uv_ptr + mm * row * wp.uint64(8), shape=(2 * count,), dtype=wp.float32)
             depth = wp.array(ptr=depth_ptr + mm * row * wp.uint64(4), shape=(count,), dtype=wp.float32)
             culled = wp.array(ptr=culled_ptr + mm * row, shape=(count,), dtype=wp.uint8)
-            i = start
-            while i < end:
-                X = wp.vec4d(wp.float64(points[width * i]), wp.float64(points[width * i + 1]),
-                             wp.float64(points[width * i + 2]), wp.float64(1.0))
-                if wp.static(width == 4):
-                    X[3] = wp.float64(points[width * i + 3])
-                u, v, z, bits = project_one(X, cam)
-                uv[2 * i] = u
-                uv[2 * i + 1] = v
-                depth[i] = z
-                culled[i] = bits
-                i += 1
+            j = start
+            while j < end:
+                u, v, z, bits = project_one(point_row(points, j, wp.static(width)), cam)
+                uv[2 * j] = u
+                uv[2 * j + 1] = v
+                depth[j] = z
+                culled[j] = bits
+                j += 1
             if cam.has_body != 0:  # the body test (a square root and branches) in its own, scalar pass
-                i = start
-                while i < end:
-                    X = wp.vec4d(wp.float64(points[width * i]), wp.float64(points[width * i + 1]),
-                                 wp.float64(points[width * i + 2]), wp.float64(1.0))
-                    if wp.static(width == 4):
-                        X[3] = wp.float64(points[width * i + 3])
-                    culled[i] = body_bits(X, cam, culled[i])
-                    i += 1
+                j = start
+                while j < end:
+                    culled[j] = body_bits(point_row(points, j, wp.static(width)), cam, culled[j])
+                    j += 1
 
     return project_block_kernel
 
@@ -419,35 +451,23 @@ def _make_compact_block_kernel(width: int, dtype, write: bool):
                     c = wp.int32(0)
                     j = wp.int32(0)
                     while j < k:
-                        X = wp.vec4d(wp.float64(points[width * j]), wp.float64(points[width * j + 1]),
-                                     wp.float64(points[width * j + 2]), wp.float64(1.0))
-                        if wp.static(width == 4):
-                            X[3] = wp.float64(points[width * j + 3])
-                        u, v, z, bits = project_one(X, cam)
+                        _u, _v, _z, bits = project_one(point_row(points, j, wp.static(width)), cam)
                         c += wp.where(bits == wp.uint8(0), 1, 0)
                         j += 1
                     counts[slot] = wp.int64(c)
                     continue
             j = wp.int32(0)
             while j < k:
-                X = wp.vec4d(wp.float64(points[width * j]), wp.float64(points[width * j + 1]),
-                             wp.float64(points[width * j + 2]), wp.float64(1.0))
-                if wp.static(width == 4):
-                    X[3] = wp.float64(points[width * j + 3])
-                u, v, z, bits = project_one(X, cam)
+                u, v, z, bits = project_one(point_row(points, j, wp.static(width)), cam)
                 uv[2 * j] = u
                 uv[2 * j + 1] = v
                 depth[j] = z
                 culled[j] = bits
                 j += 1
-            if cam.has_body != 0:
+            if cam.has_body != 0:  # the body test (a square root and branches) in its own, scalar pass
                 j = wp.int32(0)
                 while j < k:
-                    X = wp.vec4d(wp.float64(points[width * j]), wp.float64(points[width * j + 1]),
-                                 wp.float64(points[width * j + 2]), wp.float64(1.0))
-                    if wp.static(width == 4):
-                        X[3] = wp.float64(points[width * j + 3])
-                    culled[j] = body_bits(X, cam, culled[j])
+                    culled[j] = body_bits(point_row(points, j, wp.static(width)), cam, culled[j])
                     j += 1
             if wp.static(not write):
                 c = wp.int32(0)
@@ -458,27 +478,14 @@ def _make_compact_block_kernel(width: int, dtype, write: bool):
                 counts[slot] = wp.int64(c)
             else:
                 o = wp.uint64(counts[slot])  # this block's first output row (64-bit pointer offsets)
-                cam_i = wp.array(ptr=cam_ptr + o * wp.uint64(4), shape=(k,), dtype=wp.int32)
-                pt_i = wp.array(ptr=index_ptr + o * wp.uint64(8), shape=(k,), dtype=wp.int64)
-                out_uv = wp.array(ptr=uv_ptr + o * wp.uint64(8), shape=(2 * k,), dtype=wp.float32)
-                out_depth = wp.array(ptr=depth_ptr + o * wp.uint64(4), shape=(k,), dtype=wp.float32)
-                # the visible positions first (branch-free: every j is written, q advances when visible), then
-                # the outputs from them (no branch): both loops vectorise, where one loop with a branch did not
-                q = wp.int32(0)
-                j = wp.int32(0)
-                while j < k:
-                    idx[q] = j
-                    q += wp.where(culled[j] == wp.uint8(0), 1, 0)
-                    j += 1
-                r = wp.int32(0)
-                while r < q:
-                    j = idx[r]
-                    cam_i[r] = m
-                    pt_i[r] = point_base + wp.int64(start + j)
-                    out_uv[2 * r] = uv[2 * j]
-                    out_uv[2 * r + 1] = uv[2 * j + 1]
-                    out_depth[r] = depth[j]
-                    r += 1
+                # the visible positions first, then the outputs from them: both loops vectorise, where one loop
+                # with a branch did not
+                q = visible_positions(culled, k, idx)
+                write_visible(idx, q, m, point_base + wp.int64(start), uv, depth,
+                              wp.array(ptr=cam_ptr + o * wp.uint64(4), shape=(k,), dtype=wp.int32),
+                              wp.array(ptr=index_ptr + o * wp.uint64(8), shape=(k,), dtype=wp.int64),
+                              wp.array(ptr=uv_ptr + o * wp.uint64(8), shape=(2 * k,), dtype=wp.float32),
+                              wp.array(ptr=depth_ptr + o * wp.uint64(4), shape=(k,), dtype=wp.float32))
 
     return compact_block_kernel
 
