@@ -35,29 +35,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warp as wp
+from run import cuda_median_time
 
 import warpcam as wc
 from warpcam.engine import kernels as K
 from warpcam.engine.kernels import CameraData, body_bits, flag, homogeneous, project_one
 
 wp.set_module_options({"enable_backward": False})
-
-
-def cuda_median_time(torch, fn, repeat: int, warmup: int, inner: int) -> float:
-    """Median device seconds per call over ``inner`` back-to-back calls between CUDA events."""
-    for _ in range(warmup):
-        fn()
-    torch.cuda.synchronize()
-    times = []
-    for _ in range(repeat):
-        a, e = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
-        a.record()
-        for _ in range(inner):
-            fn()
-        e.record()
-        torch.cuda.synchronize()
-        times.append(a.elapsed_time(e) / 1e3 / inner)
-    return float(np.median(times))
 
 
 @wp.func_native("""

@@ -375,6 +375,23 @@ def run_cpu(args) -> dict:
     return res
 
 
+def cuda_median_time(torch, fn, repeat: int, warmup: int, inner: int) -> float:
+    """Median device seconds per call over ``inner`` back-to-back calls between CUDA events."""
+    for _ in range(warmup):
+        fn()
+    torch.cuda.synchronize()
+    times = []
+    for _ in range(repeat):
+        a, e = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+        a.record()
+        for _ in range(inner):
+            fn()
+        e.record()
+        torch.cuda.synchronize()
+        times.append(a.elapsed_time(e) / 1e3 / inner)
+    return statistics.median(times)
+
+
 def run_cuda(args) -> dict:
     import torch
     import warp as wp
@@ -391,20 +408,7 @@ def run_cuda(args) -> dict:
     from warpcam.engine.launch import GPU_BLOCK, GPU_CAMERA_BLOCK
 
     def events(fn, inner=10, repeat=15):
-        """Median device seconds per call over ``inner`` back-to-back calls between CUDA events."""
-        for _ in range(3):
-            fn()
-        sync()
-        times = []
-        for _ in range(repeat):
-            a, e = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
-            a.record()
-            for _ in range(inner):
-                fn()
-            e.record()
-            sync()
-            times.append(a.elapsed_time(e) / 1e3 / inner)
-        return statistics.median(times)
+        return cuda_median_time(torch, fn, repeat, 3, inner)
 
     def copy_bw(nbytes):
         src = torch.empty(nbytes, dtype=torch.uint8, device="cuda").random_(0, 255)
