@@ -122,7 +122,7 @@ def test_compaction_hypothesis(seed, m, n, chunk):
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.integers(0, 30_000), st.sampled_from([1, 2, 3]), st.sampled_from([3, 4]),
+@given(st.integers(0, 2**32 - 1), st.integers(0, 30_000), st.sampled_from([1, 2, 3, 16]), st.sampled_from([3, 4]),
        st.sampled_from([np.float32, np.float64]), st.booleans(), st.sampled_from([None, "small", "large"]))
 def test_one_camera_compaction_in_one_pass(seed, n, threads, width, dtype, body, out_kind):
     """One camera on the CPU: one pass, the blocks round-robin over the threads, each block writing after the one

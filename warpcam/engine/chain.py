@@ -16,6 +16,8 @@ atomics). A lane spins until its predecessor publishes, so every lane of a call 
 
 from __future__ import annotations
 
+import ctypes
+import os
 import threading
 
 import numpy as np
@@ -34,16 +36,23 @@ CHAIN_LOCK = threading.Lock()
 @wp.func_native("""
 const long long* p = reinterpret_cast<const long long*>(ptr) + i;
 long long v;
+int spins = 0;
 while ((v = __atomic_load_n(p, __ATOMIC_ACQUIRE)) < 0) {
 #if defined(__x86_64__) || defined(__i386__)
     __builtin_ia32_pause();
 #endif
+    if (++spins > 2048 && yield_fn != 0) {  /* the lane before is not running: give this core up */
+        typedef signed (*wpc_yield_t)(void);  /* (Warp's generated code defines a macro int(x)) */
+        reinterpret_cast<wpc_yield_t>(yield_fn)();
+    }
 }
 return v;
 """)
-def wait_published(ptr: wp.uint64, i: wp.int64) -> wp.int64:
+def wait_published(ptr: wp.uint64, i: wp.int64, yield_fn: wp.uint64) -> wp.int64:
     """Element ``i`` of the int64 array at ``ptr`` once it is ≥ 0 (an acquire load in a spin loop: what the
-    publishing lane wrote before it is visible after)."""
+    publishing lane wrote before it is visible after). After a couple of thousand spins (the lane before is not
+    running: its core is busy) each further spin calls ``yield_fn`` (the address of the OS's yield, see
+    :func:`yield_address`; 0: spin only)."""
     ...
 
 
@@ -77,6 +86,7 @@ def _make_chain_kernel(width: int, dtype):
         index_ptr: wp.uint64,
         uv_ptr: wp.uint64,
         depth_ptr: wp.uint64,
+        yield_fn: wp.uint64,
     ):
         """Launch dim = this lane's blocks: task t is block ``t·lanes + lane`` of ``block`` points of the
         ``count`` at ``points_ptr`` (C-contiguous (count, width)), through camera 0 of ``cams``. ``prefix``
@@ -111,7 +121,7 @@ def _make_chain_kernel(width: int, dtype):
                 culled[j] = body_bits(point_row(points, j, wp.static(width)), cam, culled[j])
                 j += 1
         q = visible_positions(culled, k, idx)
-        o = wait_published(prefix_ptr, wp.int64(b))
+        o = wait_published(prefix_ptr, wp.int64(b), yield_fn)
         publish(prefix_ptr, wp.int64(b + 1), o + wp.int64(q))  # the next block may go on: this one's end is known
         if o + wp.int64(q) > capacity:
             return
@@ -128,6 +138,34 @@ def _make_chain_kernel(width: int, dtype):
 #: CPU kernels of the one-pass compaction, by (point width, dtype)
 chain_kernels = {(w, np.dtype(t)): _make_chain_kernel(w, wt)
                  for w in (3, 4) for t, wt in ((np.float32, wp.float32), (np.float64, wp.float64))}
+
+
+def yield_address() -> int:
+    """The address of the OS's "give up this core" call (``sched_yield``, Windows ``SwitchToThread``), 0 where
+    none is found."""
+    global _YIELD
+    if _YIELD is None:
+        _YIELD = 0
+        try:
+            if os.name == "nt":
+                fn = ctypes.windll.kernel32.SwitchToThread  # type: ignore[attr-defined]
+            else:
+                fn = ctypes.CDLL(None).sched_yield
+            _YIELD = ctypes.cast(fn, ctypes.c_void_p).value or 0
+        except (AttributeError, OSError):
+            pass
+    return _YIELD
+
+
+_YIELD: int | None = None
+
+
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def compact_chain(host: np.ndarray, s: int, e: int, cams: wp.array, threads: int, block: int, arrays: tuple,
@@ -150,7 +188,7 @@ def compact_chain(host: np.ndarray, s: int, e: int, cams: wp.array, threads: int
     # one lane for a process's first call (Warp builds and loads the module on a first launch: alone) and on a
     # pool thread (lanes queued behind the caller's own pool job would never start)
     alone = kernel not in _WARMED or threading.current_thread().name.startswith("warpcam")
-    lanes = 1 if alone else max(1, min(threads, nb))
+    lanes = 1 if alone else max(1, min(threads, nb, usable_cpus()))  # more lanes than cores would wait in turn
 
     # every lane's scratch and launch prepared before any starts: a lane that failed to start would leave the
     # others waiting for its blocks
@@ -158,7 +196,8 @@ def compact_chain(host: np.ndarray, s: int, e: int, cams: wp.array, threads: int
                 np.empty(block, np.int32)) for _ in range(lanes)]
     cmds = [wp.launch(kernel, dim=-(-(nb - lane) // lanes), inputs=[
         ptr, n, cams, block, lane, lanes, *(a.ctypes.data for a in scratch[lane]), prefix.ctypes.data,
-        wp.int64(capacity), wp.int64(s), *outs], device="cpu", record_cmd=True) for lane in range(lanes)]
+        wp.int64(capacity), wp.int64(s), *outs, wp.uint64(yield_address())], device="cpu", record_cmd=True)
+        for lane in range(lanes)]
     if lanes == 1:
         cmds[0].launch()
         _WARMED.add(kernel)
