@@ -17,6 +17,7 @@ atomics). A lane spins until its predecessor publishes, so every lane of a call 
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import threading
 
@@ -140,24 +141,18 @@ chain_kernels = {(w, np.dtype(t)): _make_chain_kernel(w, wt)
                  for w in (3, 4) for t, wt in ((np.float32, wp.float32), (np.float64, wp.float64))}
 
 
+@functools.cache
 def yield_address() -> int:
     """The address of the OS's "give up this core" call (``sched_yield``, Windows ``SwitchToThread``), 0 where
     none is found."""
-    global _YIELD
-    if _YIELD is None:
-        _YIELD = 0
-        try:
-            if os.name == "nt":
-                fn = ctypes.windll.kernel32.SwitchToThread  # type: ignore[attr-defined]
-            else:
-                fn = ctypes.CDLL(None).sched_yield
-            _YIELD = ctypes.cast(fn, ctypes.c_void_p).value or 0
-        except (AttributeError, OSError):
-            pass
-    return _YIELD
-
-
-_YIELD: int | None = None
+    try:
+        if os.name == "nt":
+            fn = ctypes.windll.kernel32.SwitchToThread  # type: ignore[attr-defined]
+        else:
+            fn = ctypes.CDLL(None).sched_yield
+        return ctypes.cast(fn, ctypes.c_void_p).value or 0
+    except (AttributeError, OSError):
+        return 0
 
 
 def usable_cpus() -> int:

@@ -69,10 +69,7 @@ def torch_stream(index: int, dev: str):
 
     raw = getattr(torch._C, "_cuda_getCurrentRawStream", None)
     handle = raw(index) if raw is not None else torch.cuda.current_stream(index).cuda_stream
-    stream = _STREAMS.get((dev, handle))
-    if stream is None:
-        stream = _wrapped_stream((dev, handle), lambda: wp.stream_from_torch(torch.cuda.current_stream(index)))
-    return stream
+    return _wrapped_stream((dev, handle), lambda: wp.stream_from_torch(torch.cuda.current_stream(index)))
 
 
 #: Warp streams wrapping the callers' PyTorch / CuPy streams, by (device, handle); each keeps its source alive
@@ -82,8 +79,9 @@ _STREAMS: dict = {}
 def _wrapped_stream(key: tuple, make):
     """The Warp stream of a caller's stream ``key``, made once (a Warp stream registers its handle: once per
     caller stream, not per call; at most 64 kept)."""
-    if key not in _STREAMS:
+    stream = _STREAMS.get(key)
+    if stream is None:
         if len(_STREAMS) >= 64:
             _STREAMS.clear()
-        _STREAMS[key] = make()
-    return _STREAMS[key]
+        stream = _STREAMS[key] = make()
+    return stream

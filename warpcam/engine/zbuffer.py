@@ -186,6 +186,19 @@ def zbin_kernel(
             j += 1
 
 
+@wp.func
+def unmark_winners(zidx: Any, k: int, base: wp.int64, count: wp.int64, culled: Any):
+    """For each of the ``k`` pixels of the flat ``zidx``: its winner, when one of the chunk's ``count`` points from
+    ``base``, loses the ZBUFFER bit in the chunk's flat ``culled`` row (an empty pixel holds NO_POINT, past every
+    chunk)."""
+    j = wp.int32(0)
+    while j < k:
+        q = zidx[j] - base
+        if (flag(q >= wp.int64(0)) & flag(q < count)) == 1:
+            culled[int(q)] = culled[int(q)] & ~ZBUFFER
+        j += 1
+
+
 @wp.kernel
 def ztile_kernel(
     tile_start: wp.array(dtype=wp.int64),
@@ -204,8 +217,6 @@ def ztile_kernel(
     width: wp.array(dtype=wp.int32),
     height: wp.array(dtype=wp.int32),
     filled: int,
-    zdepth_ptr: wp.uint64,
-    zidx_ptr: wp.uint64,
     unmark: int,
     count: wp.int64,
     culled_ptr: wp.uint64,
@@ -215,9 +226,8 @@ def ztile_kernel(
     with its top-left pixel at (``tile_x0[k]``, ``tile_y0[k]``)). Only a tile with entries does any work, so the
     cost follows the visible points, not the image size:
 
-    1. unless ``filled`` (the caller filled the whole buffer: ``zdepth``/``zidx``, also at ``zdepth_ptr``/
-       ``zidx_ptr``), the pixels its entries land in are reset (depth +inf: an empty pixel is farther than any
-       point, directions at ``FLT_MAX`` included; no point);
+    1. unless ``filled`` (the caller filled the whole buffer), the pixels its entries land in are reset (depth
+       +inf: an empty pixel is farther than any point, directions at ``FLT_MAX`` included; no point);
     2. its entries, in point order, take their pixel when strictly nearer than what it holds (the first point of
        equal depth keeps it);
     3. with ``unmark``, each pixel's winner, when one of the chunk's ``count`` points from ``base``, loses the
@@ -248,8 +258,8 @@ def ztile_kernel(
             if by_rows:
                 for y in range(y0, y1):
                     p0 = wp.uint64(off + wp.int64(y) * wp.int64(w) + wp.int64(x0))
-                    zd = wp.array(ptr=zdepth_ptr + p0 * wp.uint64(4), shape=(nx,), dtype=wp.float32)
-                    zi = wp.array(ptr=zidx_ptr + p0 * wp.uint64(8), shape=(nx,), dtype=wp.int64)
+                    zd = wp.array(ptr=zdepth.ptr + p0 * wp.uint64(4), shape=(nx,), dtype=wp.float32)
+                    zi = wp.array(ptr=zidx.ptr + p0 * wp.uint64(8), shape=(nx,), dtype=wp.int64)
                     x = wp.int32(0)
                     while x < nx:
                         zd[x] = wp.inf
@@ -276,13 +286,8 @@ def ztile_kernel(
             if by_rows:
                 for y in range(y0, y1):
                     p0 = wp.uint64(off + wp.int64(y) * wp.int64(w) + wp.int64(x0))
-                    zi = wp.array(ptr=zidx_ptr + p0 * wp.uint64(8), shape=(nx,), dtype=wp.int64)
-                    x = wp.int32(0)
-                    while x < nx:
-                        q = zi[x] - base
-                        if (flag(q >= wp.int64(0)) & flag(q < count)) == 1:
-                            culled[int(q)] = culled[int(q)] & ~ZBUFFER
-                        x += 1
+                    unmark_winners(wp.array(ptr=zidx.ptr + p0 * wp.uint64(8), shape=(nx,), dtype=wp.int64), nx, base,
+                                   count, culled)
             else:
                 j = j0
                 while j < j1:
@@ -359,13 +364,7 @@ def zunmark_kernel(
         return
     zidx = wp.array(ptr=zidx_ptr + wp.uint64(offset[m] + wp.int64(start)) * wp.uint64(8), shape=(k,), dtype=wp.int64)
     culled = wp.array(ptr=culled_ptr + wp.uint64(m) * wp.uint64(culled_row), shape=(int(count),), dtype=wp.uint8)
-    end = base + count
-    j = wp.int32(0)
-    while j < k:
-        q = zidx[j]
-        if (flag(q >= base) & flag(q < end)) == 1:
-            culled[int(q - base)] = culled[int(q - base)] & ~ZBUFFER
-        j += 1
+    unmark_winners(zidx, k, base, count, culled)
 
 
 def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool, progress: bool,
@@ -533,8 +532,7 @@ def _zbin_group(outs, sizes, tiling, cams, bounds: np.ndarray, s: int, zdepth, z
 
     def resolve(k0: int, k1: int) -> None:
         wp.launch(ztile_kernel, dim=1, inputs=[*per_tile[:2], int(k0), int(k1), *arrays, wp.int64(s), zdepth, zidx,
-                                               *per_tile[2:], sizes[0], sizes[1], int(filled_all),
-                                               wp.uint64(zdepth.ptr), wp.uint64(zidx.ptr), int(single),
+                                               *per_tile[2:], sizes[0], sizes[1], int(filled_all), int(single),
                                                wp.int64(n), wp.uint64(culled.ptr), wp.int64(culled.strides[0])],
                   device="cpu")
 
