@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from strategies import intrinsics, rotations
 
 import warpcam as wc
+from warpcam.engine import zbands
 
 
 def _random_camera(K, R, rng, inside_cloud: bool):
@@ -197,28 +198,10 @@ def test_compaction_matches_nonzero_order(device):
     np.testing.assert_array_equal(c.offsets, np.concatenate([[0], np.cumsum(vis.sum(axis=1))]))
 
 
-@pytest.mark.parametrize("split", [{}, {"threads": 2, "chunk_size": 7_777}, {"threads": 2, "margin_px": 6.0}])
-def test_zbuffer_matches_sort_reference(device, split):
-    """Against a lexsort over (pixel, depth, index); also with several threads (CPU point ranges, tiles, pixel
-    blocks), chunks (winners from earlier chunks) and a margin (visible points off the sensor have no pixel and
-    stay visible)."""
-    if device != "cpu" and "threads" in split:
-        split = {k: v for k, v in split.items() if k != "threads"}
-    margin = split.get("margin_px", 0.0)
-    rng = np.random.default_rng(6)
-    cams = [wc.Camera.look_at([0, -6, 1], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 64, 48), 64, 48),
-            wc.Camera.look_at([5, 1, 2], [0, 0, 0], [0, 0, 1], wc.K_from_fov(40, 40, 30), 40, 30),
-            wc.Camera.look_at([1, 4, -3], [0, 0, 0], [0, 0, 1], wc.K_from_fov(50, 320, 240), 320, 240)]  # many blocks
-    X = rng.normal(size=(30_000, 3))
-    X[::7] = X[::7 - 1][: len(X[::7])]  # exact duplicates: ties broken by index
-    Xh = np.hstack([X, np.ones((len(X), 1))])
-    d = rng.normal(size=(500, 3))
-    Xh = np.vstack([Xh, np.hstack([d, np.zeros((500, 1))])])  # stars: behind any point in their pixel
-    plain = wc.project(Xh, cams, device=device, margin_px=margin)
-    z = wc.project(Xh, cams, device=device, zbuffer=True, return_depth_image=True, **split)
-    # without the depth image the CPU fills only the tiles its points land in, and (one chunk) culls tile by tile
-    np.testing.assert_array_equal(np.asarray(wc.project(Xh, cams, device=device, zbuffer=True, **split).culled),
-                                  np.asarray(z.culled))
+def _zbuffer_reference(Xh, plain, cams):
+    """Per camera: which points the z-buffer keeps visible, its depth image and how many visible points fall off
+    the sensor, from a lexsort over (pixel, depth, index) of the plain projection ``plain`` of ``Xh``."""
+    out = []
     for m, cam in enumerate(cams):
         culled = np.asarray(plain.culled)[m]
         uv = np.asarray(plain.uv)[m]
@@ -227,7 +210,6 @@ def test_zbuffer_matches_sort_reference(device, split):
         pix = np.floor(uv[idx]).astype(np.int64)
         on = (pix[:, 0] >= 0) & (pix[:, 0] < cam.width) & (pix[:, 1] >= 0) & (pix[:, 1] < cam.height)
         off = idx[~on]  # inside the margin, off the sensor
-        assert margin == 0.0 or len(off) > 0
         idx, pix = idx[on], pix[on]
         flat = pix[:, 1] * cam.width + pix[:, 0]
         order = np.lexsort((idx, depth[idx], flat))  # by pixel, then depth, then index
@@ -236,13 +218,79 @@ def test_zbuffer_matches_sort_reference(device, split):
         keep = np.zeros(len(Xh), bool)
         keep[idx[order][first]] = True
         keep[off] = True  # no pixel: left visible
-        np.testing.assert_array_equal(np.asarray(z.visible)[m], keep)
         image = np.full(cam.width * cam.height, np.inf, np.float32)
         winners = idx[order][first]
         image[flat[order][first]] = np.where(np.isinf(depth[winners]), np.inf, depth[winners])
-        np.testing.assert_array_equal(z.depth_images[m].ravel(), image)
-        hidden = (culled == 0) & ~keep
-        assert np.all(np.asarray(z.culled)[m][hidden] & BITS["zbuffer"])
+        out.append((keep, image.reshape(cam.height, cam.width), len(off)))
+    return out
+
+
+def _check_zbuffer(z, plain, reference_result):
+    for m, (keep, image, _) in enumerate(reference_result):
+        np.testing.assert_array_equal(np.asarray(z.visible)[m], keep)
+        if z.depth_images is not None:
+            np.testing.assert_array_equal(z.depth_images[m], image)
+        hidden = (np.asarray(plain.culled)[m] == 0) & ~keep
+        assert np.all(np.asarray(z.culled)[m][hidden] == BITS["zbuffer"])  # hidden: only the z-buffer bit
+
+
+@pytest.mark.parametrize("split", [{}, {"threads": 2, "chunk_size": 7_777}, {"threads": 2, "margin_px": 6.0}])
+def test_zbuffer_matches_sort_reference(device, split):
+    """Against a lexsort over (pixel, depth, index); also with several threads (CPU point lanes and bands),
+    chunks (CUDA: winners from earlier chunks) and a margin (visible points off the sensor have no pixel and
+    stay visible)."""
+    if device != "cpu" and "threads" in split:
+        split = {k: v for k, v in split.items() if k != "threads"}
+    margin = split.get("margin_px", 0.0)
+    rng = np.random.default_rng(6)
+    cams = [wc.Camera.look_at([0, -6, 1], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 64, 48), 64, 48),
+            wc.Camera.look_at([5, 1, 2], [0, 0, 0], [0, 0, 1], wc.K_from_fov(40, 40, 30), 40, 30),
+            wc.Camera.look_at([1, 4, -3], [0, 0, 0], [0, 0, 1], wc.K_from_fov(50, 320, 240), 320, 240)]  # two bands
+    X = rng.normal(size=(30_000, 3))
+    X[::7] = X[::7 - 1][: len(X[::7])]  # exact duplicates: ties broken by index
+    Xh = np.hstack([X, np.ones((len(X), 1))])
+    d = rng.normal(size=(500, 3))
+    Xh = np.vstack([Xh, np.hstack([d, np.zeros((500, 1))])])  # stars: behind any point in their pixel
+    plain = wc.project(Xh, cams, device=device, margin_px=margin)
+    z = wc.project(Xh, cams, device=device, zbuffer=True, return_depth_image=True, **split)
+    np.testing.assert_array_equal(np.asarray(wc.project(Xh, cams, device=device, zbuffer=True, **split).culled),
+                                  np.asarray(z.culled))
+    ref = _zbuffer_reference(Xh, plain, cams)
+    assert margin == 0.0 or all(r[2] > 0 for r in ref)
+    _check_zbuffer(z, plain, ref)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 6000), threads=st.integers(1, 3),
+       band=st.sampled_from([1, 5, 64, 700, 1 << 16]), sizes=st.lists(
+           st.tuples(st.integers(1, 300), st.integers(1, 120)), min_size=1, max_size=3),
+       spread=st.sampled_from([0.05, 1.0, 4.0]), depth_image=st.booleans())
+def test_cpu_zbuffer_bands_match_sort_reference(seed, n, threads, band, sizes, spread, depth_image):
+    """The CPU z-buffer's bands, lanes and pages against the lexsort reference: bands of one pixel to many rows
+    (a band narrower than a row holds one row), bins of many pages (up to 6000 points in one band) and of
+    none, sparse and dense bands (a point cloud of every spread), ties (duplicated points), directions."""
+    rng = np.random.default_rng(seed)
+    cams = [wc.Camera.look_at(rng.normal(size=3) * 2 + [0, -6, 0], [0, 0, 0], [0, 0, 1],
+                              wc.K_from_fov(rng.uniform(20, 90), w, h), w, h) for w, h in sizes]
+    X = rng.normal(size=(n, 3)) * spread
+    X[rng.integers(0, n, n // 5)] = X[rng.integers(0, n, n // 5)]  # duplicates
+    Xh = np.hstack([X, np.ones((n, 1))])
+    stars = rng.random(n) < 0.1
+    Xh[stars, 3] = 0.0
+    plain = wc.project(Xh, cams, device="cpu")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(zbands, "ZBAND_PIXELS", band)
+        z = wc.project(Xh, cams, device="cpu", zbuffer=True, return_depth_image=depth_image, threads=threads)
+    _check_zbuffer(z, plain, _zbuffer_reference(Xh, plain, cams))
+
+
+def test_cpu_zbuffer_refuses_too_many_points(monkeypatch):
+    monkeypatch.setattr(zbands, "MAX_ZBUFFER_POINTS", 100)
+    cam = wc.Camera.look_at([0, -6, 0], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 64, 48), 64, 48)
+    X = np.random.default_rng(0).normal(size=(101, 3))
+    with pytest.raises(ValueError, match="CPU z-buffer takes at most 100 points a call, got 101"):
+        wc.project(X, cam, device="cpu", zbuffer=True)
+    assert wc.project(X[:100], cam, device="cpu", zbuffer=True).visible.any()
 
 
 def test_warp_arrays_in_warp_arrays_out(device):

@@ -173,17 +173,21 @@ def test_zbuffer_out_reuses_outputs_and_pixels(device):
     X1, X2 = rng.normal(size=(2, 30_000, 3))
     first = wc.project(X1, cams, device=device, zbuffer=True, return_depth_image=True)
     again = wc.project(X2, cams, device=device, zbuffer=True, return_depth_image=True, out=first)
-    assert again._zbuffers[0] is first._zbuffers[0] and again._dense[0] is first._dense[0]
+    assert again._dense[0] is first._dense[0]
+    if device == "cpu":  # the binning's entry arrays
+        assert again._zbuffers[2]["bins"][0] is first._zbuffers[2]["bins"][0]
+    else:  # the pixel buffers
+        assert again._zbuffers[0] is first._zbuffers[0]
     fresh = wc.project(X2, cams, device=device, zbuffer=True, return_depth_image=True)
     _assert_same(again, fresh)
     for a, b in zip(again.depth_images, fresh.depth_images, strict=True):
         np.testing.assert_array_equal(a, b)
-    # without depth images the pixel buffers are filled only where points land: the stale pixels of the first
-    # call's points (elsewhere: X2 lands on fewer tiles) must not reach the second call
+    # the reused buffers hold the first call's points (X3 lands on fewer pixels and bands): none of them may
+    # reach the second call
     X3 = X2 * 0.3
     stale = wc.project(X1, cams, device=device, zbuffer=True)
     reused = wc.project(X3, cams, device=device, zbuffer=True, out=stale)
-    assert reused._zbuffers[0] is stale._zbuffers[0]
+    assert reused._zbuffers[0 if device != "cpu" else 2] is stale._zbuffers[0 if device != "cpu" else 2]
     _assert_same(reused, wc.project(X3, cams, device=device, zbuffer=True, return_depth_image=True))
 
 
