@@ -262,13 +262,13 @@ def test_zbuffer_matches_sort_reference(device, split):
 
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 6000), threads=st.integers(1, 3),
-       band=st.sampled_from([1, 5, 64, 700, 1 << 16]), sizes=st.lists(
+       shift=st.sampled_from([0, 2, 6, 9, 16]), span=st.sampled_from([3, 9, 16]), sizes=st.lists(
            st.tuples(st.integers(1, 300), st.integers(1, 120)), min_size=1, max_size=3),
        spread=st.sampled_from([0.05, 1.0, 4.0]), depth_image=st.booleans())
-def test_cpu_zbuffer_bands_match_sort_reference(seed, n, threads, band, sizes, spread, depth_image):
-    """The CPU z-buffer's bands, lanes and pages against the lexsort reference: bands of one pixel to many rows
-    (a band narrower than a row holds one row), bins of many pages (up to 6000 points in one band) and of
-    none, sparse and dense bands (a point cloud of every spread), ties (duplicated points), directions."""
+def test_cpu_zbuffer_bands_match_sort_reference(seed, n, threads, shift, span, sizes, spread, depth_image):
+    """The CPU z-buffer's bands, lanes and pages against the lexsort reference: bands of one pixel to many rows,
+    bins of many pages (up to 6000 points in one band) and of none, sparse and dense bands (a point cloud of
+    every spread), ties (duplicated points), directions."""
     rng = np.random.default_rng(seed)
     cams = [wc.Camera.look_at(rng.normal(size=3) * 2 + [0, -6, 0], [0, 0, 0], [0, 0, 1],
                               wc.K_from_fov(rng.uniform(20, 90), w, h), w, h) for w, h in sizes]
@@ -279,7 +279,8 @@ def test_cpu_zbuffer_bands_match_sort_reference(seed, n, threads, band, sizes, s
     Xh[stars, 3] = 0.0
     plain = wc.project(Xh, cams, device="cpu")
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(zbands, "ZBAND_PIXELS", band)
+        mp.setattr(zbands, "ZBAND_SHIFT", shift)
+        mp.setattr(zbands, "ZSPAN", span)
         z = wc.project(Xh, cams, device="cpu", zbuffer=True, return_depth_image=depth_image, threads=threads)
     _check_zbuffer(z, plain, _zbuffer_reference(Xh, plain, cams))
 
