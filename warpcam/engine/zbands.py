@@ -34,11 +34,11 @@ if TYPE_CHECKING:
 wp.set_module_options(cpu_module_options())
 
 ZBAND_SHIFT = 16  # CPU z-buffer: a band is 2**ZBAND_SHIFT pixels (512 KiB of 64-bit keys: in L2); at most 16
-ZPAGE = 1024  # CPU z-buffer: entries a page of a band's bin
+ZPAGE = 1024  # CPU z-buffer: entries a page of a band's bin (fewer where part-full pages would reserve too much)
 ZSPAN = 16  # CPU z-buffer: a page holds points of one span of 2**ZSPAN indices (the entry keeps the low bits); ≤ 16
 ZBIN_ENTRIES = 1 << 24  # CPU z-buffer: cameras binned together hold at most this many (camera, point) pairs
 EMPTY_KEY = wp.constant(wp.uint64(np.iinfo(np.uint64).max))  # a pixel no point landed in: after every key
-MAX_ZBUFFER_POINTS = (1 << 31) - 1  # CPU z-buffer: points a call (int32 point indices in the binning)
+MAX_ZBUFFER_POINTS = 1 << 30  # CPU z-buffer: points a call (int32 point and entry indices in the binning)
 FLT_MAX_BITS = wp.constant(wp.uint32(0x7F7FFFFF))  # float32 bits of FLT_MAX (a direction's z-buffer depth)
 INF_BITS = wp.constant(wp.uint32(0x7F800000))  # float32 bits of +inf
 SIGN_BIT = wp.constant(wp.uint32(0x80000000))
@@ -97,6 +97,7 @@ def zband_kernel(
     band_base: wp.array(dtype=wp.int32),
     shift: int,
     span_shift: int,
+    page: int,
     m0: int,
     m1: int,
     lo: int,
@@ -115,7 +116,7 @@ def zband_kernel(
     the row-major image, ``shift`` ≤ 16): ``ordered depth << 32 | pixel in band << 16 | index & (2**span_shift -
     1)`` (``span_shift`` ≤ 16).
 
-    A bin is a chain of pages of ZPAGE entries: ``cursor[band]`` is where the band's next entry goes and
+    A bin is a chain of pages of ``page`` entries: ``cursor[band]`` is where the band's next entry goes and
     ``page_end[band]`` where its page ends; a full page (or the first, or the first of a new span of
     2**span_shift point indices) takes the lane's next page ``next_page[0]``, recorded in ``page_band`` and
     ``page_span``; the page it leaves gets its ``page_fill`` (the last page of each band is the caller's to
@@ -153,14 +154,14 @@ def zband_kernel(
                     o = cursor[band]
                     if o == page_end[band]:
                         if o > wp.int64(0):  # close the page it leaves
-                            last = (o - wp.int64(1)) // wp.int64(ZPAGE)
-                            page_fill[int(last)] = int(o - last * wp.int64(ZPAGE))
+                            last = (o - wp.int64(1)) // wp.int64(page)
+                            page_fill[int(last)] = int(o - last * wp.int64(page))
                         g = next_page[0]
                         next_page[0] = g + wp.int64(1)
                         page_band[int(g)] = band
                         page_span[int(g)] = span
-                        o = g * wp.int64(ZPAGE)
-                        page_end[band] = o + wp.int64(ZPAGE)
+                        o = g * wp.int64(page)
+                        page_end[band] = o + wp.int64(page)
                     bits = row_depth[j]
                     if point_w(points[lo + j]) == 0.0:
                         bits = FLT_MAX_BITS
@@ -198,6 +199,7 @@ def zresolve_kernel(
     band_pixels: wp.array(dtype=wp.int32),
     band_offset: wp.array(dtype=wp.int64),
     span_shift: int,
+    page: int,
     keys_ptr: wp.uint64,
     culled_ptr: wp.uint64,
     culled_row: wp.int64,
@@ -205,7 +207,7 @@ def zresolve_kernel(
     image_ptr: wp.uint64,
 ):
     """CPU z-buffer, per band (launch dim 1: bands ``kbase + k`` for k in [k0, k1); band ``kbase + k``'s pages
-    are ``pages[band_pages[k]:band_pages[k + 1]]``, page g holding ``page_fill[g]`` entries from ``g·ZPAGE``, of
+    are ``pages[band_pages[k]:band_pages[k + 1]]``, page g holding ``page_fill[g]`` entries from ``g·page``, of
     points of index span ``page_span[g]``, spans of ``2**span_shift``). In the task's own key buffer at
     ``keys_ptr`` (a band's pixels, in L2) each pixel keeps the smallest key of the entries that land in it; the
     point of each pixel's key, the pixel's winner, loses the ZBUFFER bit in its camera's row of the ``n`` culled
@@ -239,7 +241,7 @@ def zresolve_kernel(
                 q += 1
         for gi in range(g0, g1):
             g = pages[gi]
-            e = g * wp.int64(ZPAGE)
+            e = g * wp.int64(page)
             e1 = e + wp.int64(page_fill[int(g)])
             if not dense:
                 while e < e1:
@@ -248,7 +250,7 @@ def zresolve_kernel(
         for gi in range(g0, g1):
             g = pages[gi]
             span = wp.uint64(page_span[int(g)])
-            e = g * wp.int64(ZPAGE)
+            e = g * wp.int64(page)
             e1 = e + wp.int64(page_fill[int(g)])
             while e < e1:
                 x = entry[e]
@@ -266,7 +268,7 @@ def zresolve_kernel(
             for gi in range(g0, g1):
                 g = pages[gi]
                 span = wp.uint64(page_span[int(g)])
-                e = g * wp.int64(ZPAGE)
+                e = g * wp.int64(page)
                 e1 = e + wp.int64(page_fill[int(g)])
                 while e < e1:
                     x = entry[e]
@@ -304,9 +306,9 @@ def zbuffer_cpu(buf: Buffers, widths: np.ndarray, heights: np.ndarray, offsets: 
     lanes = max(1, min(threads, n // 4096))
     bounds = np.linspace(0, n, lanes + 1).astype(np.int64)
     spans = int((((bounds[1:] - 1) >> ZSPAN) - (bounds[:-1] >> ZSPAN) + 1).max())  # index spans a lane
-    # cameras a group: at most ZBIN_ENTRIES (camera, point) pairs, and at most ZBIN_ENTRIES entries of part-full
-    # pages (one a band, span and lane; memory not touched unless written, but reserved)
-    per = max(1, min(ZBIN_ENTRIES // max(n, 1), ZBIN_ENTRIES // (lanes * spans * ZPAGE * int(nbands.max()))))
+    # cameras a group: at most ZBIN_ENTRIES (camera, point) pairs, and room for at most ZBIN_ENTRIES entries in
+    # part-full pages (one a band, span and lane at most; memory not touched unless written, but reserved)
+    per = max(1, min(ZBIN_ENTRIES // max(n, 1), ZBIN_ENTRIES // (lanes * spans * 16 * int(nbands.max()))))
     groups = [(m0, min(m, m0 + per)) for m0 in range(0, m, per)]
     for m0, m1 in progress_over(groups, progress, "z-buffer"):
         k_lo, k_hi = int(band_base[m0]), int(band_base[m1])
@@ -318,16 +320,22 @@ def _zbin(points, outs, geometry, cams, bounds: np.ndarray, threads: int, scratc
     """Bin cameras [m0, m1) (bands [k_lo, k_hi)) of every point with :func:`zband_kernel`, one lane per range of
     ``bounds``.
 
-    Returns ``(pages, band_pages)``: the pages taken, band by band, and where band ``k_lo + b``'s pages start in
-    them (``band_pages[b]``, and the end); the pages' fills and spans are in ``scratch["bins"]``."""
+    Returns ``(pages, band_pages, page)``: the pages taken, band by band; where band ``k_lo + b``'s pages start
+    in them (``band_pages[b]``, and the end); the entries a page (the pages' fills and spans are in
+    ``scratch["bins"]``)."""
     m0, m1, k_lo, k_hi = cams
     lanes = len(bounds) - 1
-    # a lane's pages: its entries (at most its points × cameras) in full pages, plus one part-full page per band
-    # and index span
+    # a lane's pages: its entries (at most its points × cameras) in full pages, plus at most one part-full page
+    # per band and index span
+    entries = np.diff(bounds) * (m1 - m0)
     spans = ((bounds[1:] - 1) >> ZSPAN) - (bounds[:-1] >> ZSPAN) + 1
-    per_lane = -(-(np.diff(bounds) * (m1 - m0)) // ZPAGE) + (k_hi - k_lo) * spans
+    part = np.minimum((k_hi - k_lo) * spans, entries)  # a part-full page has an entry
+    page = ZPAGE
+    while page > 16 and int(part.sum()) * page > max(int(entries.sum()), 1 << 20):
+        page //= 2
+    per_lane = -(-entries // page) + part
     first = np.concatenate([[0], np.cumsum(per_lane)]).astype(np.int64)
-    bins = _bin_arrays(scratch, int(first[-1]))
+    bins = _bin_arrays(scratch, int(first[-1]), page)
     arrays = [wp.array(a, device="cpu", copy=False) for a in bins]
     cursor = np.zeros((lanes, k_hi), np.int64)  # by band: where its next entry goes, and where its page ends
     page_end = np.zeros((lanes, k_hi), np.int64)
@@ -336,7 +344,7 @@ def _zbin(points, outs, geometry, cams, bounds: np.ndarray, threads: int, scratc
     def lane(t0: int, t1: int) -> None:
         for t in range(t0, t1):
             state = [wp.array(a[t], device="cpu", copy=False) for a in (cursor, page_end, next_page)]
-            wp.launch(zband_kernel, dim=1, inputs=[points, *outs, *geometry, m0, m1, int(bounds[t]),
+            wp.launch(zband_kernel, dim=1, inputs=[points, *outs, *geometry, page, m0, m1, int(bounds[t]),
                                                    int(bounds[t + 1]), *state, *arrays[:3]],
                       outputs=[arrays[3]], device="cpu")
 
@@ -344,11 +352,11 @@ def _zbin(points, outs, geometry, cams, bounds: np.ndarray, threads: int, scratc
     page_band, fill = bins[0], bins[2]
     for t in range(lanes):  # each band's last page in a lane holds up to its cursor
         hit = np.nonzero(cursor[t, k_lo:])[0] + k_lo
-        last = (cursor[t, hit] - 1) // ZPAGE
-        fill[last] = cursor[t, hit] - last * ZPAGE
+        last = (cursor[t, hit] - 1) // page
+        fill[last] = cursor[t, hit] - last * page
     taken = np.concatenate([np.arange(first[t], next_page[t, 0]) for t in range(lanes)])
     pages = taken[np.argsort(page_band[taken], kind="stable")]
-    return pages, np.searchsorted(page_band[pages], np.arange(k_lo, k_hi + 1))
+    return pages, np.searchsorted(page_band[pages], np.arange(k_lo, k_hi + 1)), page
 
 
 def _zresolve(binned, bands: tuple[int, int], per_band, band_pixels: np.ndarray, culled: np.ndarray, n: int,
@@ -356,7 +364,7 @@ def _zresolve(binned, bands: tuple[int, int], per_band, band_pixels: np.ndarray,
     """Resolve bands [k_lo, k_hi) from their bins (``binned``: :func:`_zbin`'s pages and band starts) with
     :func:`zresolve_kernel`: the bands in ranges of about equal entries, one a thread, each with its own key
     buffer."""
-    pages, band_pages = binned
+    pages, band_pages, page = binned
     k_lo, k_hi = bands
     _, page_span, fill, entry = scratch["bins"]
     entries = np.concatenate([[0], np.cumsum(fill[pages])])[band_pages]  # before each band's first page
@@ -376,19 +384,19 @@ def _zresolve(binned, bands: tuple[int, int], per_band, band_pixels: np.ndarray,
 
     def resolve(t0: int, t1: int) -> None:
         for t in range(t0, t1):
-            wp.launch(zresolve_kernel, dim=1, inputs=[k_lo, int(kb[t]), int(kb[t + 1]), *inputs,
+            wp.launch(zresolve_kernel, dim=1, inputs=[k_lo, int(kb[t]), int(kb[t + 1]), *inputs, page,
                                                       wp.uint64(keys[t].ctypes.data), *out], device="cpu")
 
     on_pool(zresolve_kernel, resolve, range(tasks + 1), threads)
 
 
-def _bin_arrays(scratch: dict, pages: int):
+def _bin_arrays(scratch: dict, pages: int, page: int):
     """The binning's arrays for ``pages`` pages: each page's band, index span and fill (int32), and the entries
-    (uint64, ZPAGE a page); from ``scratch`` when they have room (else new ones, 1/8 larger, kept there for the
+    (uint64, ``page`` a page); from ``scratch`` when they have room (else new ones, 1/8 larger, kept there for the
     next call; pages never written cost nothing)."""
     have = scratch.get("bins")
-    if have is None or len(have[0]) < pages:
+    if have is None or len(have[0]) < pages or len(have[3]) < pages * page:
         cap = pages + pages // 8
         have = scratch["bins"] = (np.empty(cap, np.int32), np.empty(cap, np.int32), np.empty(cap, np.int32),
-                                  np.empty(cap * ZPAGE, np.uint64))
+                                  np.empty(cap * page, np.uint64))
     return have
