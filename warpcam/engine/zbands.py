@@ -46,6 +46,7 @@ LOW16 = wp.constant(wp.uint64(0xFFFF))
 HIGH32 = wp.constant(wp.uint64(0xFFFFFFFF00000000))  # an entry's (and a key's) ordered depth
 LOW32 = wp.constant(wp.uint64(0xFFFFFFFF))  # a key's point index
 ZPREFETCH = 512  # CPU z-buffer: bytes ahead of a bin's next entry that its cache line is asked for
+ZAHEAD = 256  # CPU z-buffer: pixels ahead of a dense band's winners scan whose winner's culled byte is asked for
 
 
 @wp.func_native("""
@@ -260,6 +261,9 @@ def zresolve_kernel(
         if dense:
             q = wp.int32(0)
             while q < npix:
+                ahead = keys[wp.min(q + ZAHEAD, npix - 1)]  # its winner's culled byte, asked for early
+                if ahead != EMPTY_KEY:
+                    prefetch_write(culled.ptr + (ahead & LOW32))
                 key = keys[q]
                 if key != EMPTY_KEY:
                     take_pixel(key, culled, image, q, with_image)
