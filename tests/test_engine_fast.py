@@ -316,3 +316,18 @@ def test_kept_camera_tables_are_keyed_by_camera_and_settings():
     for cam in (a, b, a):
         r = wc.project(X, cam, device="cpu", near=0.5)
         _check_against_reference(r.uv[0], r.depth[0], r.culled[0], np.hstack([X, np.ones((len(X), 1))]), cam, near=0.5)
+
+
+def test_host_outputs_start_on_a_cache_line():
+    """Dense, Projector and compact host outputs start on a 64-byte line (whole-line vector stores) and hold the
+    same values as a copy made by NumPy."""
+    rng = np.random.default_rng(8)
+    cams = _cams(rng, 2)
+    X = rng.normal(size=(10_000, 3)).astype(np.float32)
+    dense = wc.project(X, cams, device="cpu")
+    lean = wc.Projector(cams, device="cpu")(X)
+    comp = wc.project(X, cams, device="cpu", compact=True)
+    for a in (dense.uv, dense.depth, dense.culled, lean.uv, lean.depth, comp.uv, comp.depth, comp.point_index):
+        assert np.asarray(a).ctypes.data % 64 == 0
+    for a, b in zip((dense.uv, dense.depth, dense.culled), (lean.uv, lean.depth, lean.culled), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.array(b, copy=True))

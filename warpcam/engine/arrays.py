@@ -135,3 +135,17 @@ def to_kind(a: wp.array | np.ndarray, kind: str):
 
         return cupy.asarray(a)
     return a.numpy()
+
+
+CACHE_LINE = 64  # bytes
+
+
+def empty_aligned(shape, dtype) -> np.ndarray:
+    """``np.empty(shape, dtype)`` whose data starts on a cache line (NumPy's large allocations start 16 bytes
+    into a page): a vectorised kernel's stores then fill whole lines instead of straddling two (the dense
+    projection at 10⁷ points: 3–6 % faster, interleaved in one process)."""
+    dtype = np.dtype(dtype)
+    nbytes = int(np.prod(shape)) * dtype.itemsize
+    raw = np.empty(nbytes + CACHE_LINE, np.uint8)
+    start = -raw.ctypes.data % CACHE_LINE
+    return raw[start:start + nbytes].view(dtype).reshape(shape)

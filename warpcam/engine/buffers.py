@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .arrays import PointsIn
+from .arrays import PointsIn, empty_aligned
 from .results import Projection
 
 
@@ -71,9 +71,9 @@ class Buffers:
             self.depth = wp.empty((m, n), dtype=wp.float32, device=device)
             self.culled = wp.empty((m, n), dtype=wp.uint8, device=device)
         else:
-            self.uv = np.empty((m, n, 2), np.float32)
-            self.depth = np.empty((m, n), np.float32)
-            self.culled = np.empty((m, n), np.uint8)
+            self.uv = empty_aligned((m, n, 2), np.float32)
+            self.depth = empty_aligned((m, n), np.float32)
+            self.culled = empty_aligned((m, n), np.uint8)
 
     @staticmethod
     def chunk_ranges(n: int, chunk: int) -> list[tuple[int, int]]:
