@@ -216,8 +216,9 @@ def zresolve_kernel(
     float32 depth images, filled with +inf beforehand; 0 for none) each pixel with a point gets its depth, +inf
     for a direction; ``band_offset[b]`` is the band's first pixel there.
 
-    A band with few entries (fewer than a quarter of its pixels) resets and reads back only the pixels they land
-    in; a dense one works on the whole band. A point wins at most one pixel of a camera and bands hold disjoint
+    A band with fewer entries than pixels resets and reads back only the pixels they land in (at 10⁶ points
+    on one thread: 5.2 ms instead of 11.7 with the whole band from a quarter); a dense one works on the whole
+    band. A point wins at most one pixel of a camera and bands hold disjoint
     pixels, so tasks over disjoint band ranges never write the same element."""
     for kk in range(k0, k1):
         b = kbase + kk
@@ -234,7 +235,7 @@ def zresolve_kernel(
         entries = wp.int32(0)
         for gi in range(g0, g1):
             entries += page_fill[int(pages[gi])]
-        dense = entries * 4 >= npix
+        dense = entries >= npix
         if dense:
             q = wp.int32(0)
             while q < npix:
