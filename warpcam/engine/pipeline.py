@@ -104,7 +104,8 @@ def project(
     body_tol : float, optional
         World-unit slack for points on the body's surface (default 1e-7 × its largest radius).
     zbuffer : bool
-        Keep only the nearest visible point per camera and pixel (ties: lower point index).
+        Keep only the nearest visible point per camera and pixel (ties: lower point index). The CPU z-buffer
+        takes at most 2**30 points a call.
     return_depth_image : bool
         With ``zbuffer``: also return each camera's (H, W) depth image.
     compact : bool
@@ -125,7 +126,8 @@ def project(
         An earlier result of the same kind (dense with the same (M, N) on the same device; or compact, whose
         arrays are reused when they have room for this call's visible points): its arrays are overwritten
         instead of allocating new ones (for loops over frames; fresh memory costs a page fault per 4 KiB). Its
-        z-buffer pixels are reused too. The earlier result's arrays then hold this call's values.
+        z-buffer scratch (CUDA pixel buffers, CPU binning arrays) is reused too. The earlier result's arrays then
+        hold this call's values.
 
     Returns
     -------
