@@ -118,8 +118,9 @@ def project(
         Points per chunk: host data larger than device memory streams through a CUDA device in chunks
         (default: as many as fit in ~1 GiB of outputs).
     threads : int, optional
-        CPU threads (default: one for calls below :data:`~warpcam.engine.pool.SMALL_CALL` camera × points,
-        where handing slices to a pool costs more than it saves; all cores above).
+        CPU threads (default: one for calls below :data:`~warpcam.engine.pool.SMALL_CALL` camera × points, half
+        that with compaction or the z-buffer, where handing slices to a pool costs more than it saves; all cores
+        above).
     progress : bool
         Show a progress bar over chunks.
     out : Projection or CompactProjection, optional
@@ -149,7 +150,7 @@ def project(
     request = ProjectRequest(
         points=pts, cameras=specs, table=table, device=dev, zbuffer=zbuffer,
         return_depth_image=bool(return_depth_image), compact=compact,
-        threads=call_threads(threads, len(specs) * pts.n, dev),
+        threads=call_threads(threads, len(specs) * pts.n, dev, compact or zbuffer),
         chunk=chunk_points(chunk_size, len(specs), pts.n, dev, progress), progress=progress, out=out)
     return run_on_stream(points, request)
 

@@ -42,10 +42,16 @@ def cpu_threads(threads) -> int:
 SMALL_CALL = 1 << 20
 
 
-def call_threads(threads, work: int, device: str) -> int:
+#: how many times its camera × point pairs a compacted or z-buffered call counts for :func:`call_threads` (per
+#: point they cost 2-8 × the dense projection; compaction of 10⁶ points took 8.5 ms on one thread, 5.0 on two)
+HEAVY_CALL = 2
+
+
+def call_threads(threads, work: int, device: str, heavy: bool = False) -> int:
     """The threads of one engine call: ``threads`` validated (:func:`cpu_threads`), or by default one for a
-    CPU call of fewer than :data:`SMALL_CALL` camera × point pairs and every core above."""
-    if threads is None and (device != "cpu" or work < SMALL_CALL):
+    CPU call of fewer than :data:`SMALL_CALL` camera × point pairs (fewer than ``SMALL_CALL / HEAVY_CALL`` for a
+    ``heavy`` one: compaction or the z-buffer) and every core above."""
+    if threads is None and (device != "cpu" or work * (HEAVY_CALL if heavy else 1) < SMALL_CALL):
         return 1
     return cpu_threads(threads)
 

@@ -111,7 +111,7 @@ class Projector:
         request = ProjectRequest(
             points=pts, cameras=self.cameras, table=self.table, device=self.device, zbuffer=zbuffer,
             return_depth_image=bool(return_depth_image), compact=compact,
-            threads=call_threads(self.threads, m * pts.n, self.device),
+            threads=call_threads(self.threads, m * pts.n, self.device, compact or zbuffer),
             chunk=chunk_points(chunk_size, m, pts.n, self.device, progress), progress=progress, out=out,
             cams=self._cams)
         result = run_on_stream(points, request)
