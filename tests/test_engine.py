@@ -268,7 +268,8 @@ def test_zbuffer_matches_sort_reference(device, split):
 def test_cpu_zbuffer_bands_match_sort_reference(seed, n, threads, shift, span, sizes, spread, depth_image):
     """The CPU z-buffer's bands, lanes and pages against the lexsort reference: bands of one pixel to many rows,
     bins of many pages (up to 6000 points in one band) and of none, sparse and dense bands (a point cloud of
-    every spread), ties (duplicated points), directions."""
+    every spread), ties (duplicated points), directions; up to three lanes of points, bands shared out over
+    up to three tasks."""
     rng = np.random.default_rng(seed)
     cams = [wc.Camera.look_at(rng.normal(size=3) * 2 + [0, -6, 0], [0, 0, 0], [0, 0, 1],
                               wc.K_from_fov(rng.uniform(20, 90), w, h), w, h) for w, h in sizes]
@@ -281,6 +282,7 @@ def test_cpu_zbuffer_bands_match_sort_reference(seed, n, threads, shift, span, s
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(zbands, "ZBAND_SHIFT", shift)
         mp.setattr(zbands, "ZSPAN", span)
+        mp.setattr(zbands, "ZLANE_POINTS", 64)  # up to 3 lanes of points
         z = wc.project(Xh, cams, device="cpu", zbuffer=True, return_depth_image=depth_image, threads=threads)
     _check_zbuffer(z, plain, _zbuffer_reference(Xh, plain, cams))
 

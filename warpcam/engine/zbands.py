@@ -36,6 +36,7 @@ wp.set_module_options(cpu_module_options())
 ZBAND_SHIFT = 16  # CPU z-buffer: a band is 2**ZBAND_SHIFT pixels (512 KiB of 64-bit keys: in L2); at most 16
 ZPAGE = 1024  # CPU z-buffer: entries a page of a band's bin (fewer where part-full pages would reserve too much)
 ZSPAN = 16  # CPU z-buffer: a page holds points of one span of 2**ZSPAN indices (the entry keeps the low bits); ≤ 16
+ZLANE_POINTS = 4096  # CPU z-buffer: points a binning lane at least (else fewer lanes than threads)
 ZBIN_ENTRIES = 1 << 24  # CPU z-buffer: cameras binned together hold at most this many (camera, point) pairs
 EMPTY_KEY = wp.constant(wp.uint64(np.iinfo(np.uint64).max))  # a pixel no point landed in: after every key
 MAX_ZBUFFER_POINTS = 1 << 30  # CPU z-buffer: points a call (int32 point and entry indices in the binning)
@@ -308,7 +309,7 @@ def zbuffer_cpu(buf: Buffers, widths: np.ndarray, heights: np.ndarray, offsets: 
     outs = [wp.uint64(uv.ctypes.data), wp.int64(uv.strides[0]), wp.uint64(depth.ctypes.data),
             wp.int64(depth.strides[0]), wp.uint64(culled.ctypes.data), wp.int64(culled.strides[0])]
     points = buf.points(0, n)
-    lanes = max(1, min(threads, n // 4096))
+    lanes = max(1, min(threads, n // ZLANE_POINTS))
     bounds = np.linspace(0, n, lanes + 1).astype(np.int64)
     spans = int((((bounds[1:] - 1) >> ZSPAN) - (bounds[:-1] >> ZSPAN) + 1).max())  # index spans a lane
     # cameras a group: at most ZBIN_ENTRIES (camera, point) pairs, and room for at most ZBIN_ENTRIES entries in
