@@ -27,6 +27,12 @@ def chunk_points(chunk_size, m: int, n: int, dev: str, progress: bool) -> int:
     return int(chunk_size)
 
 
+def host_outputs(m: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fresh dense host outputs of M cameras × N points: uv (M, N, 2) float32, depth (M, N) float32, culled
+    (M, N) uint8, each starting on a cache line."""
+    return empty_aligned((m, n, 2), np.float32), empty_aligned((m, n), np.float32), empty_aligned((m, n), np.uint8)
+
+
 def wrap(a: np.ndarray, dtype=None) -> wp.array:
     """Zero-copy CPU Warp view of a NumPy array (strided views included)."""
     if dtype is None:
@@ -71,9 +77,7 @@ class Buffers:
             self.depth = wp.empty((m, n), dtype=wp.float32, device=device)
             self.culled = wp.empty((m, n), dtype=wp.uint8, device=device)
         else:
-            self.uv = empty_aligned((m, n, 2), np.float32)
-            self.depth = empty_aligned((m, n), np.float32)
-            self.culled = empty_aligned((m, n), np.uint8)
+            self.uv, self.depth, self.culled = host_outputs(m, n)
 
     @staticmethod
     def chunk_ranges(n: int, chunk: int) -> list[tuple[int, int]]:

@@ -14,8 +14,8 @@ import numpy as np
 import warp as wp
 
 from ..geometry.bodies import Ellipsoid
-from .arrays import empty_aligned, points_in
-from .buffers import chunk_points
+from .arrays import points_in
+from .buffers import chunk_points, host_outputs
 from .cameras import camera_data, camera_specs, device_cameras
 from .device import caller_stream, resolve_device, torch_stream
 from .kernels import project_block_kernels
@@ -155,8 +155,7 @@ class Projector:
                 raise ValueError("out must be a Projection of host NumPy arrays with this call's shapes "
                                  f"(M, N) = ({m}, {n})")
         else:
-            uv, depth, culled = empty_aligned((m, n, 2), np.float32), empty_aligned((m, n), np.float32), \
-                empty_aligned((m, n), np.uint8)
+            uv, depth, culled = host_outputs(m, n)
         kernel = project_block_kernels[(host.shape[1], host.dtype)]
         threads = call_threads(self.threads, m * n, "cpu")
         project_cpu(cpu_launches(kernel, self._cams, self._launches), host, 0, n,

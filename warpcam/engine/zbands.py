@@ -35,6 +35,7 @@ wp.set_module_options(cpu_module_options())
 
 ZBAND_SHIFT = 16  # CPU z-buffer: a band is 2**ZBAND_SHIFT pixels (512 KiB of 64-bit keys: in L2); at most 16
 ZPAGE = 1024  # CPU z-buffer: entries a page of a band's bin (fewer where part-full pages would reserve too much)
+ZPAGE_MIN = 16  # CPU z-buffer: entries a page at least
 ZSPAN = 16  # CPU z-buffer: a page holds points of one span of 2**ZSPAN indices (the entry keeps the low bits); ≤ 16
 ZLANE_POINTS = 4096  # CPU z-buffer: points a binning lane at least (else fewer lanes than threads)
 ZBIN_ENTRIES = 1 << 24  # CPU z-buffer: cameras binned together hold at most this many (camera, point) pairs
@@ -311,15 +312,20 @@ def zbuffer_cpu(buf: Buffers, widths: np.ndarray, heights: np.ndarray, offsets: 
     points = buf.points(0, n)
     lanes = max(1, min(threads, n // ZLANE_POINTS))
     bounds = np.linspace(0, n, lanes + 1).astype(np.int64)
-    spans = int((((bounds[1:] - 1) >> ZSPAN) - (bounds[:-1] >> ZSPAN) + 1).max())  # index spans a lane
+    spans = int(_lane_spans(bounds).max())
     # cameras a group: at most ZBIN_ENTRIES (camera, point) pairs, and room for at most ZBIN_ENTRIES entries in
     # part-full pages (one a band, span and lane at most; memory not touched unless written, but reserved)
-    per = max(1, min(ZBIN_ENTRIES // max(n, 1), ZBIN_ENTRIES // (lanes * spans * 16 * int(nbands.max()))))
+    per = max(1, min(ZBIN_ENTRIES // max(n, 1), ZBIN_ENTRIES // (lanes * spans * ZPAGE_MIN * int(nbands.max()))))
     groups = [(m0, min(m, m0 + per)) for m0 in range(0, m, per)]
     for m0, m1 in progress_over(groups, progress, "z-buffer"):
         k_lo, k_hi = int(band_base[m0]), int(band_base[m1])
         binned = _zbin(points, outs, geometry, (m0, m1, k_lo, k_hi), bounds, threads, scratch, buf.pts.vec)
         _zresolve(binned, (k_lo, k_hi), per_band, band_pixels, culled, n, image, threads, scratch)
+
+
+def _lane_spans(bounds: np.ndarray) -> np.ndarray:
+    """How many spans of 2**ZSPAN point indices each lane of ``bounds`` (point ranges) touches."""
+    return ((bounds[1:] - 1) >> ZSPAN) - (bounds[:-1] >> ZSPAN) + 1
 
 
 def _zbin(points, outs, geometry, cams, bounds: np.ndarray, threads: int, scratch: dict, vec):
@@ -334,10 +340,9 @@ def _zbin(points, outs, geometry, cams, bounds: np.ndarray, threads: int, scratc
     # a lane's pages: its entries (at most its points × cameras) in full pages, plus at most one part-full page
     # per band and index span
     entries = np.diff(bounds) * (m1 - m0)
-    spans = ((bounds[1:] - 1) >> ZSPAN) - (bounds[:-1] >> ZSPAN) + 1
-    part = np.minimum((k_hi - k_lo) * spans, entries)  # a part-full page has an entry
+    part = np.minimum((k_hi - k_lo) * _lane_spans(bounds), entries)  # a part-full page has an entry
     page = ZPAGE
-    while page > 16 and int(part.sum()) * page > max(int(entries.sum()), 1 << 20):
+    while page > ZPAGE_MIN and int(part.sum()) * page > max(int(entries.sum()), 1 << 20):
         page //= 2
     per_lane = -(-entries // page) + part
     first = np.concatenate([[0], np.cumsum(per_lane)]).astype(np.int64)
