@@ -6,7 +6,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from strategies import intrinsics, rotations
 from test_engine import _check_against_reference, _mixed_points, _random_camera
@@ -331,3 +331,49 @@ def test_host_outputs_start_on_a_cache_line():
         assert np.asarray(a).ctypes.data % 64 == 0
     for a, b in zip((dense.uv, dense.depth, dense.culled), (lean.uv, lean.depth, lean.culled), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.array(b, copy=True))
+
+
+def _misaligned(shape, dtype, shift: int) -> np.ndarray:
+    """An empty C-contiguous array whose data starts ``shift`` bytes after a cache line."""
+    nbytes = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    raw = np.empty(nbytes + 128, np.uint8)
+    start = -raw.ctypes.data % 64 + shift
+    return raw[start:start + nbytes].view(dtype).reshape(shape)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 3), st.integers(1, 20_000), st.sampled_from([None, 1, 2, 3]),
+       st.sampled_from([3, 4]), st.sampled_from([np.float32, np.float64]), st.booleans(), st.integers(0, 15),
+       st.integers(0, 63))
+def test_streamed_outputs_equal_plain_stores_and_reference(seed, m, n, threads, width, dtype, body, shift, cshift):
+    """Dense CPU outputs written with non-temporal stores (the size threshold lowered so every call streams), into
+    outputs starting anywhere in a cache line (ragged first and last lines, slices of 2 or 3 threads meeting
+    inside a line), hold the values of plain stores and of the float64 reference."""
+    from warpcam.engine import launch
+
+    rng = np.random.default_rng(seed)
+    cams = _cams(rng, m)
+    Xh = _mixed_points(rng, max(n, 4))[:n]
+    X = (Xh[Xh[:, 3] == 1, :3] if width == 3 else Xh).astype(dtype)
+    assume(len(X) > 0)
+    kw = {"body": wc.Ellipsoid.sphere([0.0, 0.3, 0.0], 1.2)} if body else {}
+    plain = wc.project(X, cams, device="cpu", threads=threads, **kw)  # 13·M·N < STREAM_BYTES: plain stores
+    k = len(X)
+    outs = (_misaligned((m, k, 2), np.float32, 4 * shift), _misaligned((m, k), np.float32, 4 * (15 - shift)),
+            _misaligned((m, k), np.uint8, cshift))
+    for a in outs:
+        a.fill(0x7F)  # stale values that must all be overwritten
+    out = wc.Projection(*outs, plain.cameras, None, outs)
+    proj = wc.Projector(cams, device="cpu", threads=threads, **kw)
+    old = launch.STREAM_BYTES
+    launch.STREAM_BYTES = 0
+    try:
+        got = proj(X, out=out)
+    finally:
+        launch.STREAM_BYTES = old
+    assert got.uv is outs[0]
+    assert [items.items[0].params[10].value for items in proj._launches.values()] == [1]  # the call streamed
+    _assert_same(got, plain)
+    if not body:
+        for i, cam in enumerate(cams):
+            _check_against_reference(got.uv[i], got.depth[i], got.culled[i], X.astype(np.float64), cam)

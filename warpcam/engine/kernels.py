@@ -318,65 +318,6 @@ def write_visible(idx: Any, q: int, m: int, first: wp.int64, uv: Any, depth: Any
         r += 1
 
 
-def _make_project_block_kernel(width: int, dtype):
-    """The CPU kernel for points of ``width`` 3 or 4 and scalar ``dtype`` (compile-time constants: (N, 3)
-    input folds w = 1 away)."""
-
-    # one name per closure: Warp keys kernels by name, and closures sharing one silently share one build
-    @wp.kernel(name=f"project_block_kernel_{width}_{wp.types.type_repr(dtype)}")
-    def project_block_kernel(
-        points_ptr: wp.uint64,
-        count: int,
-        cams: wp.array(dtype=CameraData),
-        block: int,
-        uv_ptr: wp.uint64,
-        depth_ptr: wp.uint64,
-        culled_ptr: wp.uint64,
-        row: wp.uint64,
-    ):
-        """CPU layout. ``count`` points at ``points_ptr`` (C-contiguous (count, width)); camera m's outputs start
-        at ``uv_ptr + 8·row·m``, ``depth_ptr + 4·row·m`` and ``culled_ptr + row·m`` (rows of C-contiguous
-        (M, N, 2), (M, N) arrays: row = N). Launch dim ceil(count / block): task t projects points
-        [t·block, (t+1)·block) through every camera, camera-outer, so one camera's data stays in registers.
-
-        Written for the CPU compiler's loop vectoriser (AVX2/AVX-512): flat 1-D arrays built from pointers
-        (their stride is a compile-time constant; strided or struct-typed accesses stop it), a ``while`` loop
-        (Warp's ``range()`` iterator hides the trip count) and a branch-free body. Pointer offsets are 64-bit,
-        so M·N may exceed 2³¹."""
-        t = wp.tid()
-        start = t * block
-        end = wp.min(start + block, count)
-        if start < 0:
-            return  # never taken; tells the compiler the indices are non-negative (no wrap-around code)
-        points = wp.array(ptr=points_ptr, shape=(count * width,), dtype=dtype)
-        for m in range(cams.shape[0]):
-            cam = cams[m]
-            mm = wp.uint64(m)
-            uv = wp.array(ptr=uv_ptr + mm * row * wp.uint64(8), shape=(2 * count,), dtype=wp.float32)
-            depth = wp.array(ptr=depth_ptr + mm * row * wp.uint64(4), shape=(count,), dtype=wp.float32)
-            culled = wp.array(ptr=culled_ptr + mm * row, shape=(count,), dtype=wp.uint8)
-            j = start
-            while j < end:
-                u, v, z, bits = project_one(point_row(points, j, wp.static(width)), cam)
-                uv[2 * j] = u
-                uv[2 * j + 1] = v
-                depth[j] = z
-                culled[j] = bits
-                j += 1
-            if cam.has_body != 0:  # the body test (a square root and branches) in its own, scalar pass
-                j = start
-                while j < end:
-                    culled[j] = body_bits(point_row(points, j, wp.static(width)), cam, culled[j])
-                    j += 1
-
-    return project_block_kernel
-
-
-#: CPU kernels by (point width, dtype)
-project_block_kernels = {(w, np.dtype(t)): _make_project_block_kernel(w, wt)
-                         for w in (3, 4) for t, wt in ((np.float32, wp.float32), (np.float64, wp.float64))}
-
-
 @wp.func
 def point_w(p: wp.vec3) -> wp.float32:
     return 1.0
@@ -402,10 +343,10 @@ def _make_compact_block_kernel(width: int, dtype, write: bool):
 
     Launch dim = the blocks [b0, b0 + dim) of ``block`` points (one CPU launch runs its tasks in order on one
     thread, so each launch owns one ``scratch`` region of ``block`` uv/depth/culled values). Task t projects its
-    block through every camera (camera-outer) with the vectorised loop of :func:`_make_project_block_kernel` and
-    — ``write`` False — stores the number of visible points of camera m at ``counts[m·nb + b]`` (counted in the
-    loop, or, for a camera with a body, from the scratch after the body pass), or — ``write`` True — projects
-    into the scratch and writes them, in point order, from ``offsets[m·nb + b]`` on
+    block through every camera (camera-outer) with the vectorised loop of the dense block kernel
+    (:mod:`warpcam.engine.blocks`) and — ``write`` False — stores the number of visible points of camera m at
+    ``counts[m·nb + b]`` (counted in the loop, or, for a camera with a body, from the scratch after the body pass),
+    or — ``write`` True — projects into the scratch and writes them, in point order, from ``offsets[m·nb + b]`` on
     (``offsets``: the exclusive scan of the counts, camera-major: the order of ``np.nonzero``)."""
 
     itemsize = wp.types.type_size_in_bytes(dtype)

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import threading
 
+import numpy as np
 import warp as wp
 
 from . import kernels as _k
+from .arrays import empty_aligned
+from .blocks import STAGE_BYTES, STREAM_BYTES, project_block_kernels
 from .buffers import Buffers
 from .pool import _WARMED, cpu_pool
 
@@ -27,7 +30,7 @@ def project_chunk(buf: Buffers, cams, s: int, e: int, threads: int) -> None:
     if dev == "cpu":
         host = buf.pts.host
         bases = (buf.uv.ctypes.data, buf.depth.ctypes.data, buf.culled.ctypes.data)
-        project_cpu(cpu_launches(_k.project_block_kernels[(buf.pts.width, host.dtype)], cams, _LOCAL.__dict__),
+        project_cpu(cpu_launches(project_block_kernels[(buf.pts.width, host.dtype)], cams, _LOCAL.__dict__),
                     host, s, e, bases, buf.pts.n, threads)
         return
     outs = buf.outputs(s, e)
@@ -57,14 +60,17 @@ def cuda_launches(points: wp.array, cams, outs, count: int, dev: str, record: bo
 class CpuLaunch:
     """One recorded CPU launch of a ``project_block_kernel`` (``wp.launch(..., record_cmd=True)``) whose pointer
     and count parameters are rewritten in place: a replay skips :func:`warp.launch`'s argument packing and
-    validation (most of a small call's cost). Not for concurrent use: each pool slice has its own."""
+    validation (most of a small call's cost). Holds the launch's scratch. Not for concurrent use: each pool
+    slice has its own."""
 
-    __slots__ = ("cams", "cmd", "params", "tasks")
+    __slots__ = ("cams", "cmd", "params", "scratch", "tasks")
 
     def __init__(self, kernel, cams: wp.array):
-        self.cmd = wp.launch(kernel, dim=1, inputs=[0, 0, cams, CPU_BLOCK, 0, 0, 0, 0], device="cpu",
-                             record_cmd=True)
-        self.params = self.cmd.params  # [bounds, points_ptr, count, cams, block, uv, depth, culled, row] as ctypes
+        self.scratch = empty_aligned((STAGE_BYTES,), np.uint8)
+        self.cmd = wp.launch(kernel, dim=1, inputs=[0, 0, cams, CPU_BLOCK, 0, 0, 0, 0, self.scratch.ctypes.data, 0],
+                             device="cpu", record_cmd=True)
+        # [bounds, points_ptr, count, cams, block, uv, depth, culled, row, scratch, stream] as ctypes
+        self.params = self.cmd.params
         self.tasks = 1
         self.cams = cams
 
@@ -73,7 +79,8 @@ class CpuLaunch:
             self.params[3] = cams.__ctype__()
             self.cams = cams
 
-    def __call__(self, points_ptr: int, count: int, uv_ptr: int, depth_ptr: int, culled_ptr: int, row: int) -> None:
+    def __call__(self, points_ptr: int, count: int, uv_ptr: int, depth_ptr: int, culled_ptr: int, row: int,
+                 stream: int) -> None:
         tasks = (count + CPU_BLOCK - 1) // CPU_BLOCK
         if tasks != self.tasks:
             self.cmd.set_dim(tasks)
@@ -85,6 +92,7 @@ class CpuLaunch:
         p[6].value = depth_ptr
         p[7].value = culled_ptr
         p[8].value = row
+        p[10].value = stream
         self.cmd.launch()
 
 
@@ -122,15 +130,18 @@ def project_cpu(launches: _LaunchSet, host, s: int, e: int, bases: tuple[int, in
                 threads: int) -> None:
     """Project points [s, e) of ``host`` (C-contiguous (N, width)) into the outputs at ``bases`` (uv, depth,
     culled of C-contiguous (M, row, ...) arrays): one slice here with one thread, else ``threads`` slices of
-    whole CPU_BLOCKs (and at most MAX_SLICE points each), one of them on this thread and the rest on the pool."""
+    whole CPU_BLOCKs (and at most MAX_SLICE points each), one of them on this thread and the rest on the pool.
+    Outputs of :data:`~warpcam.engine.blocks.STREAM_BYTES` or more (all cameras, all ``row`` points) are written
+    with non-temporal stores."""
     n = e - s
+    stream = int(13 * launches.cams.shape[0] * row >= STREAM_BYTES)
     k = min(threads, max(1, n // CPU_BLOCK)) if threads > 1 else 1
     k = max(k, -(-n // MAX_SLICE))  # at most 2^28 points a launch: the kernel's int32 indices stay in range
     items = launches.get(k)
     stride = host.strides[0]
     p0 = host.ctypes.data
     if k == 1:
-        items[0](p0 + s * stride, n, bases[0] + 8 * s, bases[1] + 4 * s, bases[2] + s, row)
+        items[0](p0 + s * stride, n, bases[0] + 8 * s, bases[1] + 4 * s, bases[2] + s, row, stream)
         return
     step = -(-n // k)
     step = -(-step // CPU_BLOCK) * CPU_BLOCK if k * CPU_BLOCK <= n else step  # whole blocks where possible
@@ -138,7 +149,8 @@ def project_cpu(launches: _LaunchSet, host, s: int, e: int, bases: tuple[int, in
     for j, item in enumerate(items):
         a, b = s + j * step, min(s + (j + 1) * step, e)
         if b > a:
-            jobs.append((item, (p0 + a * stride, b - a, bases[0] + 8 * a, bases[1] + 4 * a, bases[2] + a, row)))
+            jobs.append((item, (p0 + a * stride, b - a, bases[0] + 8 * a, bases[1] + 4 * a, bases[2] + a, row,
+                                 stream)))
     if threads > 1 and len(jobs) > 1:
         pool = cpu_pool(threads)
         futures = [pool.submit(item, *args) for item, args in jobs[1:]]

@@ -15,10 +15,10 @@ import warp as wp
 
 from ..geometry.bodies import Ellipsoid
 from .arrays import points_in
+from .blocks import project_block_kernels
 from .buffers import chunk_points, host_outputs
 from .cameras import camera_data, camera_specs, device_cameras
 from .device import caller_stream, resolve_device, torch_stream
-from .kernels import project_block_kernels
 from .launch import cpu_launches, project_cpu
 from .pipeline import ProjectRequest, check_flags, run_on_stream
 from .pool import call_threads, cpu_threads
