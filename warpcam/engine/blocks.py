@@ -1,14 +1,15 @@
-"""The CPU kernel of dense projection: points in blocks, each camera's outputs staged in cache and streamed out.
+"""The CPU kernel of dense projection: points in blocks; large calls stage their outputs in cache and stream them.
 
 A dense call writes 13 bytes a camera and point (uv, depth, culled) and reads 12 or more. A plain store to a
 line that is not in cache first reads the line (read for ownership), so a large call moved about 38 bytes a
-point for its 25 and ran at 73 % of the copy bandwidth measured beside it (NumPy's copy streams its stores).
-Here each run of :data:`STAGE_POINTS` points is projected into a per-launch scratch that stays in L1 (by the
-same vectorised loop as before) and copied out with :func:`copy_out`: in a call of :data:`STREAM_BYTES` output
-bytes or more, whole 64-byte lines of the outputs by non-temporal stores, which write a line without reading
-it and leave the caches to the data still to come. Runs of 64 to 128 points keep the streamed lines few
-enough to drain while the next run is computed (runs of 512 points serialised the two and were slower than
-plain stores).
+point for its 25 and ran at 73-75 % of the copy bandwidth measured beside it (NumPy's copy streams its stores).
+In a call of :data:`STREAM_BYTES` output bytes or more, each run of :data:`STAGE_POINTS` points is projected
+into a per-launch scratch that stays in L1 (by the same vectorised loop) and copied out with
+:func:`stream_out`: whole 64-byte lines of the outputs by non-temporal stores, which write a line without
+reading it and leave the caches to the data still to come (10⁷ points on two threads: 85 % of the copy
+bandwidth). Runs of 64 to 128 points keep the streamed lines few enough to drain while the next run is computed
+(runs of 512 points serialised the two and were slower than plain stores). Smaller calls, whose outputs stay in
+cache, store straight into the outputs (staged, they ran 20-30 % slower).
 
 CPU-only (never built for CUDA: the native snippets use the CPU compiler's builtins); the CUDA kernels are in
 :mod:`warpcam.engine.kernels`.
@@ -39,10 +40,6 @@ typedef float wpc_line_u __attribute__((vector_size(64), aligned(4)));
 char* d = reinterpret_cast<char*>(dst);
 const char* s = reinterpret_cast<const char*>(src);
 long long k = nbytes;
-if (stream == 0) {
-    __builtin_memcpy(d, s, k);
-    return;
-}
 while (k > 0 && (reinterpret_cast<unsigned long long>(d) & 63)) {
     *d++ = *s++;
     --k;
@@ -58,10 +55,10 @@ while (k > 0) {
     --k;
 }
 """)
-def copy_out(dst: wp.uint64, src: wp.uint64, nbytes: wp.int64, stream: wp.int32):
-    """Copy ``nbytes`` from ``src`` to ``dst``. With ``stream`` ≠ 0, the 64-byte lines of ``dst`` that the copy
-    covers whole are written by non-temporal stores (no read of the line; weakly ordered: end the task with
-    :func:`store_fence`), the ragged ends by plain stores."""
+def stream_out(dst: wp.uint64, src: wp.uint64, nbytes: wp.int64):
+    """Copy ``nbytes`` from ``src`` to ``dst``: the 64-byte lines of ``dst`` that the copy covers whole by
+    non-temporal stores (no read of the line; weakly ordered: end the task with :func:`store_fence`), the ragged
+    ends by plain stores."""
     ...
 
 
@@ -100,9 +97,9 @@ def _make_project_block_kernel(width: int, dtype):
         at ``uv_ptr + 8·row·m``, ``depth_ptr + 4·row·m`` and ``culled_ptr + row·m`` (rows of C-contiguous
         (M, N, 2), (M, N) arrays: row = N). Launch dim ceil(count / block): task t projects points
         [t·block, (t+1)·block) through every camera, camera-outer, so one camera's data stays in registers;
-        each run of :data:`STAGE_POINTS` points goes into ``scratch`` (:data:`STAGE_BYTES`, this launch's own:
-        one CPU launch runs its tasks in order on one thread), then to the outputs by :func:`copy_out`
-        (``stream``: non-temporal stores).
+        with ``stream`` ≠ 0 each run of :data:`STAGE_POINTS` points goes into ``scratch`` (:data:`STAGE_BYTES`,
+        this launch's own: one CPU launch runs its tasks in order on one thread), then to the outputs by
+        :func:`stream_out`; else straight into the outputs.
 
         Written for the CPU compiler's loop vectoriser (AVX2/AVX-512): flat 1-D arrays built from pointers
         (their stride is a compile-time constant; strided or struct-typed accesses stop it), a ``while`` loop
@@ -113,11 +110,6 @@ def _make_project_block_kernel(width: int, dtype):
         end = wp.min(start + block, count)
         if start < 0:
             return  # never taken; tells the compiler the indices are non-negative (no wrap-around code)
-        s_uv = wp.array(ptr=scratch, shape=(wp.static(2 * STAGE_POINTS),), dtype=wp.float32)
-        s_depth = wp.array(ptr=scratch + wp.uint64(wp.static(8 * STAGE_POINTS)), shape=(wp.static(STAGE_POINTS),),
-                           dtype=wp.float32)
-        s_culled = wp.array(ptr=scratch + wp.uint64(wp.static(12 * STAGE_POINTS)),
-                            shape=(wp.static(STAGE_POINTS),), dtype=wp.uint8)
         for m in range(cams.shape[0]):
             cam = cams[m]
             j0 = start
@@ -125,25 +117,34 @@ def _make_project_block_kernel(width: int, dtype):
                 k = wp.min(end - j0, wp.static(STAGE_POINTS))
                 points = wp.array(ptr=points_ptr + wp.uint64(j0) * wp.uint64(wp.static(width * itemsize)),
                                   shape=(k * width,), dtype=dtype)
+                o = wp.uint64(m) * row + wp.uint64(j0)  # this run's first output element (64-bit offsets)
+                # streamed: into the scratch, then copied out; else straight into the outputs (in cache, the
+                # copy from the scratch cost 20-30 %)
+                at_uv = wp.where(stream != 0, scratch, uv_ptr + o * wp.uint64(8))
+                at_depth = wp.where(stream != 0, scratch + wp.uint64(wp.static(8 * STAGE_POINTS)),
+                                    depth_ptr + o * wp.uint64(4))
+                at_culled = wp.where(stream != 0, scratch + wp.uint64(wp.static(12 * STAGE_POINTS)), culled_ptr + o)
+                uv = wp.array(ptr=at_uv, shape=(2 * k,), dtype=wp.float32)
+                depth = wp.array(ptr=at_depth, shape=(k,), dtype=wp.float32)
+                culled = wp.array(ptr=at_culled, shape=(k,), dtype=wp.uint8)
                 j = wp.int32(0)
                 while j < k:
                     u, v, z, bits = project_one(point_row(points, j, wp.static(width)), cam)
-                    s_uv[2 * j] = u
-                    s_uv[2 * j + 1] = v
-                    s_depth[j] = z
-                    s_culled[j] = bits
+                    uv[2 * j] = u
+                    uv[2 * j + 1] = v
+                    depth[j] = z
+                    culled[j] = bits
                     j += 1
                 if cam.has_body != 0:  # the body test (a square root and branches) in its own, scalar pass
                     j = wp.int32(0)
                     while j < k:
-                        s_culled[j] = body_bits(point_row(points, j, wp.static(width)), cam, s_culled[j])
+                        culled[j] = body_bits(point_row(points, j, wp.static(width)), cam, culled[j])
                         j += 1
-                o = wp.uint64(m) * row + wp.uint64(j0)  # this run's first output element (64-bit)
-                kk = wp.int64(k)
-                copy_out(uv_ptr + o * wp.uint64(8), scratch, wp.int64(8) * kk, stream)
-                copy_out(depth_ptr + o * wp.uint64(4), scratch + wp.uint64(wp.static(8 * STAGE_POINTS)),
-                         wp.int64(4) * kk, stream)
-                copy_out(culled_ptr + o, scratch + wp.uint64(wp.static(12 * STAGE_POINTS)), kk, stream)
+                if stream != 0:
+                    kk = wp.int64(k)
+                    stream_out(uv_ptr + o * wp.uint64(8), at_uv, wp.int64(8) * kk)
+                    stream_out(depth_ptr + o * wp.uint64(4), at_depth, wp.int64(4) * kk)
+                    stream_out(culled_ptr + o, at_culled, kk)
                 j0 += k
         if stream != 0:
             store_fence()
