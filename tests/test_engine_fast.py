@@ -123,12 +123,17 @@ def test_compaction_hypothesis(seed, m, n, chunk):
 
 @settings(max_examples=30, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.integers(0, 30_000), st.sampled_from([1, 2, 3, 16]), st.sampled_from([3, 4]),
-       st.sampled_from([np.float32, np.float64]), st.booleans(), st.sampled_from([None, "small", "large"]))
-def test_one_camera_compaction_in_one_pass(seed, n, threads, width, dtype, body, out_kind):
+       st.sampled_from([np.float32, np.float64]), st.booleans(), st.sampled_from([None, "small", "large"]),
+       st.booleans())
+def test_one_camera_compaction_in_one_pass(seed, n, threads, width, dtype, body, out_kind, streamed):
     """One camera on the CPU: one pass, the blocks round-robin over the threads, each block writing after the one
     before it has published where it ends (blocks of 4096 points, the last partial; nothing, one block or many);
     an ``out`` too small for the visible points is rewritten by the two-pass write from the chain's offsets, a
-    large one is written in place. Against np.nonzero of the dense result (itself checked against float64)."""
+    large one is written in place; ``streamed``: the rows go out by non-temporal stores (the size threshold
+    lowered), starting anywhere in a line. Against np.nonzero of the dense result (itself checked against
+    float64)."""
+    from warpcam.engine import chain
+
     rng = np.random.default_rng(seed)
     cam = _cams(rng, 1)[0]
     X = rng.normal(size=(n, 4)) * rng.choice([0.0, 1.0, np.nan], size=(n, 4), p=[0.05, 0.9, 0.05])
@@ -144,7 +149,12 @@ def test_one_camera_compaction_in_one_pass(seed, n, threads, width, dtype, body,
     if out_kind is not None:
         k = 7 if out_kind == "small" else 2 * n + 1
         out = wc.project(rng.normal(size=(k, width)) * 0.1 + [0.0] * width, cam, device="cpu", compact=True)
-    c = wc.project(X, cam, device="cpu", compact=True, threads=threads, out=out, **kw)
+    old = chain.STREAM_BYTES
+    chain.STREAM_BYTES = 0 if streamed else old
+    try:
+        c = wc.project(X, cam, device="cpu", compact=True, threads=threads, out=out, **kw)
+    finally:
+        chain.STREAM_BYTES = old
     _assert_compact_is_nonzero_of(c, dense)
     if out_kind == "large":
         assert c._storage is out._storage

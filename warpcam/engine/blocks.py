@@ -40,20 +40,19 @@ typedef float wpc_line_u __attribute__((vector_size(64), aligned(4)));
 char* d = reinterpret_cast<char*>(dst);
 const char* s = reinterpret_cast<const char*>(src);
 long long k = nbytes;
-while (k > 0 && (reinterpret_cast<unsigned long long>(d) & 63)) {
-    *d++ = *s++;
-    --k;
-}
+long long head = (64 - (long long)(reinterpret_cast<unsigned long long>(d) & 63)) & 63;
+if (head > k) head = k;
+__builtin_memcpy(d, s, head);
+d += head;
+s += head;
+k -= head;
 while (k >= 64) {
     __builtin_nontemporal_store(*reinterpret_cast<const wpc_line_u*>(s), reinterpret_cast<wpc_line*>(d));
     d += 64;
     s += 64;
     k -= 64;
 }
-while (k > 0) {
-    *d++ = *s++;
-    --k;
-}
+__builtin_memcpy(d, s, k);
 """)
 def stream_out(dst: wp.uint64, src: wp.uint64, nbytes: wp.int64):
     """Copy ``nbytes`` from ``src`` to ``dst``: the 64-byte lines of ``dst`` that the copy covers whole by

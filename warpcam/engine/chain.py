@@ -24,11 +24,17 @@ import threading
 import numpy as np
 import warp as wp
 
+from .arrays import empty_aligned
+from .blocks import STREAM_BYTES, store_fence, stream_out
 from .device import cpu_module_options
 from .kernels import CameraData, body_bits, point_row, project_one, visible_positions, write_visible
 from .pool import _WARMED, cpu_pool
 
 wp.set_module_options(cpu_module_options())
+
+#: rows of a block a streamed call writes through its row scratch at a time (cam 4, index 8, uv 8, depth 4 bytes)
+STREAM_ROWS = 128
+ROWS_BYTES = 24 * STREAM_ROWS
 
 #: one chained call at a time on the pool: its lanes wait for each other, so none may queue behind another's
 CHAIN_LOCK = threading.Lock()
@@ -88,12 +94,16 @@ def _make_chain_kernel(width: int, dtype):
         uv_ptr: wp.uint64,
         depth_ptr: wp.uint64,
         yield_fn: wp.uint64,
+        rows_ptr: wp.uint64,
+        stream: wp.int32,
     ):
         """Launch dim = this lane's blocks: task t is block ``t·lanes + lane`` of ``block`` points of the
         ``count`` at ``points_ptr`` (C-contiguous (count, width)), through camera 0 of ``cams``. ``prefix``
         (nb + 1 int64, −1 but ``prefix[0]`` = 0) carries the chain; rows past ``capacity`` are not written
         (the caller sees ``prefix[nb]`` > capacity and writes again). The loops are those of the two-pass
-        kernels (:func:`warpcam.engine.kernels._make_compact_block_kernel`)."""
+        kernels (:func:`warpcam.engine.kernels._make_compact_block_kernel`). With ``stream`` ≠ 0 a block's rows go
+        :data:`STREAM_ROWS` at a time through the lane's row scratch at ``rows_ptr`` (:data:`ROWS_BYTES`) and
+        out by non-temporal stores (:func:`warpcam.engine.blocks.stream_out`)."""
         t = wp.tid()
         b = t * lanes + lane
         start = b * block
@@ -127,11 +137,34 @@ def _make_chain_kernel(width: int, dtype):
         if o + wp.int64(q) > capacity:
             return
         ou = wp.uint64(o)
-        write_visible(idx, q, 0, point_base + wp.int64(start), uv, depth,
-                      wp.array(ptr=cam_ptr + ou * wp.uint64(4), shape=(k,), dtype=wp.int32),
-                      wp.array(ptr=index_ptr + ou * wp.uint64(8), shape=(k,), dtype=wp.int64),
-                      wp.array(ptr=uv_ptr + ou * wp.uint64(8), shape=(2 * k,), dtype=wp.float32),
-                      wp.array(ptr=depth_ptr + ou * wp.uint64(4), shape=(k,), dtype=wp.float32))
+        first = point_base + wp.int64(start)
+        if stream == 0:
+            write_visible(idx, q, 0, first, uv, depth,
+                          wp.array(ptr=cam_ptr + ou * wp.uint64(4), shape=(k,), dtype=wp.int32),
+                          wp.array(ptr=index_ptr + ou * wp.uint64(8), shape=(k,), dtype=wp.int64),
+                          wp.array(ptr=uv_ptr + ou * wp.uint64(8), shape=(2 * k,), dtype=wp.float32),
+                          wp.array(ptr=depth_ptr + ou * wp.uint64(4), shape=(k,), dtype=wp.float32))
+            return
+        r0 = wp.int32(0)
+        while r0 < q:
+            # chunks that end on rows o + r0 ≡ 0 (mod 16): their lines of all four outputs are whole (64 bytes)
+            c = wp.min(q - r0, wp.static(STREAM_ROWS) - int((ou + wp.uint64(r0)) & wp.uint64(15)))
+            write_visible(wp.array(ptr=scratch_index + wp.uint64(r0) * wp.uint64(4), shape=(c,), dtype=wp.int32), c,
+                          0, first, uv, depth,
+                          wp.array(ptr=rows_ptr, shape=(c,), dtype=wp.int32),
+                          wp.array(ptr=rows_ptr + wp.uint64(wp.static(4 * STREAM_ROWS)), shape=(c,), dtype=wp.int64),
+                          wp.array(ptr=rows_ptr + wp.uint64(wp.static(12 * STREAM_ROWS)), shape=(2 * c,),
+                                   dtype=wp.float32),
+                          wp.array(ptr=rows_ptr + wp.uint64(wp.static(20 * STREAM_ROWS)), shape=(c,), dtype=wp.float32))
+            r = ou + wp.uint64(r0)
+            cc = wp.int64(c)
+            stream_out(cam_ptr + r * wp.uint64(4), rows_ptr, wp.int64(4) * cc)
+            stream_out(index_ptr + r * wp.uint64(8), rows_ptr + wp.uint64(wp.static(4 * STREAM_ROWS)), wp.int64(8) * cc)
+            stream_out(uv_ptr + r * wp.uint64(8), rows_ptr + wp.uint64(wp.static(12 * STREAM_ROWS)), wp.int64(8) * cc)
+            stream_out(depth_ptr + r * wp.uint64(4), rows_ptr + wp.uint64(wp.static(20 * STREAM_ROWS)),
+                       wp.int64(4) * cc)
+            r0 += c
+        store_fence()
 
     return compact_chain_kernel
 
@@ -189,9 +222,12 @@ def compact_chain(host: np.ndarray, s: int, e: int, cams: wp.array, threads: int
     # others waiting for its blocks
     scratch = [(np.empty(2 * block, np.float32), np.empty(block, np.float32), np.empty(block, np.uint8),
                 np.empty(block, np.int32)) for _ in range(lanes)]
+    rows = [empty_aligned((ROWS_BYTES,), np.uint8) for _ in range(lanes)]
+    stream = int(24 * capacity >= STREAM_BYTES)  # rows streamed past the caches (as dense outputs are)
     cmds = [wp.launch(kernel, dim=-(-(nb - lane) // lanes), inputs=[
         ptr, n, cams, block, lane, lanes, *(a.ctypes.data for a in scratch[lane]), prefix.ctypes.data,
-        wp.int64(capacity), wp.int64(s), *outs, wp.uint64(yield_address())], device="cpu", record_cmd=True)
+        wp.int64(capacity), wp.int64(s), *outs, wp.uint64(yield_address()), rows[lane].ctypes.data, stream],
+        device="cpu", record_cmd=True)
         for lane in range(lanes)]
     if lanes == 1:
         cmds[0].launch()
