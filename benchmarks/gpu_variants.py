@@ -264,34 +264,6 @@ def floor16_kernel(pts: wp.uint64, m_cams: int, q: int, uv: wp.uint64, depth: wp
         store_u32(culled + row * wp.uint64(4), t, wp.where(z0 > 0.0, wp.uint32(0), wp.uint32(1)))
 
 
-@wp.kernel
-def table_x2_kernel(points: wp.array(dtype=Any), rows: wp.array2d(dtype=wp.float64), n: int,
-                    uv: wp.array2d(dtype=wp.vec2), depth: wp.array2d(dtype=wp.float32),
-                    culled: wp.array2d(dtype=wp.uint8)):
-    """The shipped M-camera kernel (table in shared memory) with two points per thread (lane and lane + block):
-    each camera's fields are read from shared memory once for two projections."""
-    blk, lane = wp.tid()
-    tab = wp.tile_load(rows, shape=(K.TABLE_CAMERAS, wp.static(K.TABLE_FIELDS_NO_BODY)), storage="shared")
-    i0 = blk * 2 * wp.block_dim() + lane
-    i1 = i0 + wp.block_dim()
-    if i0 >= n:
-        return
-    ok1 = i1 < n
-    X0 = homogeneous(points[i0])
-    X1 = homogeneous(points[wp.where(ok1, i1, i0)])
-    for m in range(rows.shape[0]):
-        cam = K.camera_from_row(tab, m)
-        u0, v0, z0, b0 = project_one(X0, cam)
-        u1, v1, z1, b1 = project_one(X1, cam)
-        uv[m, i0] = wp.vec2(u0, v0)
-        depth[m, i0] = z0
-        culled[m, i0] = b0
-        if ok1:
-            uv[m, i1] = wp.vec2(u1, v1)
-            depth[m, i1] = z1
-            culled[m, i1] = b1
-
-
 def main() -> int:
     import torch
 
@@ -333,7 +305,7 @@ def main() -> int:
         cams = wp.array(camera_data(camera_specs(cams_list), None, None, 0.0, None, None), dtype=CameraData,
                         device=dev)
         from warpcam.engine.cameras import camera_rows, camera_struct
-        from warpcam.engine.launch import GPU_BLOCK, GPU_CAMERA_BLOCK
+        from warpcam.engine.launch import GPU_BLOCK, GPU_CAMERA_BLOCK, GPU_TABLE_POINTS, table_grid
         uv = torch.empty((m, n, 2), dtype=torch.float32, device="cuda")
         depth = torch.empty((m, n), dtype=torch.float32, device="cuda")
         culled = torch.empty((m, n), dtype=torch.uint8, device="cuda")
@@ -367,14 +339,14 @@ def main() -> int:
         rows_w = wp.array(camera_rows(table_np), dtype=wp.float64, device=dev)
         for bd in (256, 512):
             variants[f"table_x2_bd{bd}"] = lambda bd=bd: wp.launch_tiled(
-                table_x2_kernel, dim=[(n + 2 * bd - 1) // (2 * bd)], inputs=[pts, rows_w, n],
+                K.project_table_kernels[(False, 2)], dim=[(n + 2 * bd - 1) // (2 * bd)], inputs=[pts, rows_w, n],
                 outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=bd)
         for bd in (128, 256, 1024):
             variants[f"table_bd{bd}"] = lambda bd=bd: wp.launch_tiled(
-                K.project_table_kernel, dim=[(n + bd - 1) // bd], inputs=[pts, rows_w, n],
+                K.project_table_kernels[(False, 1)], dim=[(n + bd - 1) // bd], inputs=[pts, rows_w, n],
                 outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=bd)
         variants["shipped_table"] = lambda: wp.launch_tiled(
-            K.project_table_kernels[False], dim=[(n + GPU_BLOCK - 1) // GPU_BLOCK], inputs=[pts, rows_w, n],
+            K.project_table_kernels[(False, GPU_TABLE_POINTS)], dim=table_grid(n), inputs=[pts, rows_w, n],
             outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=GPU_BLOCK)
         if m == 1:
             one = [uv_w[0], depth_w[0], culled_w[0]]

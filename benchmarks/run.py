@@ -405,7 +405,7 @@ def run_cuda(args) -> dict:
     b = Bench("cuda", args.budget, sync, path=args.partial_path, meta=res)
     from warpcam.engine import kernels
     from warpcam.engine.cameras import camera_data, camera_rows, camera_specs, camera_struct
-    from warpcam.engine.launch import GPU_BLOCK, GPU_CAMERA_BLOCK
+    from warpcam.engine.launch import GPU_BLOCK, GPU_CAMERA_BLOCK, GPU_TABLE_POINTS, table_grid
 
     def events(fn, inner=10, repeat=15):
         return cuda_median_time(torch, fn, repeat, 3, inner)
@@ -456,7 +456,7 @@ def run_cuda(args) -> dict:
                 wp.launch(kernels.project_camera_kernel, dim=n, inputs=[pts, cam0], outputs=one,
                           block_dim=GPU_CAMERA_BLOCK, device=dev, stream=stream)
             else:
-                wp.launch_tiled(kernels.project_table_kernels[False], dim=[-(-n // GPU_BLOCK)],
+                wp.launch_tiled(kernels.project_table_kernels[(False, GPU_TABLE_POINTS)], dim=table_grid(n),
                                 inputs=[pts, rows, n], outputs=[uv, depth, culled], block_dim=GPU_BLOCK,
                                 device=dev, stream=stream)
 

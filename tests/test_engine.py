@@ -148,26 +148,29 @@ def test_every_cpu_kernel_in_one_process(threads, monkeypatch):
 
 
 @pytest.mark.parametrize("with_body", [False, True])
-def test_gpu_layout_kernels_match_reference_on_cpu(with_body):
-    """The CUDA kernels (camera rows staged in shared memory, or one camera by value) are plain Warp: run them on
-    the CPU against the same reference, body occlusion included, so their code is checked where no GPU is."""
+@pytest.mark.parametrize(("per_thread", "n"), [(1, 5000), (2, 5000), (2, 5001)])
+def test_gpu_layout_kernels_match_reference_on_cpu(with_body, per_thread, n):
+    """The CUDA kernels (camera rows staged in shared memory, one or two points a thread, or one camera by value)
+    are plain Warp: run them on the CPU against the same reference, body occlusion included, so their code is
+    checked where no GPU is (with an odd N the last thread of the two-point kernel has one point)."""
     from warpcam.engine import kernels
     from warpcam.engine.cameras import camera_data, camera_rows, camera_specs, camera_struct
 
     rng = np.random.default_rng(12)
     cams = [_random_camera(wc.K_from_params(800, 820, 0, 0, 2), wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"), rng,
                            inside_cloud=False) for _ in range(3)]
-    X = _mixed_points(rng, 5000)
+    X = _mixed_points(rng, n)
     body = wc.Ellipsoid.sphere([0.5, 0.0, 0.0], 1.0) if with_body else None
     table = camera_data(camera_specs(cams), None, None, 0.0, body, None)
-    n = len(X)
     pts = wp.array(X.astype(np.float32), dtype=wp.vec4, device="cpu")
     uv = wp.empty((3, n), dtype=wp.vec2, device="cpu")
     depth = wp.empty((3, n), dtype=wp.float32, device="cpu")
     culled = wp.empty((3, n), dtype=wp.uint8, device="cpu")
     rows = wp.array(camera_rows(table), dtype=wp.float64, device="cpu")  # one thread per block on the CPU
-    wp.launch_tiled(kernels.project_table_kernels[with_body], dim=[n], inputs=[pts, rows, n],
-                    outputs=[uv, depth, culled], block_dim=1, device="cpu")
+    uv.fill_(7.0)
+    culled.fill_(77)
+    wp.launch_tiled(kernels.project_table_kernels[(with_body, per_thread)], dim=[-(-n // per_thread)],
+                    inputs=[pts, rows, n], outputs=[uv, depth, culled], block_dim=1, device="cpu")
     dense = wc.project(X.astype(np.float32), cams, device="cpu", body=body)  # the CPU kernel
     for m, cam in enumerate(cams):
         one = [wp.empty(n, dtype=t, device="cpu") for t in (wp.vec2, wp.float32, wp.uint8)]

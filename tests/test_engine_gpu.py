@@ -53,6 +53,22 @@ def test_torch_float64_homogeneous(cuda_device):
     np.testing.assert_array_equal(r.culled.cpu().numpy()[away], bits[away])
 
 
+@pytest.mark.parametrize("per_thread", [1, 2])
+def test_table_kernel_layouts_on_device(cuda_device, per_thread, monkeypatch):
+    """The M-camera kernel with one and with two points a thread (the shipped layout is one of them), on host
+    points (a launch per chunk) and device points, an odd N, against the float64 reference."""
+    from warpcam.engine import launch
+
+    monkeypatch.setattr(launch, "GPU_TABLE_POINTS", per_thread)
+    X, cams = _scene(n=100_001)
+    uv, bits, away = _reference(X, cams)
+    for r in (wc.project(X, cams, device=cuda_device), wc.project(X, cams, device=cuda_device, chunk_size=33_333)):
+        culled = np.asarray(r.culled)
+        np.testing.assert_array_equal(culled[away], bits[away])
+        both = (bits == 0) & (culled == 0)
+        np.testing.assert_allclose(np.asarray(r.uv)[both], uv[both], atol=1e-3)
+
+
 def test_cupy_in_cupy_out(cuda_device):
     cupy = pytest.importorskip("cupy")
     X, cams = _scene(100_000, 2)

@@ -232,12 +232,12 @@ def row_body_bits(X: wp.vec4d, cam: CameraData, tab: Any, m: int, bits: wp.uint8
     return bits
 
 
-def _make_project_table_kernel(fields: int, body_step, name: str):
-    """A table kernel staging ``fields`` per camera and applying ``body_step`` (:func:`no_body_bits` or
-    :func:`row_body_bits`): only the captured step is code-generated, so the no-body kernel carries none of the
-    body test's registers."""
+def _make_project_table_kernel(fields: int, body_step, name: str, per_thread: int):
+    """A table kernel staging ``fields`` per camera, applying ``body_step`` (:func:`no_body_bits` or
+    :func:`row_body_bits`: only the captured step is code-generated, so the no-body kernel carries none of the
+    body test's registers) and projecting ``per_thread`` (1 or 2) points a thread."""
 
-    @wp.kernel(name=name)  # one name per closure (Warp keys kernels by name)
+    @wp.kernel(name=f"{name}_x{per_thread}")  # one name per closure (Warp keys kernels by name)
     def project_table_kernel(
         points: wp.array(dtype=Any),
         rows: wp.array2d(dtype=wp.float64),
@@ -247,8 +247,10 @@ def _make_project_table_kernel(fields: int, body_step, name: str):
         culled: wp.array2d(dtype=wp.uint8),
     ):
         """GPU layout for up to :data:`TABLE_CAMERAS` cameras in one tiled launch (``wp.launch_tiled``, dim
-        ceil(N / block)): each block stages the camera rows in shared memory, then thread i reads point i once
-        and loops over the cameras, writing ``[m, i]`` (coalesced across threads).
+        ceil(N / (block · per_thread))): each block stages the camera rows in shared memory, then thread i reads
+        its point(s) once — i, and with two a thread also i + block — and loops over the cameras, writing
+        ``[m, i]`` (coalesced across threads); two points a thread read each camera's fields from shared memory
+        once for both.
 
         Shared memory is a different address space from the outputs, so the compiler may load camera fields
         whenever it likes: the loop needs neither a register per camera field nor a reload after every store
@@ -257,25 +259,47 @@ def _make_project_table_kernel(fields: int, body_step, name: str):
         (12 KiB, not 20) and the kernel needs 56 registers (with it, 66)."""
         blk, lane = wp.tid()
         tab = wp.tile_load(rows, shape=(TABLE_CAMERAS, wp.static(fields)), storage="shared")
-        i = blk * wp.block_dim() + lane
+        i = blk * wp.static(per_thread) * wp.block_dim() + lane
         if i >= n:
             return
         X = homogeneous(points[i])
-        for m in range(rows.shape[0]):
-            cam = camera_from_row(tab, m)
-            u, v, z, bits = project_one(X, cam)
-            bits = body_step(X, cam, tab, m, bits)
-            uv[m, i] = wp.vec2(u, v)
-            depth[m, i] = z
-            culled[m, i] = bits
+        if wp.static(per_thread == 1):
+            for m in range(rows.shape[0]):
+                cam = camera_from_row(tab, m)
+                u, v, z, bits = project_one(X, cam)
+                bits = body_step(X, cam, tab, m, bits)
+                uv[m, i] = wp.vec2(u, v)
+                depth[m, i] = z
+                culled[m, i] = bits
+        else:
+            i1 = i + wp.block_dim()
+            has1 = i1 < n
+            X1 = homogeneous(points[wp.where(has1, i1, i)])
+            for m in range(rows.shape[0]):
+                cam = camera_from_row(tab, m)
+                u, v, z, bits = project_one(X, cam)
+                bits = body_step(X, cam, tab, m, bits)
+                u1, v1, z1, bits1 = project_one(X1, cam)
+                bits1 = body_step(X1, cam, tab, m, bits1)
+                uv[m, i] = wp.vec2(u, v)
+                depth[m, i] = z
+                culled[m, i] = bits
+                if has1:
+                    uv[m, i1] = wp.vec2(u1, v1)
+                    depth[m, i1] = z1
+                    culled[m, i1] = bits1
 
     return project_table_kernel
 
 
-project_table_kernel = _make_project_table_kernel(TABLE_FIELDS_NO_BODY, no_body_bits, "project_table_kernel")
-project_table_body_kernel = _make_project_table_kernel(TABLE_FIELDS, row_body_bits, "project_table_body_kernel")
-#: GPU kernels for M cameras, by "has a body"
-project_table_kernels = {False: project_table_kernel, True: project_table_body_kernel}
+def _table_kernel(with_body: bool, per_thread: int):
+    if with_body:
+        return _make_project_table_kernel(TABLE_FIELDS, row_body_bits, "project_table_body_kernel", per_thread)
+    return _make_project_table_kernel(TABLE_FIELDS_NO_BODY, no_body_bits, "project_table_kernel", per_thread)
+
+
+#: GPU kernels for M cameras, by (has a body, points a thread)
+project_table_kernels = {(body, per): _table_kernel(body, per) for body in (False, True) for per in (1, 2)}
 
 
 @wp.func

@@ -16,6 +16,7 @@ from .pool import _WARMED, cpu_pool
 CPU_BLOCK = 4096  # points per CPU task: one camera's data stays in registers over this run
 MAX_SLICE = 1 << 28  # points per CPU launch (int32 indices)
 GPU_BLOCK = 512  # threads per block of the table kernels (fewer blocks: fewer copies of the table)
+GPU_TABLE_POINTS = 1  # points a thread of the table kernels (2: each camera's staged fields serve two points)
 GPU_CAMERA_BLOCK = 128  # threads per block of the one-camera kernel (H100: 0.094 ms against 0.104 at 64)
 
 
@@ -46,7 +47,7 @@ def cuda_launches(points: wp.array, cams, outs, count: int, dev: str, record: bo
     launches = []
     if isinstance(cams, list):  # groups of up to TABLE_CAMERAS cameras, each table in shared memory
         for m0, m1, rows, with_body in cams:
-            cmd = wp.launch_tiled(_k.project_table_kernels[with_body], dim=[-(-count // GPU_BLOCK)],
+            cmd = wp.launch_tiled(_k.project_table_kernels[(with_body, GPU_TABLE_POINTS)], dim=table_grid(count),
                                   inputs=[points, rows, count], outputs=[o[m0:m1] for o in outs],
                                   block_dim=GPU_BLOCK, device=dev, record_cmd=record)
             launches.append(cmd)
@@ -55,6 +56,12 @@ def cuda_launches(points: wp.array, cams, outs, count: int, dev: str, record: bo
                                   outputs=[o[0] for o in outs], block_dim=GPU_CAMERA_BLOCK, device=dev,
                                   record_cmd=record))
     return launches if record else []
+
+
+def table_grid(count: int) -> list[int]:
+    """The ``wp.launch_tiled`` dim of a table kernel over ``count`` points: blocks of GPU_BLOCK threads,
+    GPU_TABLE_POINTS points a thread."""
+    return [-(-count // (GPU_BLOCK * GPU_TABLE_POINTS))]
 
 
 class CpuLaunch:
