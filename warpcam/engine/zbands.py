@@ -60,6 +60,30 @@ def prefetch_write(ptr: wp.uint64):
     ...
 
 
+@wp.func_native("""
+return reinterpret_cast<const long long*>(ptr)[i];
+""")
+def load_i64(ptr: wp.uint64, i: wp.int64) -> wp.int64:
+    """Element ``i`` of the int64 array at ``ptr`` (a raw load: no index wrap-around, no runtime stride)."""
+    ...
+
+
+@wp.func_native("""
+reinterpret_cast<long long*>(ptr)[i] = v;
+""")
+def store_i64(ptr: wp.uint64, i: wp.int64, v: wp.int64):
+    """Store ``v`` at element ``i`` of the int64 array at ``ptr`` (raw, as :func:`load_i64`)."""
+    ...
+
+
+@wp.func_native("""
+reinterpret_cast<unsigned long long*>(ptr)[i] = v;
+""")
+def store_u64(ptr: wp.uint64, i: wp.int64, v: wp.uint64):
+    """Store ``v`` at element ``i`` of the uint64 array at ``ptr`` (raw, as :func:`load_i64`)."""
+    ...
+
+
 @wp.func
 def ordered_depth(bits: wp.uint32) -> wp.uint32:
     """A float32's bits as an unsigned integer of the same order (−0 as +0): negative values flipped, positive
@@ -153,25 +177,25 @@ def zband_kernel(
                       & flag(v < hf))
                 if on == 1:
                     flat = wp.int64(int(v)) * w + wp.int64(int(u))
-                    band = base + int(flat >> wp.int64(shift))
-                    o = cursor[band]
-                    if o == page_end[band]:
+                    bin_ = wp.int64(base) + (flat >> wp.int64(shift))
+                    o = load_i64(cursor.ptr, bin_)
+                    if o == load_i64(page_end.ptr, bin_):
                         if o > wp.int64(0):  # close the page it leaves
                             last = (o - wp.int64(1)) // wp.int64(page)
                             page_fill[int(last)] = int(o - last * wp.int64(page))
                         g = next_page[0]
                         next_page[0] = g + wp.int64(1)
-                        page_band[int(g)] = band
+                        page_band[int(g)] = int(bin_)
                         page_span[int(g)] = span
                         o = g * wp.int64(page)
-                        page_end[band] = o + wp.int64(page)
+                        store_i64(page_end.ptr, bin_, o + wp.int64(page))
                     bits = row_depth[j]
                     if point_w(points[lo + j]) == 0.0:
                         bits = FLT_MAX_BITS
                     prefetch_write(entry.ptr + wp.uint64(o * wp.int64(8) + wp.int64(ZPREFETCH)))
-                    entry[o] = ((wp.uint64(ordered_depth(bits)) << wp.uint64(32))
-                                | (wp.uint64(flat & mask) << wp.uint64(16)) | (wp.uint64(lo + j) & span_mask))
-                    cursor[band] = o + wp.int64(1)
+                    store_u64(entry.ptr, o, (wp.uint64(ordered_depth(bits)) << wp.uint64(32))
+                              | (wp.uint64(flat & mask) << wp.uint64(16)) | (wp.uint64(lo + j) & span_mask))
+                    store_i64(cursor.ptr, bin_, o + wp.int64(1))
                     row_culled[j] = ZBUFFER
                 j += 1
 
