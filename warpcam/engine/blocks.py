@@ -21,7 +21,7 @@ import numpy as np
 import warp as wp
 
 from .device import cpu_module_options
-from .kernels import CameraData, body_bits, point_row, project_one
+from .kernels import CameraData, project_run
 
 wp.set_module_options(cpu_module_options())
 
@@ -126,19 +126,7 @@ def _make_project_block_kernel(width: int, dtype):
                 uv = wp.array(ptr=at_uv, shape=(2 * k,), dtype=wp.float32)
                 depth = wp.array(ptr=at_depth, shape=(k,), dtype=wp.float32)
                 culled = wp.array(ptr=at_culled, shape=(k,), dtype=wp.uint8)
-                j = wp.int32(0)
-                while j < k:
-                    u, v, z, bits = project_one(point_row(points, j, wp.static(width)), cam)
-                    uv[2 * j] = u
-                    uv[2 * j + 1] = v
-                    depth[j] = z
-                    culled[j] = bits
-                    j += 1
-                if cam.has_body != 0:  # the body test (a square root and branches) in its own, scalar pass
-                    j = wp.int32(0)
-                    while j < k:
-                        culled[j] = body_bits(point_row(points, j, wp.static(width)), cam, culled[j])
-                        j += 1
+                project_run(points, wp.static(width), k, cam, uv, depth, culled)
                 if stream != 0:
                     kk = wp.int64(k)
                     stream_out(uv_ptr + o * wp.uint64(8), at_uv, wp.int64(8) * kk)

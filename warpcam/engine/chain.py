@@ -27,7 +27,7 @@ import warp as wp
 from .arrays import empty_aligned
 from .blocks import STREAM_BYTES, store_fence, stream_out
 from .device import cpu_module_options
-from .kernels import CameraData, body_bits, point_row, project_one, visible_positions, write_visible
+from .kernels import CameraData, project_run, visible_positions, write_visible
 from .pool import _WARMED, cpu_pool
 
 wp.set_module_options(cpu_module_options())
@@ -118,19 +118,7 @@ def _make_chain_kernel(width: int, dtype):
         culled = wp.array(ptr=scratch_culled, shape=(block,), dtype=wp.uint8)
         idx = wp.array(ptr=scratch_index, shape=(block,), dtype=wp.int32)
         cam = cams[0]
-        j = wp.int32(0)
-        while j < k:
-            u, v, z, bits = project_one(point_row(points, j, wp.static(width)), cam)
-            uv[2 * j] = u
-            uv[2 * j + 1] = v
-            depth[j] = z
-            culled[j] = bits
-            j += 1
-        if cam.has_body != 0:  # the body test (a square root and branches) in its own, scalar pass
-            j = wp.int32(0)
-            while j < k:
-                culled[j] = body_bits(point_row(points, j, wp.static(width)), cam, culled[j])
-                j += 1
+        project_run(points, wp.static(width), k, cam, uv, depth, culled)
         q = visible_positions(culled, k, idx)
         o = wait_published(prefix_ptr, wp.int64(b), yield_fn)
         publish(prefix_ptr, wp.int64(b + 1), o + wp.int64(q))  # the next block may go on: this one's end is known

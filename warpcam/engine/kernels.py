@@ -314,6 +314,27 @@ def point_row(points: Any, j: int, width: int) -> wp.vec4d:
 
 
 @wp.func
+def project_run(points: Any, width: int, k: int, cam: CameraData, uv: Any, depth: Any, culled: Any):
+    """Points j < k of a flat C-contiguous (·, width) array through ``cam`` into flat outputs (``uv`` 2k float32,
+    ``depth`` k float32, ``culled`` k uint8): the branch-free loop of :func:`project_one`, which vectorises, then
+    the body test (a square root and branches) in its own scalar pass when the camera has one. Called with a
+    literal ``width`` (see :func:`point_row`)."""
+    j = wp.int32(0)
+    while j < k:
+        u, v, z, bits = project_one(point_row(points, j, width), cam)
+        uv[2 * j] = u
+        uv[2 * j + 1] = v
+        depth[j] = z
+        culled[j] = bits
+        j += 1
+    if cam.has_body != 0:
+        j = wp.int32(0)
+        while j < k:
+            culled[j] = body_bits(point_row(points, j, width), cam, culled[j])
+            j += 1
+
+
+@wp.func
 def visible_positions(culled: Any, k: int, idx: Any) -> int:
     """The positions j < k with ``culled[j] == 0``, in order, into ``idx``; returns how many (branch-free: every
     j is written, the count advances when visible)."""
@@ -421,19 +442,7 @@ def _make_compact_block_kernel(width: int, dtype, write: bool):
                         j += 1
                     counts[slot] = wp.int64(c)
                     continue
-            j = wp.int32(0)
-            while j < k:
-                u, v, z, bits = project_one(point_row(points, j, wp.static(width)), cam)
-                uv[2 * j] = u
-                uv[2 * j + 1] = v
-                depth[j] = z
-                culled[j] = bits
-                j += 1
-            if cam.has_body != 0:  # the body test (a square root and branches) in its own, scalar pass
-                j = wp.int32(0)
-                while j < k:
-                    culled[j] = body_bits(point_row(points, j, wp.static(width)), cam, culled[j])
-                    j += 1
+            project_run(points, wp.static(width), k, cam, uv, depth, culled)
             if wp.static(not write):
                 c = wp.int32(0)
                 j = wp.int32(0)
