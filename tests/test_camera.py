@@ -88,3 +88,29 @@ def test_fov_off_center_principal_point():
     expected = np.degrees(np.arctan(20 / 100) + np.arctan(180 / 100))
     assert cam.fov_deg.horizontal == pytest.approx(expected, rel=1e-12)
     assert cam.fov_deg.vertical == pytest.approx(2 * np.degrees(np.arctan(0.5)), rel=1e-12)
+
+
+def test_import_is_light_and_lazy_names_are_kept():
+    """``import warpcam`` loads neither Warp nor the engine; a lazy name (``wc.project``) loads on first use, is
+    the engine's own object and is then a plain module attribute; an unknown name is an AttributeError."""
+    import subprocess
+    import sys
+
+    code = """
+import sys
+import warpcam as wc
+assert "warp" not in sys.modules and "warpcam.engine" not in sys.modules
+assert "project" not in vars(wc)
+f = wc.project
+from warpcam.engine import project
+assert f is project and vars(wc)["project"] is project and "warp" in sys.modules
+try:
+    wc.no_such_name
+except AttributeError as e:
+    assert "no_such_name" in str(e)
+else:
+    raise AssertionError("no AttributeError")
+print("ok")
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr

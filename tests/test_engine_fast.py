@@ -328,19 +328,31 @@ def test_kept_camera_tables_are_keyed_by_camera_and_settings():
         _check_against_reference(r.uv[0], r.depth[0], r.culled[0], np.hstack([X, np.ones((len(X), 1))]), cam, near=0.5)
 
 
-def test_host_outputs_start_on_a_cache_line():
-    """Dense, Projector and compact host outputs start on a 64-byte line (whole-line vector stores) and hold the
-    same values as a copy made by NumPy."""
+@pytest.mark.parametrize("n", [600_000, 2_000])
+def test_host_outputs_start_on_a_cache_line(n):
+    """Fresh dense, Projector and compact host outputs of ALIGN_MIN_BYTES or more start on a 64-byte line
+    (whole-line vector stores; smaller ones are plain ``np.empty``, whose few µs of alignment a small call
+    would feel) and hold the reference's values either way."""
+    from warpcam.engine.arrays import ALIGN_MIN_BYTES
+
     rng = np.random.default_rng(8)
     cams = _cams(rng, 2)
-    X = rng.normal(size=(10_000, 3)).astype(np.float32)
+    X = rng.normal(size=(n, 3)).astype(np.float32)
     dense = wc.project(X, cams, device="cpu")
     lean = wc.Projector(cams, device="cpu")(X)
     comp = wc.project(X, cams, device="cpu", compact=True)
-    for a in (dense.uv, dense.depth, dense.culled, lean.uv, lean.depth, comp.uv, comp.depth, comp.point_index):
-        assert np.asarray(a).ctypes.data % 64 == 0
+    arrays = [np.asarray(a) for a in (dense.uv, dense.depth, dense.culled, lean.uv, lean.depth, lean.culled, comp.uv,
+                                      comp.depth, comp.point_index, comp.camera_index)]
+    large = [a for a in arrays if a.nbytes >= ALIGN_MIN_BYTES]
+    assert len(large) == (len(arrays) if n > 100_000 else 0)  # both sides of the threshold are exercised
+    for a in large:
+        assert a.ctypes.data % 64 == 0
     for a, b in zip((dense.uv, dense.depth, dense.culled), (lean.uv, lean.depth, lean.culled), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.array(b, copy=True))
+    Xh = np.hstack([X.astype(np.float64), np.ones((n, 1))])
+    for m, cam in enumerate(cams):
+        _check_against_reference(dense.uv[m], dense.depth[m], dense.culled[m], Xh, cam)
+        np.testing.assert_array_equal(comp.point_index[comp.camera_index == m], np.nonzero(dense.culled[m] == 0)[0])
 
 
 def _misaligned(shape, dtype, shift: int) -> np.ndarray:

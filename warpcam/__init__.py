@@ -16,7 +16,7 @@ _INDEX = ("PointTiles", "SkyIndex")  # warpcam.index: spatial culling for many p
 __all__ = [*_geometry_all, *_DATA, *_ENGINE, *_INDEX, *_RENDER, "write_image"]  # noqa: F405 (lazy names: __getattr__)
 
 
-def __getattr__(name: str):
+def _lazy(name: str):
     """The engine and renderers (and Warp, OpenImageIO) load on first use: the geometry core stays light."""
     if name in _ENGINE:
         from . import engine
@@ -39,3 +39,11 @@ def __getattr__(name: str):
 
         return write_image
     raise AttributeError(f"module 'warpcam' has no attribute {name!r}")
+
+
+def __getattr__(name: str):
+    """A lazy name, loaded on first use and then kept as a module attribute (``wc.project`` in a loop costs a
+    dictionary lookup, not this call)."""
+    value = _lazy(name)
+    globals()[name] = value
+    return value

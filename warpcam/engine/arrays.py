@@ -7,6 +7,7 @@ the CPU array's buffer), so device arrays never leave the device.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -138,14 +139,19 @@ def to_kind(a: wp.array | np.ndarray, kind: str):
 
 
 CACHE_LINE = 64  # bytes
+ALIGN_MIN_BYTES = 1 << 20  # fresh outputs of at least this many bytes start on a cache line (smaller: np.empty)
 
 
-def empty_aligned(shape, dtype) -> np.ndarray:
+def empty_aligned(shape, dtype, min_bytes: int = 0) -> np.ndarray:
     """``np.empty(shape, dtype)`` whose data starts on a cache line (NumPy's large allocations start 16 bytes
     into a page): a vectorised kernel's stores then fill whole lines instead of straddling two (the dense
-    projection at 10⁷ points: 3–6 % faster, interleaved in one process)."""
+    projection at 10⁷ points: 3–6 % faster, interleaved in one process). Below ``min_bytes`` a plain
+    ``np.empty`` (the alignment's few µs are then more than it saves)."""
     dtype = np.dtype(dtype)
-    nbytes = int(np.prod(shape)) * dtype.itemsize
+    shape = (int(shape),) if isinstance(shape, (int, np.integer)) else tuple(shape)
+    nbytes = math.prod(shape) * dtype.itemsize
+    if nbytes < min_bytes:
+        return np.empty(shape, dtype)
     raw = np.empty(nbytes + CACHE_LINE, np.uint8)
     start = -raw.ctypes.data % CACHE_LINE
     return raw[start:start + nbytes].view(dtype).reshape(shape)

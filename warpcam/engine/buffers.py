@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .arrays import PointsIn, empty_aligned
+from .arrays import ALIGN_MIN_BYTES, PointsIn, empty_aligned
 from .results import Projection
 
 
@@ -29,8 +29,9 @@ def chunk_points(chunk_size, m: int, n: int, dev: str, progress: bool) -> int:
 
 def host_outputs(m: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fresh dense host outputs of M cameras × N points: uv (M, N, 2) float32, depth (M, N) float32, culled
-    (M, N) uint8, each starting on a cache line."""
-    return empty_aligned((m, n, 2), np.float32), empty_aligned((m, n), np.float32), empty_aligned((m, n), np.uint8)
+    (M, N) uint8, each starting on a cache line when it has :data:`ALIGN_MIN_BYTES` or more."""
+    return (empty_aligned((m, n, 2), np.float32, ALIGN_MIN_BYTES), empty_aligned((m, n), np.float32, ALIGN_MIN_BYTES),
+            empty_aligned((m, n), np.uint8, ALIGN_MIN_BYTES))
 
 
 def wrap(a: np.ndarray, dtype=None) -> wp.array:

@@ -16,7 +16,7 @@ import numpy as np
 import warp as wp
 
 from . import kernels as _k
-from .arrays import PointsIn, empty_aligned
+from .arrays import ALIGN_MIN_BYTES, PointsIn, empty_aligned
 from .kernels import CameraData, body_bits, homogeneous, project_one
 from .pool import on_pool
 
@@ -227,8 +227,8 @@ def _storage(dev: str, host: bool, total: int, out: CompactStorage | None) -> Co
         return out
     cap = total + total // 8 if out is not None else total
     if host:
-        arrays = (empty_aligned(cap, np.int32), empty_aligned(cap, np.int64), empty_aligned((cap, 2), np.float32),
-                  empty_aligned(cap, np.float32))
+        arrays = tuple(empty_aligned(shape, t, ALIGN_MIN_BYTES)
+                       for shape, t in ((cap, np.int32), (cap, np.int64), ((cap, 2), np.float32), (cap, np.float32)))
     else:
         arrays = (wp.empty(cap, dtype=wp.int32, device=dev), wp.empty(cap, dtype=wp.int64, device=dev),
                   wp.empty(cap, dtype=wp.vec2, device=dev), wp.empty(cap, dtype=wp.float32, device=dev))
