@@ -399,3 +399,17 @@ def test_streamed_outputs_equal_plain_stores_and_reference(seed, m, n, threads, 
     if not body:
         for i, cam in enumerate(cams):
             _check_against_reference(got.uv[i], got.depth[i], got.culled[i], X.astype(np.float64), cam)
+
+
+def test_data_ptr_is_the_first_elements_address():
+    """``data_ptr`` (the fast path of the CPU launches) gives NumPy's own ``a.ctypes.data`` for every layout:
+    contiguous, offset and strided views, read-only, empty and 0-d arrays."""
+    from warpcam.engine.arrays import data_ptr
+
+    base = np.arange(4000, dtype=np.float32).reshape(1000, 4)
+    ro = base.copy()
+    ro.flags.writeable = False
+    cases = [base, base[3:], base[:, :3], base[::2], base[::-1], base.T, ro, np.empty((0, 3), np.float32),
+             np.zeros(()), np.frombuffer(bytes(64), np.uint8)]
+    for a in cases:
+        assert data_ptr(a) == a.ctypes.data

@@ -7,6 +7,7 @@ the CPU array's buffer), so device arrays never leave the device.
 
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 
@@ -155,3 +156,12 @@ def empty_aligned(shape, dtype, min_bytes: int = 0) -> np.ndarray:
     raw = np.empty(nbytes + CACHE_LINE, np.uint8)
     start = -raw.ctypes.data % CACHE_LINE
     return raw[start:start + nbytes].view(dtype).reshape(shape)
+
+
+def data_ptr(a: np.ndarray) -> int:
+    """The address of ``a``'s first element (``a.ctypes.data``): by ``ctypes.c_char.from_buffer`` for a writable,
+    contiguous, non-empty array (0.4 µs, a third of ``a.ctypes.data``), else ``a.ctypes.data``."""
+    try:
+        return ctypes.addressof(ctypes.c_char.from_buffer(a))
+    except (TypeError, ValueError, BufferError):
+        return a.ctypes.data

@@ -30,6 +30,8 @@ def chunk_points(chunk_size, m: int, n: int, dev: str, progress: bool) -> int:
 def host_outputs(m: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fresh dense host outputs of M cameras × N points: uv (M, N, 2) float32, depth (M, N) float32, culled
     (M, N) uint8, each starting on a cache line when it has :data:`ALIGN_MIN_BYTES` or more."""
+    if 8 * m * n < ALIGN_MIN_BYTES:  # uv, the largest, is small: all three plain
+        return np.empty((m, n, 2), np.float32), np.empty((m, n), np.float32), np.empty((m, n), np.uint8)
     return (empty_aligned((m, n, 2), np.float32, ALIGN_MIN_BYTES), empty_aligned((m, n), np.float32, ALIGN_MIN_BYTES),
             empty_aligned((m, n), np.uint8, ALIGN_MIN_BYTES))
 

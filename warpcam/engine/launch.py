@@ -8,7 +8,7 @@ import numpy as np
 import warp as wp
 
 from . import kernels as _k
-from .arrays import empty_aligned
+from .arrays import data_ptr, empty_aligned
 from .blocks import STAGE_BYTES, STREAM_BYTES, project_block_kernels
 from .buffers import Buffers
 from .pool import _WARMED, cpu_pool
@@ -30,7 +30,7 @@ def project_chunk(buf: Buffers, cams, s: int, e: int, threads: int) -> None:
     dev = buf.device
     if dev == "cpu":
         host = buf.pts.host
-        bases = (buf.uv.ctypes.data, buf.depth.ctypes.data, buf.culled.ctypes.data)
+        bases = (data_ptr(buf.uv), data_ptr(buf.depth), data_ptr(buf.culled))
         project_cpu(cpu_launches(project_block_kernels[(buf.pts.width, host.dtype)], cams, _LOCAL.__dict__),
                     host, s, e, bases, buf.pts.n, threads)
         return
@@ -146,7 +146,7 @@ def project_cpu(launches: _LaunchSet, host, s: int, e: int, bases: tuple[int, in
     k = max(k, -(-n // MAX_SLICE))  # at most 2^28 points a launch: the kernel's int32 indices stay in range
     items = launches.get(k)
     stride = host.strides[0]
-    p0 = host.ctypes.data
+    p0 = data_ptr(host)
     if k == 1:
         items[0](p0 + s * stride, n, bases[0] + 8 * s, bases[1] + 4 * s, bases[2] + s, row, stream)
         return

@@ -30,9 +30,10 @@ from .zbuffer import zbuffer_cull
 CHECK_MEMORY_ABOVE = 1 << 28
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ProjectRequest:
-    """One call of :func:`project`, validated: what to project, through which cameras, where and how."""
+    """One call of :func:`project`, validated: what to project, through which cameras, where and how (not frozen:
+    a frozen dataclass's ``__init__`` costs 2 µs more, a tenth of a small call)."""
 
     points: PointsIn
     cameras: list[CameraSpec]
@@ -186,8 +187,9 @@ def run(request: ProjectRequest) -> Projection | CompactProjection:
         return CompactProjection(*(to_kind(a, kind) for a in arrays), counts, offsets, request.cameras, None,
                                  storage)
     # dense (M, N) outputs, 13 bytes per camera and point, and z-buffers, 12 bytes per pixel: refused with a message
-    need = 13.0 * m * n * (out is None or request.compact) + 12.0 * request.zbuffer * sum(
-        float(s.width) * s.height for s in request.cameras)
+    need = 13.0 * m * n * (out is None or request.compact)
+    if request.zbuffer:
+        need += 12.0 * sum(float(s.width) * s.height for s in request.cameras)
     if need > CHECK_MEMORY_ABOVE:
         check_memory(need, f"projecting {n} points through {m} camera(s)", "pass fewer points or cameras per "
                      "call, use compact=True without the z-buffer, or use smaller images for the z-buffer")

@@ -14,7 +14,7 @@ import numpy as np
 import warp as wp
 
 from ..geometry.bodies import Ellipsoid
-from .arrays import points_in
+from .arrays import data_ptr, points_in
 from .blocks import project_block_kernels
 from .buffers import chunk_points, host_outputs
 from .cameras import camera_data, camera_specs, device_cameras
@@ -159,7 +159,7 @@ class Projector:
         kernel = project_block_kernels[(host.shape[1], host.dtype)]
         threads = call_threads(self.threads, m * n, "cpu")
         project_cpu(cpu_launches(kernel, self._cams, self._launches), host, 0, n,
-                    (uv.ctypes.data, depth.ctypes.data, culled.ctypes.data), n, threads)
+                    (data_ptr(uv), data_ptr(depth), data_ptr(culled)), n, threads)
         result = Projection(uv, depth, culled, self.cameras, None, (uv, depth, culled))
         if self.reuse_outputs:
             self._last = result
