@@ -108,8 +108,8 @@ class Buffers:
         self.uv, self.depth, self.culled = arrays
 
     def points(self, s: int, e: int) -> wp.array:
-        if self.on_device:
-            return self.pts.device_array[s:e]
+        if self.on_device:  # the whole array for one chunk of all points (a Warp slice costs µs of Python)
+            return self.pts.device_array if s == 0 and e == self.pts.n else self.pts.device_array[s:e]
         host = self.pts.host[s:e]
         if self.streamed:
             return wp.array(host, dtype=self.pts.vec, device=self.device)
@@ -117,6 +117,8 @@ class Buffers:
 
     def outputs(self, s: int, e: int, upload: bool = False) -> tuple[wp.array, wp.array, wp.array]:
         if self.on_device:
+            if s == 0 and e == self.pts.n:
+                return self.uv, self.depth, self.culled
             return self.uv[:, s:e], self.depth[:, s:e], self.culled[:, s:e]
         views = (self.uv[:, s:e], self.depth[:, s:e], self.culled[:, s:e])
         if not self.streamed:
