@@ -223,6 +223,18 @@ def test_projector_reuse_outputs_and_out():
         plain(X2[:10], out=d)
     cc = proj(X1, compact=True)
     assert proj(X1, compact=True)._storage is cc._storage
+    f = proj(X1)  # after a compact call: the last dense result is used again
+    g = proj(X2)
+    assert g.uv is f.uv
+    _assert_same(g, wc.project(X2, cams, device="cpu"))
+    g.uv.flags.writeable = False  # a frozen last result is never written: new arrays
+    h = proj(X1)
+    assert h.uv is not g.uv
+    _assert_same(h, wc.project(X1, cams, device="cpu"))
+    np.testing.assert_array_equal(g.uv, wc.project(X2, cams, device="cpu").uv)
+    k = proj(X2, out=h)  # an explicit out= after a reused call
+    assert k.uv is h.uv
+    _assert_same(k, wc.project(X2, cams, device="cpu"))
 
 
 def test_projector_refuses_bad_input():

@@ -71,6 +71,7 @@ class Projector:
         self._launches: dict = {}  # recorded CPU launches, by kernel
         self._last: Projection | CompactProjection | None = None  # the reused result (reuse_outputs)
         self._last_compact: CompactProjection | None = None
+        self._lean: tuple[Projection, tuple[int, int, int]] | None = None  # the lean path's last result, addresses
         self._replay: _Replay | None = None  # the last dense call on device points
 
     def __repr__(self) -> str:
@@ -142,8 +143,30 @@ class Projector:
         """The lean path: host NumPy points, dense outputs, CPU."""
         host = points if points.flags.c_contiguous else np.ascontiguousarray(points)
         m, n = len(self.cameras), host.shape[0]
-        if out is None and self.reuse_outputs and self._last is not None and _fits(self._last, m, n, False):
-            out = self._last
+        lean = self._lean
+        if (out is None and lean is not None and lean[0] is self._last and lean[0]._dense[1].shape == (m, n)
+                and all(a.flags.writeable for a in lean[0]._dense)):  # its own last outputs: checked when made
+            uv, depth, culled = lean[0]._dense
+            bases = lean[1]
+        else:
+            uv, depth, culled = self._dense_outputs(m, n, out)
+            bases = (data_ptr(uv), data_ptr(depth), data_ptr(culled))
+        kernel = project_block_kernels[(host.shape[1], host.dtype)]
+        threads = call_threads(self.threads, m * n, "cpu")
+        project_cpu(cpu_launches(kernel, self._cams, self._launches), host, 0, n, bases, n, threads)
+        result = Projection(uv, depth, culled, self.cameras, None, (uv, depth, culled))
+        if self.reuse_outputs:
+            self._last = result
+            self._lean = (result, bases)
+        return result
+
+    def _dense_outputs(self, m: int, n: int, out: Projection | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The lean path's outputs: ``out``'s arrays, checked; else the last result's (``reuse_outputs``, unless
+        they were made read-only since); else fresh ones."""
+        last = self._last
+        if (out is None and self.reuse_outputs and last is not None and _fits(last, m, n, False)
+                and all(a.flags.writeable for a in last._dense)):
+            out = last
         if out is not None:
             if not isinstance(out, Projection):
                 raise TypeError(f"out must be a Projection from an earlier call with compact=False, "
@@ -154,16 +177,8 @@ class Projector:
                                                              (culled, (m, n), np.uint8))):
                 raise ValueError("out must be a Projection of host NumPy arrays with this call's shapes "
                                  f"(M, N) = ({m}, {n})")
-        else:
-            uv, depth, culled = host_outputs(m, n)
-        kernel = project_block_kernels[(host.shape[1], host.dtype)]
-        threads = call_threads(self.threads, m * n, "cpu")
-        project_cpu(cpu_launches(kernel, self._cams, self._launches), host, 0, n,
-                    (data_ptr(uv), data_ptr(depth), data_ptr(culled)), n, threads)
-        result = Projection(uv, depth, culled, self.cameras, None, (uv, depth, culled))
-        if self.reuse_outputs:
-            self._last = result
-        return result
+            return uv, depth, culled
+        return host_outputs(m, n)
 
 
 def _fits(result: Projection | CompactProjection, m: int, n: int, on_device: bool) -> bool:
