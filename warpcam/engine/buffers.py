@@ -36,6 +36,14 @@ def host_outputs(m: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             empty_aligned((m, n), np.uint8, ALIGN_MIN_BYTES))
 
 
+def host_outputs_fit(arrays, m: int, n: int) -> bool:
+    """Whether ``arrays`` (uv, depth, culled) are what :func:`host_outputs` makes for (M, N) = (m, n): writable
+    C-contiguous NumPy arrays of those shapes and dtypes."""
+    want = ((m, n, 2), (m, n), (m, n))
+    return all(isinstance(a, np.ndarray) and a.shape == w and a.dtype == t and a.flags.c_contiguous
+               and a.flags.writeable for a, w, t in zip(arrays, want, (np.float32, np.float32, np.uint8), strict=True))
+
+
 def wrap(a: np.ndarray, dtype=None) -> wp.array:
     """Zero-copy CPU Warp view of a NumPy array (strided views included)."""
     if dtype is None:
@@ -98,10 +106,7 @@ class Buffers:
             ok = all(isinstance(a, wp.array) and str(a.device) == self.device and a.shape == (m, n) and a.dtype == t
                      for a, t in zip(arrays, (wp.vec2, wp.float32, wp.uint8), strict=True))
         else:
-            want = ((m, n, 2), (m, n), (m, n))
-            ok = all(isinstance(a, np.ndarray) and a.shape == w and a.dtype == t and a.flags.c_contiguous
-                     and a.flags.writeable for a, w, t in zip(arrays, want, (np.float32, np.float32, np.uint8),
-                                                             strict=True))
+            ok = host_outputs_fit(arrays, m, n)
         if not ok:
             where = f"Warp arrays on {self.device}" if self.on_device else "host NumPy arrays"
             raise ValueError(f"out must be a Projection of {where} with this call's shapes (M, N) = ({m}, {n})")

@@ -263,27 +263,20 @@ def _make_project_table_kernel(fields: int, body_step, name: str, per_thread: in
         if i >= n:
             return
         X = homogeneous(points[i])
-        if wp.static(per_thread == 1):
-            for m in range(rows.shape[0]):
-                cam = camera_from_row(tab, m)
-                u, v, z, bits = project_one(X, cam)
-                bits = body_step(X, cam, tab, m, bits)
-                uv[m, i] = wp.vec2(u, v)
-                depth[m, i] = z
-                culled[m, i] = bits
-        else:
+        if wp.static(per_thread == 2):  # the thread's second point, i + block
             i1 = i + wp.block_dim()
             has1 = i1 < n
             X1 = homogeneous(points[wp.where(has1, i1, i)])
-            for m in range(rows.shape[0]):
-                cam = camera_from_row(tab, m)
-                u, v, z, bits = project_one(X, cam)
-                bits = body_step(X, cam, tab, m, bits)
+        for m in range(rows.shape[0]):
+            cam = camera_from_row(tab, m)
+            u, v, z, bits = project_one(X, cam)
+            bits = body_step(X, cam, tab, m, bits)
+            uv[m, i] = wp.vec2(u, v)
+            depth[m, i] = z
+            culled[m, i] = bits
+            if wp.static(per_thread == 2):  # the same camera fields for the second point
                 u1, v1, z1, bits1 = project_one(X1, cam)
                 bits1 = body_step(X1, cam, tab, m, bits1)
-                uv[m, i] = wp.vec2(u, v)
-                depth[m, i] = z
-                culled[m, i] = bits
                 if has1:
                     uv[m, i1] = wp.vec2(u1, v1)
                     depth[m, i1] = z1

@@ -16,7 +16,7 @@ import warp as wp
 from ..geometry.bodies import Ellipsoid
 from .arrays import data_ptr, points_in
 from .blocks import project_block_kernels
-from .buffers import chunk_points, host_outputs
+from .buffers import chunk_points, host_outputs, host_outputs_fit
 from .cameras import camera_data, camera_specs, device_cameras
 from .device import caller_stream, resolve_device, torch_stream
 from .launch import cpu_launches, project_cpu
@@ -143,13 +143,23 @@ class Projector:
         """The lean path: host NumPy points, dense outputs, CPU."""
         host = points if points.flags.c_contiguous else np.ascontiguousarray(points)
         m, n = len(self.cameras), host.shape[0]
-        lean = self._lean
-        if (out is None and lean is not None and lean[0] is self._last and lean[0]._dense[1].shape == (m, n)
-                and all(a.flags.writeable for a in lean[0]._dense)):  # its own last outputs: checked when made
-            uv, depth, culled = lean[0]._dense
-            bases = lean[1]
+        last, lean, bases = self._last, self._lean, None
+        if (out is None and self.reuse_outputs and last is not None and _fits(last, m, n, False)
+                and all(a.flags.writeable for a in last._dense)):  # the last outputs again, unless made read-only
+            uv, depth, culled = last._dense
+            if lean is not None and lean[0] is last:  # made by this path: their addresses are kept
+                bases = lean[1]
+        elif out is not None:
+            if not isinstance(out, Projection):
+                raise TypeError(f"out must be a Projection from an earlier call with compact=False, "
+                                f"got {type(out).__name__}")
+            uv, depth, culled = out._dense if out._dense is not None else (out.uv, out.depth, out.culled)
+            if not host_outputs_fit((uv, depth, culled), m, n):
+                raise ValueError("out must be a Projection of host NumPy arrays with this call's shapes "
+                                 f"(M, N) = ({m}, {n})")
         else:
-            uv, depth, culled = self._dense_outputs(m, n, out)
+            uv, depth, culled = host_outputs(m, n)
+        if bases is None:
             bases = (data_ptr(uv), data_ptr(depth), data_ptr(culled))
         kernel = project_block_kernels[(host.shape[1], host.dtype)]
         threads = call_threads(self.threads, m * n, "cpu")
@@ -159,26 +169,6 @@ class Projector:
             self._last = result
             self._lean = (result, bases)
         return result
-
-    def _dense_outputs(self, m: int, n: int, out: Projection | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The lean path's outputs: ``out``'s arrays, checked; else the last result's (``reuse_outputs``, unless
-        they were made read-only since); else fresh ones."""
-        last = self._last
-        if (out is None and self.reuse_outputs and last is not None and _fits(last, m, n, False)
-                and all(a.flags.writeable for a in last._dense)):
-            out = last
-        if out is not None:
-            if not isinstance(out, Projection):
-                raise TypeError(f"out must be a Projection from an earlier call with compact=False, "
-                                f"got {type(out).__name__}")
-            uv, depth, culled = out._dense if out._dense is not None else (out.uv, out.depth, out.culled)
-            if not all(isinstance(a, np.ndarray) and a.shape == s and a.dtype == t and a.flags.c_contiguous
-                       and a.flags.writeable for a, s, t in ((uv, (m, n, 2), np.float32), (depth, (m, n), np.float32),
-                                                             (culled, (m, n), np.uint8))):
-                raise ValueError("out must be a Projection of host NumPy arrays with this call's shapes "
-                                 f"(M, N) = ({m}, {n})")
-            return uv, depth, culled
-        return host_outputs(m, n)
 
 
 def _fits(result: Projection | CompactProjection, m: int, n: int, on_device: bool) -> bool:
