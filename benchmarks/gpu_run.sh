@@ -23,7 +23,7 @@ if [ "$what" = tests ] || [ "$what" = all ]; then
   [ -z "${NO_PROFILE:-}" ] && timeout 60 python3 benchmarks/profile_cuda.py --out "$OUT" > "$OUT/profile.log" 2>&1 \
     && grep "^==" "$OUT/profile.log"
   [ -n "${VARIANTS:-}" ] && timeout 150 python3 benchmarks/gpu_variants.py --out "$OUT" 2>&1 \
-    | tee "$OUT/variants.txt" | grep "^ *64 \(table\|shipped\|floor1 \)"
+    | tee "$OUT/variants.txt" | grep "^ *\(1\|64\) "
   [ -z "${NO_STARS:-}" ] && timeout 150 python3 benchmarks/scale.py stars --stars ${STARS:-1e9} --device cuda --repeats 3 2>&1 \
     | tee "$OUT/stars.log" | tail -3
   for f in benchmarks/results/*/scale_stars*.json; do case $f in *cpu-*) ;; *) cp "$f" "$OUT/";; esac; done

@@ -14,7 +14,12 @@ benchmarks/results/NVIDIA_H100_80GB_HBM3/variants_run*.txt had a few more, since
   floor1/16     trivial math with the base / vec16 memory traffic: what the access pattern alone allows
   cam_*         one camera by value: block sizes, float32-only math, no culling, 2 points per thread,
                 persistent grids (M = 1 only)
-  table_bd*     the camera table staged in shared memory (the engine's M-camera kernel), block sizes
+  cam_x4_*      one camera by value, four points per thread (t + k n/4), all four loads before the first projection
+  cam_vec16_*   one camera by value, four consecutive points per thread through 16-byte loads and stores
+  table64_bd*   the table kernel as of 2026-12-15: every camera field staged as float64, the float32 ones converted
+                in the camera loop
+  table_bd*     the camera table staged in shared memory (the engine's M-camera kernel: float64 R, C and float32
+                fields in two tiles), block sizes
   table_x2_bd*  the same with two points per thread (each camera's shared-memory reads serve two projections)
   shipped_*     exactly what wc.project launches
 """
@@ -39,6 +44,7 @@ from run import cuda_median_time
 
 import warpcam as wc
 from warpcam.engine import kernels as K
+from warpcam.engine.cameras import CAMERA_DTYPE
 from warpcam.engine.kernels import CameraData, body_bits, flag, homogeneous, project_one
 
 wp.set_module_options({"enable_backward": False})
@@ -234,6 +240,93 @@ def vec16_kernel(pts: wp.uint64, cams: wp.array(dtype=CameraData), q: int, uv: w
 
 
 @wp.kernel(grid_stride=False)
+def cam_vec16_kernel(pts: wp.uint64, cam: CameraData, uv: wp.uint64, depth: wp.uint64, culled: wp.uint64):
+    """One camera by value, four consecutive points a thread through 16-byte loads and stores."""
+    t = wp.tid()
+    a = load4(pts, 3 * t)
+    b = load4(pts, 3 * t + 1)
+    c = load4(pts, 3 * t + 2)
+    one = wp.float64(1.0)
+    X0 = wp.vec4d(wp.float64(a[0]), wp.float64(a[1]), wp.float64(a[2]), one)
+    X1 = wp.vec4d(wp.float64(a[3]), wp.float64(b[0]), wp.float64(b[1]), one)
+    X2 = wp.vec4d(wp.float64(b[2]), wp.float64(b[3]), wp.float64(c[0]), one)
+    X3 = wp.vec4d(wp.float64(c[1]), wp.float64(c[2]), wp.float64(c[3]), one)
+    u0, v0, z0, b0 = project_one(X0, cam)
+    u1, v1, z1, b1 = project_one(X1, cam)
+    u2, v2, z2, b2 = project_one(X2, cam)
+    u3, v3, z3, b3 = project_one(X3, cam)
+    store4(uv, 2 * t, wp.vec4(u0, v0, u1, v1))
+    store4(uv, 2 * t + 1, wp.vec4(u2, v2, u3, v3))
+    store4(depth, t, wp.vec4(z0, z1, z2, z3))
+    c0 = wp.uint32(body_bits(X0, cam, b0))
+    c1 = wp.uint32(body_bits(X1, cam, b1))
+    c2 = wp.uint32(body_bits(X2, cam, b2))
+    c3 = wp.uint32(body_bits(X3, cam, b3))
+    store_u32(culled, t, c0 | (c1 << wp.uint32(8)) | (c2 << wp.uint32(16)) | (c3 << wp.uint32(24)))
+
+
+@wp.kernel(grid_stride=False)
+def cam_x4_kernel(points: wp.array(dtype=Any), cam: CameraData, q: int, uv: wp.array(dtype=wp.vec2),
+                  depth: wp.array(dtype=wp.float32), culled: wp.array(dtype=wp.uint8)):
+    """One camera by value, four points a thread (t + k q), every load issued before the first projection."""
+    t = wp.tid()
+    X0 = homogeneous(points[t])
+    X1 = homogeneous(points[t + q])
+    X2 = homogeneous(points[t + 2 * q])
+    X3 = homogeneous(points[t + 3 * q])
+    u, v, z, b = project_one(X0, cam)
+    uv[t] = wp.vec2(u, v)
+    depth[t] = z
+    culled[t] = body_bits(X0, cam, b)
+    u, v, z, b = project_one(X1, cam)
+    uv[t + q] = wp.vec2(u, v)
+    depth[t + q] = z
+    culled[t + q] = body_bits(X1, cam, b)
+    u, v, z, b = project_one(X2, cam)
+    uv[t + 2 * q] = wp.vec2(u, v)
+    depth[t + 2 * q] = z
+    culled[t + 2 * q] = body_bits(X2, cam, b)
+    u, v, z, b = project_one(X3, cam)
+    uv[t + 3 * q] = wp.vec2(u, v)
+    depth[t + 3 * q] = z
+    culled[t + 3 * q] = body_bits(X3, cam, b)
+
+
+@wp.kernel
+def table64_kernel(points: wp.array(dtype=Any), rows: wp.array2d(dtype=wp.float64), n: int,
+                   uv: wp.array2d(dtype=wp.vec2), depth: wp.array2d(dtype=wp.float32),
+                   culled: wp.array2d(dtype=wp.uint8)):
+    """The table kernel of 2026-12-15 (no body): every field staged as float64 (columns in CameraData's order),
+    the float32 ones converted in the camera loop."""
+    blk, lane = wp.tid()
+    tab = wp.tile_load(rows, shape=(64, 24), storage="shared")
+    i = blk * wp.block_dim() + lane
+    if i >= n:
+        return
+    X = homogeneous(points[i])
+    for m in range(rows.shape[0]):
+        cam = CameraData()
+        cam.R = K.mat33d_at(tab, m, 0)
+        cam.C = K.vec3d_at(tab, m, 9)
+        cam.fx = wp.float32(tab[m, 12])
+        cam.fy = wp.float32(tab[m, 13])
+        cam.skew = wp.float32(tab[m, 14])
+        cam.cx = wp.float32(tab[m, 15])
+        cam.cy = wp.float32(tab[m, 16])
+        cam.affine = wp.int32(tab[m, 17])
+        cam.u_lo = wp.float32(tab[m, 18])
+        cam.u_hi = wp.float32(tab[m, 19])
+        cam.v_lo = wp.float32(tab[m, 20])
+        cam.v_hi = wp.float32(tab[m, 21])
+        cam.near = wp.float32(tab[m, 22])
+        cam.far = wp.float32(tab[m, 23])
+        u, v, z, bits = project_one(X, cam)
+        uv[m, i] = wp.vec2(u, v)
+        depth[m, i] = z
+        culled[m, i] = bits
+
+
+@wp.kernel(grid_stride=False)
 def floor1_kernel(points: wp.array(dtype=wp.vec3), m_cams: int, uv: wp.array2d(dtype=wp.vec2),
                   depth: wp.array2d(dtype=wp.float32), culled: wp.array2d(dtype=wp.uint8)):
     i = wp.tid()
@@ -336,17 +429,24 @@ def main() -> int:
                                          device=dev, stream=stream),
         }
         table_np = camera_data(camera_specs(cams_list), None, None, 0.0, None, None)
-        rows_w = wp.array(camera_rows(table_np), dtype=wp.float64, device=dev)
+        rows_w, rows32_w = (wp.array(r, device=dev) for r in camera_rows(table_np))
+        rows64_w = wp.array(np.hstack([np.asarray(table_np[f], np.float64).reshape(m, -1)
+                                       for f in CAMERA_DTYPE.names[:14]]), dtype=wp.float64, device=dev)
         for bd in (256, 512):
-            variants[f"table_x2_bd{bd}"] = lambda bd=bd: wp.launch_tiled(
-                K.project_table_kernels[(False, 2)], dim=[(n + 2 * bd - 1) // (2 * bd)], inputs=[pts, rows_w, n],
+            variants[f"table64_bd{bd}"] = lambda bd=bd: wp.launch_tiled(
+                table64_kernel, dim=[(n + bd - 1) // bd], inputs=[pts, rows64_w, n],
                 outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=bd)
-        for bd in (128, 256, 1024):
+        for bd in (128, 256, 512):
+            variants[f"table_x2_bd{bd}"] = lambda bd=bd: wp.launch_tiled(
+                K.project_table_kernels[(False, 2)], dim=[(n + 2 * bd - 1) // (2 * bd)],
+                inputs=[pts, rows_w, rows32_w, n], outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream,
+                block_dim=bd)
+        for bd in (128, 256, 512, 1024):
             variants[f"table_bd{bd}"] = lambda bd=bd: wp.launch_tiled(
-                K.project_table_kernels[(False, 1)], dim=[(n + bd - 1) // bd], inputs=[pts, rows_w, n],
+                K.project_table_kernels[(False, 1)], dim=[(n + bd - 1) // bd], inputs=[pts, rows_w, rows32_w, n],
                 outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=bd)
         variants["shipped_table"] = lambda: wp.launch_tiled(
-            K.project_table_kernels[(False, GPU_TABLE_POINTS)], dim=table_grid(n), inputs=[pts, rows_w, n],
+            K.project_table_kernels[(False, GPU_TABLE_POINTS)], dim=table_grid(n), inputs=[pts, rows_w, rows32_w, n],
             outputs=[uv_w, depth_w, culled_w], device=dev, stream=stream, block_dim=GPU_BLOCK)
         if m == 1:
             one = [uv_w[0], depth_w[0], culled_w[0]]
@@ -364,6 +464,13 @@ def main() -> int:
                                                    device=dev, stream=stream)
             variants["cam_x2_bd128"] = lambda: wp.launch(cam_x2_kernel, dim=n // 2, inputs=[pts, c0, n // 2],
                                                          outputs=one, device=dev, stream=stream, block_dim=128)
+            for bd in (128, 256):
+                variants[f"cam_x4_bd{bd}"] = lambda bd=bd: wp.launch(cam_x4_kernel, dim=q, inputs=[pts, c0, q],
+                                                                     outputs=one, device=dev, stream=stream,
+                                                                     block_dim=bd)
+                variants[f"cam_vec16_bd{bd}"] = lambda bd=bd: wp.launch(
+                    cam_vec16_kernel, dim=q, inputs=[X.data_ptr(), c0, uv.data_ptr(), depth.data_ptr(),
+                                                     culled.data_ptr()], device=dev, stream=stream, block_dim=bd)
             for blocks_per_sm in (8, 16, 32):
                 nt = 132 * blocks_per_sm * 128
                 variants[f"cam_persist{blocks_per_sm}"] = lambda nt=nt: wp.launch(

@@ -448,16 +448,16 @@ def run_cuda(args) -> dict:
         culled = wp.empty((m, n), dtype=wp.uint8, device=dev)
         stream = wp.stream_from_torch(torch.cuda.current_stream())
         cam0 = camera_struct(table[0])
-        rows = wp.array(camera_rows(table), dtype=wp.float64, device=dev)
+        rows, rows32 = (wp.array(r, device=dev) for r in camera_rows(table))
         one = [uv[0], depth[0], culled[0]]
 
-        def kernel(m=m, cam0=cam0, rows=rows, pts=pts, uv=uv, depth=depth, culled=culled, one=one, n=n):
+        def kernel(m=m, cam0=cam0, rows=rows, rows32=rows32, pts=pts, uv=uv, depth=depth, culled=culled, one=one, n=n):
             if m == 1:
                 wp.launch(kernels.project_camera_kernel, dim=n, inputs=[pts, cam0], outputs=one,
                           block_dim=GPU_CAMERA_BLOCK, device=dev, stream=stream)
             else:
                 wp.launch_tiled(kernels.project_table_kernels[(False, GPU_TABLE_POINTS)], dim=table_grid(n),
-                                inputs=[pts, rows, n], outputs=[uv, depth, culled], block_dim=GPU_BLOCK,
+                                inputs=[pts, rows, rows32, n], outputs=[uv, depth, culled], block_dim=GPU_BLOCK,
                                 device=dev, stream=stream)
 
         moved = 12 * n + 13 * n * m

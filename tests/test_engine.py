@@ -166,11 +166,11 @@ def test_gpu_layout_kernels_match_reference_on_cpu(with_body, per_thread, n):
     uv = wp.empty((3, n), dtype=wp.vec2, device="cpu")
     depth = wp.empty((3, n), dtype=wp.float32, device="cpu")
     culled = wp.empty((3, n), dtype=wp.uint8, device="cpu")
-    rows = wp.array(camera_rows(table), dtype=wp.float64, device="cpu")  # one thread per block on the CPU
+    rows, rows32 = (wp.array(r, device="cpu") for r in camera_rows(table))  # one thread per block on the CPU
     uv.fill_(7.0)
     culled.fill_(77)
     wp.launch_tiled(kernels.project_table_kernels[(with_body, per_thread)], dim=[-(-n // per_thread)],
-                    inputs=[pts, rows, n], outputs=[uv, depth, culled], block_dim=1, device="cpu")
+                    inputs=[pts, rows, rows32, n], outputs=[uv, depth, culled], block_dim=1, device="cpu")
     dense = wc.project(X.astype(np.float32), cams, device="cpu", body=body)  # the CPU kernel
     for m, cam in enumerate(cams):
         one = [wp.empty(n, dtype=t, device="cpu") for t in (wp.vec2, wp.float32, wp.uint8)]

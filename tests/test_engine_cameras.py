@@ -8,14 +8,26 @@ import pytest
 import warp as wp
 
 import warpcam as wc
-from warpcam.engine.cameras import CAMERA_DTYPE, CameraData, camera_data, camera_rows, camera_specs, camera_struct
+from warpcam.engine.cameras import (
+    CAMERA_DTYPE,
+    ROW32,
+    CameraData,
+    camera_data,
+    camera_rows,
+    camera_specs,
+    camera_struct,
+)
 from warpcam.engine.kernels import body_from_row, camera_from_row
 
 
 @wp.kernel
-def _struct_from_rows_kernel(rows: wp.array2d(dtype=wp.float64), out: wp.array(dtype=CameraData)):
+def _struct_from_rows_kernel(rows: wp.array2d(dtype=wp.float64), rows32: wp.array2d(dtype=wp.float32),
+                             out: wp.array(dtype=CameraData)):
     m = wp.tid()
-    out[m] = body_from_row(camera_from_row(rows, m), rows, m)
+    cam = camera_from_row(rows, rows32, m)
+    if rows32[m, wp.static(ROW32.has_body)] != 0.0:  # as the table kernel's body step reads them
+        cam = body_from_row(cam, rows, m)
+    out[m] = cam
 
 
 @wp.kernel
@@ -23,14 +35,16 @@ def _struct_by_value_kernel(cam: CameraData, out: wp.array(dtype=CameraData)):
     out[0] = cam
 
 
-def _table():
+def _table(with_body: bool = True):
     rng = np.random.default_rng(21)
     cams = [wc.Camera(wc.K_from_params(700 + 10 * k, 650, 3.5, 320 + k, 240),
                       wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"), rng.normal(size=3) * 100, 640 + k, 480)
             for k in range(3)]
     cams.append(wc.OrthographicCamera(wc.K_from_params(2, 2, 0, 5, 5), np.eye(3), [0, 0, 0], 10, 10))
     body = wc.Ellipsoid([1.0, -2.0, 0.5], [3.0, 2.0, 1.0], wc.R_from_euler([10, 20, 30], "xyz", degrees=True))
-    return camera_data(camera_specs(cams), [0.1, 0.2, 0.3, 0.4], 1e4, [0.0, 1.5, 2.0, 0.0], body, None), cams, body
+    table = camera_data(camera_specs(cams), [0.1, 0.2, 0.3, 0.4], 1e4, [0.0, 1.5, 2.0, 0.0],
+                        body if with_body else None, None)
+    return table, cams, body
 
 
 def _assert_table_equal(got: np.ndarray, want: np.ndarray) -> None:
@@ -55,12 +69,18 @@ def test_table_holds_the_cameras_fields():
         assert row["body_cc1"] == pytest.approx(c @ c - 1.0, rel=1e-15)
 
 
-def test_row_columns_read_back_every_field(device):
-    """The CUDA table kernels' reader (columns from ROW) rebuilds each camera of the float64 rows exactly."""
-    table, _, _ = _table()
-    rows = wp.array(camera_rows(table), dtype=wp.float64, device=device)
+@pytest.mark.parametrize("with_body", [True, False])
+def test_row_columns_read_back_every_field(device, with_body):
+    """The CUDA table kernels' reader (float64 columns from ROW, 32-bit ones from ROW32) rebuilds each camera of the
+    rows exactly, with and without a body (without one, no body field is read: they stay zero, as in the table)."""
+    table, _, _ = _table(with_body)
+    assert bool(table["has_body"].all()) == with_body
+    rows, rows32 = camera_rows(table)
+    assert (rows.dtype, rows32.dtype) == (np.float64, np.float32)
     out = wp.zeros(len(table), dtype=CameraData, device=device)
-    wp.launch(_struct_from_rows_kernel, dim=len(table), inputs=[rows], outputs=[out], device=device)
+    wp.launch(_struct_from_rows_kernel, dim=len(table), inputs=[wp.array(rows, device=device),
+                                                                wp.array(rows32, device=device)], outputs=[out],
+              device=device)
     _assert_table_equal(out.numpy(), table)
 
 

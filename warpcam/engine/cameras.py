@@ -2,8 +2,9 @@
 
 :class:`CameraData` is the one definition of what a kernel knows about a camera. Every other layout is derived
 from its field list: the NumPy structured table :data:`CAMERA_DTYPE` that :func:`camera_data` fills on the host,
-the float64 rows of :func:`camera_rows` with their column offsets :data:`ROW` (which the CUDA table kernels read
-through ``wp.static(ROW.<field>)``, never a literal index), and the by-value struct of :func:`camera_struct`.
+the rows of :func:`camera_rows` — float64 fields in one array, 32-bit fields in another — with their column
+offsets :data:`ROW` and :data:`ROW32` (which the CUDA table kernels read through ``wp.static(ROW.<field>)``, never a
+literal index), and the by-value struct of :func:`camera_struct`.
 """
 
 from __future__ import annotations
@@ -52,28 +53,39 @@ class CameraData:
 CAMERA_DTYPE = np.dtype(CameraData.numpy_dtype())
 
 
-def _row_offsets(dtype: np.dtype) -> dict[str, int]:
-    """Column of each field's first value in a float64 row: fields in order, matrices row-major (as NumPy)."""
+def _row_offsets(dtype: np.dtype, wide: bool) -> dict[str, int]:
+    """Column of each field's first value in a row of the float64 fields (``wide``) or of the 32-bit ones: fields
+    in order, matrices row-major (as NumPy)."""
     offsets, column = {}, 0
     for name in dtype.names:
-        offsets[name] = column
-        column += int(np.prod(dtype[name].shape, dtype=np.int64))  # mat33d 9, vec3d 3, a scalar 1
+        if (dtype[name].base == np.float64) == wide:
+            offsets[name] = column
+            column += int(np.prod(dtype[name].shape, dtype=np.int64))  # mat33d 9, vec3d 3, a scalar 1
     offsets["end"] = column
     return offsets
 
 
-_OFFSETS = _row_offsets(CAMERA_DTYPE)
-#: Column offsets of :func:`camera_rows`, by field name (``ROW.R`` = 0, ``ROW.C`` = 9, …; ``ROW.end``: used)
-ROW = types.SimpleNamespace(**_OFFSETS)
-#: float64 columns per camera row: the fields' values, padded to an even count (16-byte rows)
+#: Column offsets of the float64 rows of :func:`camera_rows`, by field name (``ROW.R`` = 0, ``ROW.C`` = 9, then
+#: the body's float64 fields; ``ROW.end``: used)
+ROW = types.SimpleNamespace(**_row_offsets(CAMERA_DTYPE, True))
+#: Column offsets of the 32-bit rows of :func:`camera_rows` (``ROW32.fx`` = 0, …, ``ROW32.has_body``), float32
+#: values: the float32 fields as they are, the int32 flags as 0.0 / 1.0. A kernel reads them without the float64 →
+#: float32 conversion that a float64 column would cost in its camera loop (on the H100/H200, 16 conversions a
+#: clock per multiprocessor against 64 float64 or 128 float32 operations).
+ROW32 = types.SimpleNamespace(**_row_offsets(CAMERA_DTYPE, False))
+#: float64 columns per camera row: the float64 fields, padded to an even count (16-byte rows)
 TABLE_FIELDS = ROW.end + ROW.end % 2
-#: the leading columns that the projection needs (the body fields follow): the no-body kernel stages only these
-TABLE_FIELDS_NO_BODY = ROW.has_body
-#: Cameras per launch of the CUDA table kernels (their shared-memory tile: TABLE_CAMERAS × TABLE_FIELDS float64)
+#: the leading float64 columns that the projection needs (the body's follow): the no-body kernel stages only these
+TABLE_FIELDS_NO_BODY = ROW.body_c
+#: float32 columns per camera row: the 32-bit fields, padded to a multiple of four (16-byte rows)
+TABLE_FIELDS32 = ROW32.end + (-ROW32.end) % 4
+#: Cameras per launch of the CUDA table kernels (their shared-memory tiles: TABLE_CAMERAS × TABLE_FIELDS float64
+#: and TABLE_CAMERAS × TABLE_FIELDS32 float32)
 TABLE_CAMERAS = 64
 _BODY_FIELDS = ("has_body", "body_c", "body_S", "body_cc1", "body_tol")
-if CAMERA_DTYPE.names[-len(_BODY_FIELDS):] != _BODY_FIELDS:
-    raise RuntimeError("CameraData's body fields must come last (TABLE_FIELDS_NO_BODY stages the others)")
+if CAMERA_DTYPE.names[-len(_BODY_FIELDS):] != _BODY_FIELDS or ROW.body_c != 12:
+    raise RuntimeError("CameraData's body fields must come last and R, C be its only other float64 fields "
+                       "(TABLE_FIELDS_NO_BODY stages those)")
 
 
 @dataclass(frozen=True)
@@ -243,13 +255,22 @@ def _camera_table(specs: list[CameraSpec], near, far, margin_px, body: Ellipsoid
     return t
 
 
-def camera_rows(table: np.ndarray) -> np.ndarray:
-    """(M, TABLE_FIELDS) float64 rows of a :func:`camera_data` table, columns at :data:`ROW` (float32 and int
-    fields round-trip exactly through float64), for the CUDA table kernels' shared-memory tile."""
+def camera_rows(table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of a :func:`camera_data` table for the CUDA table kernels' shared-memory tiles: (M, TABLE_FIELDS)
+    float64, columns at :data:`ROW`, and (M, TABLE_FIELDS32) float32, columns at :data:`ROW32` (its int32 fields
+    are small flags, exact in float32)."""
     m = len(table)
-    cols = [np.asarray(table[name], np.float64).reshape(m, -1) for name in CAMERA_DTYPE.names]
-    rows = np.hstack(cols)
-    return np.hstack([rows, np.zeros((m, TABLE_FIELDS - rows.shape[1]))])
+    out = []
+    for wide, width, dtype in ((True, TABLE_FIELDS, np.float64), (False, TABLE_FIELDS32, np.float32)):
+        rows = np.zeros((m, width), dtype)
+        col = 0
+        for name in CAMERA_DTYPE.names:
+            if (CAMERA_DTYPE[name].base == np.float64) == wide:
+                vals = np.asarray(table[name], dtype).reshape(m, -1)
+                rows[:, col:col + vals.shape[1]] = vals
+                col += vals.shape[1]
+        out.append(rows)
+    return out[0], out[1]
 
 
 def camera_struct(row: np.ndarray):
@@ -275,15 +296,16 @@ def device_cameras(table: np.ndarray, dev: str):
 def prepare_device_cameras(table: np.ndarray, dev: str):
     """The cameras as the launch device's kernel takes them. CPU: the table as a Warp array. CUDA, one camera:
     a CameraData value (kernel parameters live in the constant bank: 32 registers, full occupancy). CUDA, M
-    cameras: [(m0, m1, rows, has_body)] groups of up to TABLE_CAMERAS float64 rows, uploaded once, that the
-    table kernels stage in shared memory."""
+    cameras: [(m0, m1, rows, rows32, has_body)] groups of up to TABLE_CAMERAS rows of :func:`camera_rows`, uploaded
+    once, that the table kernels stage in shared memory."""
     if dev == "cpu":  # a zero-copy view (wp.array(table, dtype=...) converts field by field: ~80 us a call)
         cams = wp.array(ptr=table.ctypes.data, dtype=CameraData, shape=(len(table),), device="cpu")
         cams._ref = table
         return cams
     if len(table) == 1:
         return camera_struct(table[0])
-    rows = camera_rows(table)
+    rows, rows32 = camera_rows(table)
     g = TABLE_CAMERAS
     return [(m0, min(m0 + g, len(rows)), wp.array(rows[m0:m0 + g], dtype=wp.float64, device=dev),
-             bool(table["has_body"][m0:m0 + g].any())) for m0 in range(0, len(rows), g)]
+             wp.array(rows32[m0:m0 + g], dtype=wp.float32, device=dev), bool(table["has_body"][m0:m0 + g].any()))
+            for m0 in range(0, len(rows), g)]

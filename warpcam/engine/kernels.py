@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from .cameras import ROW, TABLE_CAMERAS, TABLE_FIELDS, TABLE_FIELDS_NO_BODY, CameraData
+from .cameras import ROW, ROW32, TABLE_CAMERAS, TABLE_FIELDS, TABLE_FIELDS32, TABLE_FIELDS_NO_BODY, CameraData
 from .device import cpu_module_options
 
 wp.set_module_options(cpu_module_options())
@@ -183,33 +183,34 @@ def mat33d_at(tab: Any, m: int, col: int) -> wp.mat33d:
 
 
 @wp.func
-def camera_from_row(tab: Any, m: int) -> CameraData:
-    """Camera m of a shared-memory tile of :func:`warpcam.engine.cameras.camera_rows` (each field at its column
-    :data:`~warpcam.engine.cameras.ROW`; float32 and int fields round-trip exactly through float64), without
-    its body fields (:func:`body_from_row` reads those only where needed: fewer registers)."""
+def camera_from_row(tab: Any, tab32: Any, m: int) -> CameraData:
+    """Camera m of the shared-memory tiles of :func:`warpcam.engine.cameras.camera_rows` (``tab``: float64 fields at
+    columns :data:`~warpcam.engine.cameras.ROW`, ``tab32``: float32 fields at
+    :data:`~warpcam.engine.cameras.ROW32`; no value is converted between precisions), without its body fields
+    (:func:`body_from_row` reads those only where needed: fewer registers)."""
     cam = CameraData()
     cam.R = mat33d_at(tab, m, wp.static(ROW.R))
     cam.C = vec3d_at(tab, m, wp.static(ROW.C))
-    cam.fx = wp.float32(tab[m, wp.static(ROW.fx)])
-    cam.fy = wp.float32(tab[m, wp.static(ROW.fy)])
-    cam.skew = wp.float32(tab[m, wp.static(ROW.skew)])
-    cam.cx = wp.float32(tab[m, wp.static(ROW.cx)])
-    cam.cy = wp.float32(tab[m, wp.static(ROW.cy)])
-    cam.affine = wp.int32(tab[m, wp.static(ROW.affine)])
-    cam.u_lo = wp.float32(tab[m, wp.static(ROW.u_lo)])
-    cam.u_hi = wp.float32(tab[m, wp.static(ROW.u_hi)])
-    cam.v_lo = wp.float32(tab[m, wp.static(ROW.v_lo)])
-    cam.v_hi = wp.float32(tab[m, wp.static(ROW.v_hi)])
-    cam.near = wp.float32(tab[m, wp.static(ROW.near)])
-    cam.far = wp.float32(tab[m, wp.static(ROW.far)])
+    cam.fx = tab32[m, wp.static(ROW32.fx)]
+    cam.fy = tab32[m, wp.static(ROW32.fy)]
+    cam.skew = tab32[m, wp.static(ROW32.skew)]
+    cam.cx = tab32[m, wp.static(ROW32.cx)]
+    cam.cy = tab32[m, wp.static(ROW32.cy)]
+    cam.affine = wp.where(tab32[m, wp.static(ROW32.affine)] != 0.0, 1, 0)
+    cam.u_lo = tab32[m, wp.static(ROW32.u_lo)]
+    cam.u_hi = tab32[m, wp.static(ROW32.u_hi)]
+    cam.v_lo = tab32[m, wp.static(ROW32.v_lo)]
+    cam.v_hi = tab32[m, wp.static(ROW32.v_hi)]
+    cam.near = tab32[m, wp.static(ROW32.near)]
+    cam.far = tab32[m, wp.static(ROW32.far)]
     return cam
 
 
 @wp.func
 def body_from_row(cam: CameraData, tab: Any, m: int) -> CameraData:
-    """``cam`` with the body fields of row m."""
+    """``cam`` with the body fields of row m (``has_body`` set: this is read only for a camera with a body)."""
     out = cam
-    out.has_body = wp.int32(tab[m, wp.static(ROW.has_body)])
+    out.has_body = 1
     out.body_c = vec3d_at(tab, m, wp.static(ROW.body_c))
     out.body_S = mat33d_at(tab, m, wp.static(ROW.body_S))
     out.body_cc1 = tab[m, wp.static(ROW.body_cc1)]
@@ -218,29 +219,31 @@ def body_from_row(cam: CameraData, tab: Any, m: int) -> CameraData:
 
 
 @wp.func
-def no_body_bits(X: wp.vec4d, cam: CameraData, tab: Any, m: int, bits: wp.uint8) -> wp.uint8:
+def no_body_bits(X: wp.vec4d, cam: CameraData, tab: Any, tab32: Any, m: int, bits: wp.uint8) -> wp.uint8:
     """The body step of a table kernel without a body: nothing (no body fields are read or staged)."""
     return bits
 
 
 @wp.func
-def row_body_bits(X: wp.vec4d, cam: CameraData, tab: Any, m: int, bits: wp.uint8) -> wp.uint8:
+def row_body_bits(X: wp.vec4d, cam: CameraData, tab: Any, tab32: Any, m: int, bits: wp.uint8) -> wp.uint8:
     """The body step of a table kernel with a body: :func:`body_bits` with row m's body fields, read only for
     a camera that has a body and a point still visible."""
-    if tab[m, wp.static(ROW.has_body)] != wp.float64(0.0) and bits == wp.uint8(0):
+    if tab32[m, wp.static(ROW32.has_body)] != 0.0 and bits == wp.uint8(0):
         return body_bits(X, body_from_row(cam, tab, m), bits)
     return bits
 
 
 def _make_project_table_kernel(fields: int, body_step, name: str, per_thread: int):
-    """A table kernel staging ``fields`` per camera, applying ``body_step`` (:func:`no_body_bits` or
-    :func:`row_body_bits`: only the captured step is code-generated, so the no-body kernel carries none of the
-    body test's registers) and projecting ``per_thread`` (1 or 2) points a thread."""
+    """A table kernel staging ``fields`` float64 columns per camera (and the TABLE_FIELDS32 float32 ones),
+    applying ``body_step`` (:func:`no_body_bits` or :func:`row_body_bits`: only the captured step is
+    code-generated, so the no-body kernel carries none of the body test's registers) and projecting
+    ``per_thread`` (1 or 2) points a thread."""
 
     @wp.kernel(name=f"{name}_x{per_thread}")  # one name per closure (Warp keys kernels by name)
     def project_table_kernel(
         points: wp.array(dtype=Any),
         rows: wp.array2d(dtype=wp.float64),
+        rows32: wp.array2d(dtype=wp.float32),
         n: int,
         uv: wp.array2d(dtype=wp.vec2),
         depth: wp.array2d(dtype=wp.float32),
@@ -255,10 +258,12 @@ def _make_project_table_kernel(fields: int, body_step, name: str, per_thread: in
         Shared memory is a different address space from the outputs, so the compiler may load camera fields
         whenever it likes: the loop needs neither a register per camera field nor a reload after every store
         (with the table in global memory the 64-camera kernel ran at 48 % of the H100's copy bandwidth; staged
-        in shared memory, at 80 %). Without the body test the tile holds only the first 24 fields per camera
-        (12 KiB, not 20) and the kernel needs 56 registers (with it, 66)."""
+        in shared memory, at 80 %). The float32 fields are staged as float32: read from float64 columns, each
+        camera and point would cost 12 float64 → float32 conversions, a slow instruction on these GPUs. Without
+        the body test the float64 tile holds only R and C (12 columns)."""
         blk, lane = wp.tid()
         tab = wp.tile_load(rows, shape=(TABLE_CAMERAS, wp.static(fields)), storage="shared")
+        tab32 = wp.tile_load(rows32, shape=(TABLE_CAMERAS, TABLE_FIELDS32), storage="shared")
         i = blk * wp.static(per_thread) * wp.block_dim() + lane
         if i >= n:
             return
@@ -268,15 +273,15 @@ def _make_project_table_kernel(fields: int, body_step, name: str, per_thread: in
             has1 = i1 < n
             X1 = homogeneous(points[wp.where(has1, i1, i)])
         for m in range(rows.shape[0]):
-            cam = camera_from_row(tab, m)
+            cam = camera_from_row(tab, tab32, m)
             u, v, z, bits = project_one(X, cam)
-            bits = body_step(X, cam, tab, m, bits)
+            bits = body_step(X, cam, tab, tab32, m, bits)
             uv[m, i] = wp.vec2(u, v)
             depth[m, i] = z
             culled[m, i] = bits
             if wp.static(per_thread == 2):  # the same camera fields for the second point
                 u1, v1, z1, bits1 = project_one(X1, cam)
-                bits1 = body_step(X1, cam, tab, m, bits1)
+                bits1 = body_step(X1, cam, tab, tab32, m, bits1)
                 if has1:
                     uv[m, i1] = wp.vec2(u1, v1)
                     depth[m, i1] = z1

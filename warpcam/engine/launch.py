@@ -46,9 +46,9 @@ def cuda_launches(points: wp.array, cams, outs, count: int, dev: str, record: bo
     ``record``)."""
     launches = []
     if isinstance(cams, list):  # groups of up to TABLE_CAMERAS cameras, each table in shared memory
-        for m0, m1, rows, with_body in cams:
+        for m0, m1, rows, rows32, with_body in cams:
             cmd = wp.launch_tiled(_k.project_table_kernels[(with_body, GPU_TABLE_POINTS)], dim=table_grid(count),
-                                  inputs=[points, rows, count], outputs=[o[m0:m1] for o in outs],
+                                  inputs=[points, rows, rows32, count], outputs=[o[m0:m1] for o in outs],
                                   block_dim=GPU_BLOCK, device=dev, record_cmd=record)
             launches.append(cmd)
     else:
