@@ -82,10 +82,12 @@ def replay_steps(torch, wc, scene, n: int, report, calls: int = 2000) -> None:
     proj(X)
     replay = proj._replay
     stream = replay.stream(X)
-    cmd = replay.launches[0]
+    launch = replay.launches[0]  # a DirectLaunch where this Warp's launcher is the one it knows
     steps = {"Projector call (replay)": lambda: proj(X), "  launches_for": lambda: replay.launches_for(X),
-             "  stream": lambda: replay.stream(X), "  Launch.launch": lambda: cmd.launch(stream),
-             "torch.cuda.synchronize": torch.cuda.synchronize}
+             "  stream": lambda: replay.stream(X), f"  {type(launch).__name__}": lambda: launch(stream)}
+    if hasattr(launch, "cmd"):
+        steps["  (warp.Launch.launch)"] = lambda: launch.cmd.launch(stream)
+    steps["torch.cuda.synchronize"] = torch.cuda.synchronize
     try:
         import cupy
     except ImportError:

@@ -263,9 +263,10 @@ def blocks() -> dict[str, str]:
     cpu = load("cpu-*/bench_cpu.json")
     if cpu:
         out.update(cpu_tables(*cpu))
-    gpu = [p for p in sorted(RESULTS.glob("*/bench_cuda.json"))]
-    if gpu:
-        out.update(gpu_tables(gpu[-1].parent.name, json.loads(gpu[-1].read_text())))
+    gpu = [(json.loads(p.read_text()), p.parent.name) for p in sorted(RESULTS.glob("*/bench_cuda.json"))]
+    if gpu:  # the newest run (by its date, then the card's name)
+        r, name = max(gpu, key=lambda g: (g[0].get("date", ""), g[1]))
+        out.update(gpu_tables(name, r))
     return out
 
 

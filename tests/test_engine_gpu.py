@@ -9,6 +9,7 @@ import pytest
 from engine_reference import reference
 
 import warpcam as wc
+from warpcam.engine.launch import DirectLaunch
 
 
 def _reference(X, cams):
@@ -41,6 +42,20 @@ def test_torch_in_torch_out_on_device(cuda_device):
     c = wc.project(Xt, cams, compact=True)
     assert isinstance(c.point_index, torch.Tensor) and c.point_index.device == Xt.device
     np.testing.assert_array_equal(c.point_index.cpu().numpy(), np.nonzero(culled == 0)[1])
+    # out= writes into the PyTorch memory of the earlier result (its tensors come from PyTorch's allocator)
+    again = wc.project(Xt * 0.5, cams, out=r)
+    assert again.uv.data_ptr() == r.uv.data_ptr() and again.culled.data_ptr() == r.culled.data_ptr()
+    uv_h, bits_h, away_h = _reference(X * np.float32(0.5), cams)
+    culled_h = r.culled.cpu().numpy()
+    np.testing.assert_array_equal(culled_h[away_h], bits_h[away_h])
+    both_h = (bits_h == 0) & (culled_h == 0)
+    np.testing.assert_allclose(r.uv.cpu().numpy()[both_h], uv_h[both_h], atol=1e-3)
+    # the z-buffer and its compaction on PyTorch device points: as on host points through the same device
+    for compact in (False, True):
+        zt = wc.project(Xt, cams, zbuffer=True, compact=compact)
+        zh = wc.project(X, cams, device=cuda_device, zbuffer=True, compact=compact)
+        for f in (("camera_index", "point_index", "uv", "depth") if compact else ("uv", "depth", "culled")):
+            np.testing.assert_array_equal(getattr(zt, f).cpu().numpy(), np.asarray(getattr(zh, f)), err_msg=f)
 
 
 def test_torch_float64_homogeneous(cuda_device):
@@ -119,6 +134,9 @@ def test_projector_replays_its_launches_on_device_points(cuda_device, m):
     proj = wc.Projector(cams, device=cuda_device, reuse_outputs=True)
     first = proj(Xt)
     check(first, Xt)
+    # every recorded launch replays through Warp's native launcher directly (a Warp whose launcher it does not
+    # know would fall back to warp.Launch.launch: this catches that the fast path was lost)
+    assert all(isinstance(launch, DirectLaunch) for launch in proj._replay.launches)
     Xt.mul_(1.25).add_(0.1)  # in place: the same pointer, new values
     again = proj(Xt)
     assert again is first  # the reused result, its arrays overwritten by the replay
@@ -142,6 +160,41 @@ def test_projector_replays_its_launches_on_device_points(cuda_device, m):
     small = proj(Yt)
     assert small.uv.shape == (m, 1000, 2)
     check(small, Yt)
+
+
+@pytest.mark.parametrize("m", [1, 5])
+def test_projector_replay_on_warp_points_on_scoped_streams_and_in_a_graph(cuda_device, m):
+    """The replay of Warp-array points runs on Warp's current stream (a wp.ScopedStream included) and inside a
+    Warp graph capture (where it goes through warp.Launch.launch, which keeps the module for the graph): each
+    result against the float64 reference."""
+    import warp as wp
+
+    X, cams = _scene(30_000, seed=10 + m)
+    cams = cams[:m]
+    pts = wp.array(X, dtype=wp.vec3, device=cuda_device)
+    proj = wc.Projector(cams, device=cuda_device, reuse_outputs=True)
+
+    def check(r, scale):
+        wp.synchronize_device(cuda_device)
+        uv, bits, away = _reference(X * np.float32(scale), cams)
+        culled = r.culled.numpy()
+        np.testing.assert_array_equal(culled[away], bits[away])
+        both = (bits == 0) & (culled == 0)
+        np.testing.assert_allclose(r.uv.numpy()[both], uv[both], atol=1e-3)
+
+    first = proj(pts)
+    check(first, 1.0)
+    pts.assign(X * np.float32(2.0))
+    stream = wp.Stream(cuda_device)
+    with wp.ScopedStream(stream):
+        assert proj(pts) is first
+    wp.synchronize_stream(stream)
+    check(first, 2.0)
+    with wp.ScopedCapture(device=cuda_device) as capture:
+        assert proj(pts) is first
+    pts.assign(X * np.float32(0.5))
+    wp.capture_launch(capture.graph)
+    check(first, 0.5)
 
 
 def test_first_call_of_a_process_with_torch_points():

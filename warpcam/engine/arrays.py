@@ -2,7 +2,9 @@
 
 Inputs become Warp arrays on the chosen device; outputs are allocated as Warp arrays and handed back
 as the caller's kind (``torch`` via ``wp.to_torch``, CuPy via ``__cuda_array_interface__``, NumPy via
-the CPU array's buffer), so device arrays never leave the device.
+the CPU array's buffer), so device arrays never leave the device. The fresh dense outputs of device-resident
+PyTorch points are PyTorch tensors from the start (:func:`~warpcam.engine.buffers.torch_outputs`), viewed by
+Warp arrays for the launches.
 """
 
 from __future__ import annotations

@@ -69,9 +69,23 @@ def progress_over(items, enabled: bool, desc: str):
     return tqdm(items, desc=desc, unit="chunk")
 
 
+def torch_outputs(m: int, n: int, device: str):
+    """Fresh (M, N, 2) uv, (M, N) depth and culled tensors on CUDA ``device`` for device-resident PyTorch points,
+    from PyTorch's caching allocator on the current PyTorch stream (the one the call's launches run on): a
+    caller's loop gets its blocks back without a device allocation, and the result is these tensors themselves.
+    (Warp allocates from CUDA's stream-ordered memory pool, whose default release threshold of 0 hands freed
+    memory back at the next synchronisation, so fresh Warp outputs are mapped again on every call.)"""
+    import torch
+
+    dev = torch.device(device)
+    return (torch.empty((m, n, 2), dtype=torch.float32, device=dev),
+            torch.empty((m, n), dtype=torch.float32, device=dev), torch.empty((m, n), dtype=torch.uint8, device=dev))
+
+
 class Buffers:
     """Where each chunk's points and outputs live on the launch device; ``chunks`` lists the (start, end) point
-    ranges (one empty range for no points)."""
+    ranges (one empty range for no points). ``tensors``: for device-resident PyTorch points, the fresh outputs as
+    the PyTorch tensors they are views of (:func:`torch_outputs`), else None."""
 
     def __init__(self, pts: PointsIn, m: int, device: str, chunk: int, out: Projection | None = None):
         self.pts, self.m, self.device = pts, m, device
@@ -79,11 +93,19 @@ class Buffers:
         self.on_device = pts.device_array is not None and device != "cpu"
         self.streamed = device != "cpu" and not self.on_device  # host data through a CUDA device
         host_points(pts, device)
+        self.tensors = None
         if out is not None:
             self.reuse(out)
             return
         n = pts.n
-        if self.on_device:
+        if self.on_device and pts.kind == "torch" and m * n:
+            self.tensors = torch_outputs(m, n, device)
+            self.uv, self.depth, self.culled = (
+                wp.array(ptr=t.data_ptr(), dtype=dtype, shape=(m, n), device=device)
+                for t, dtype in zip(self.tensors, (wp.vec2, wp.float32, wp.uint8), strict=True))
+            for a, t in zip((self.uv, self.depth, self.culled), self.tensors, strict=True):
+                a._ref = t  # the tensor's memory lives while the Warp view does
+        elif self.on_device:
             self.uv = wp.empty((m, n), dtype=wp.vec2, device=device)
             self.depth = wp.empty((m, n), dtype=wp.float32, device=device)
             self.culled = wp.empty((m, n), dtype=wp.uint8, device=device)

@@ -259,8 +259,9 @@ def _make_project_table_kernel(fields: int, body_step, name: str, per_thread: in
         whenever it likes: the loop needs neither a register per camera field nor a reload after every store
         (with the table in global memory the 64-camera kernel ran at 48 % of the H100's copy bandwidth; staged
         in shared memory, at 80 %). The float32 fields are staged as float32: read from float64 columns, each
-        camera and point would cost 12 float64 → float32 conversions, a slow instruction on these GPUs. Without
-        the body test the float64 tile holds only R and C (12 columns)."""
+        camera and point cost 12 float64 → float32 conversions, a slow instruction on these GPUs (3.49 against
+        3.05 ms at 256 threads a block; with two points a thread 2.97 ms, 94 % of the H100's copy). Without the
+        body test the float64 tile holds only R and C (12 columns)."""
         blk, lane = wp.tid()
         tab = wp.tile_load(rows, shape=(TABLE_CAMERAS, wp.static(fields)), storage="shared")
         tab32 = wp.tile_load(rows32, shape=(TABLE_CAMERAS, TABLE_FIELDS32), storage="shared")

@@ -212,6 +212,8 @@ def run(request: ProjectRequest) -> Projection | CompactProjection:
         return CompactProjection(*(to_kind(a, kind) for a in arrays), counts, offsets, request.cameras, depth_images,
                                  None, zbuffers)
     uv, depth, culled = buf.uv, buf.depth, buf.culled
+    if buf.tensors is not None:  # PyTorch's own tensors, which the Warp outputs view
+        return Projection(*buf.tensors, request.cameras, depth_images, (uv, depth, culled), zbuffers)
     if isinstance(uv, wp.array):
         uv = wp.array(ptr=uv.ptr, dtype=wp.float32, shape=(m, n, 2), device=dev) if m * n else \
             wp.empty((m, n, 2), dtype=wp.float32, device=dev)

@@ -19,7 +19,7 @@ from .blocks import project_block_kernels
 from .buffers import chunk_points, host_outputs, host_outputs_fit
 from .cameras import camera_data, camera_specs, device_cameras
 from .device import caller_stream, resolve_device, torch_stream
-from .launch import cpu_launches, project_cpu
+from .launch import DirectLaunch, cpu_launches, project_cpu
 from .pipeline import ProjectRequest, check_flags, run_on_stream
 from .pool import call_threads, cpu_threads
 from .results import CompactProjection, Projection
@@ -92,8 +92,8 @@ class Projector:
             launches = replay.launches_for(points)
             if launches is not None:  # the same points, cameras and outputs: the recorded launches again
                 stream = replay.stream(points)
-                for cmd in launches:
-                    cmd.launch(stream)
+                for launch in launches:
+                    launch(stream)
                 return replay.result
         m = len(self.cameras)
         if (type(points) is np.ndarray and self.device == "cpu" and dense and points.ndim == 2
@@ -128,8 +128,8 @@ class Projector:
     def _record(self, points, pts, result: Projection) -> None:
         """Record (without running: ``result`` already holds this call's values) the launches of a dense call on
         device-resident points into ``result``'s outputs, for :meth:`__call__` to replay while the points (same
-        pointer, shape and dtype) and outputs stay the same: a replay costs one ``cuLaunchKernel`` per launch
-        instead of the call's Python-side work."""
+        pointer, shape and dtype) and outputs stay the same: a replay costs one call of Warp's native launcher per
+        launch (:class:`~warpcam.engine.launch.DirectLaunch`) instead of the call's Python-side work."""
         key = _device_key(points)
         self._replay = None
         if key is None:
@@ -137,7 +137,8 @@ class Projector:
         from .launch import cuda_launches
 
         launches = cuda_launches(pts.device_array, self._cams, result._dense, pts.n, self.device, record=True)
-        self._replay = _Replay(key, points, launches, result, self.device)
+        self._replay = _Replay(key, points, [DirectLaunch.make(cmd) or cmd.launch for cmd in launches], result,
+                               self.device)
 
     def _dense_cpu(self, points: np.ndarray, out: Projection | None) -> Projection:
         """The lean path: host NumPy points, dense outputs, CPU."""
@@ -179,17 +180,19 @@ def _fits(result: Projection | CompactProjection, m: int, n: int, on_device: boo
 
 
 class _Replay:
-    """The recorded launches of a Projector's last dense call on device points, and what they depend on.
+    """The recorded launches of a Projector's last dense call on device points (callables taking the stream:
+    :class:`~warpcam.engine.launch.DirectLaunch`, else :meth:`warp.Launch.launch`), and what they depend on.
 
     The common case of a loop — the very same tensor object again — is checked with a few attribute reads
     (pointer, shape, dtype, contiguity); any other object through the full :func:`_device_key`. The caller's
     current stream is read each call (a PyTorch raw stream handle needs one C call), so a replay runs ordered
     with the caller's work on whatever stream is current."""
 
-    __slots__ = ("device", "key", "launches", "obj", "result")
+    __slots__ = ("device", "dtype", "key", "launches", "obj", "result")
 
     def __init__(self, key: tuple, points, launches: list, result: Projection, device: str):
         self.key, self.obj, self.launches, self.result, self.device = key, points, launches, result, device
+        self.dtype = points.dtype  # PyTorch's dtypes are singletons: an identity test for the same object
 
     def launches_for(self, points) -> list | None:
         """The launches when ``points`` is what they were recorded for (else None)."""
@@ -197,8 +200,8 @@ class _Replay:
         if points is self.obj:
             kind = key[0]
             if kind == "torch":
-                same = (points.data_ptr() == key[1] and points.shape == key[2] and points.is_contiguous()
-                        and not points.requires_grad and str(points.dtype) == key[3])
+                same = (points.data_ptr() == key[1] and points.dtype is self.dtype and points.shape == key[2]
+                        and points.is_contiguous() and not points.requires_grad)
             elif kind == "warp":
                 same = points.ptr == key[1] and points.shape == key[2] and points.is_contiguous
             else:
