@@ -70,6 +70,27 @@ def store_u32(ptr: wp.uint64, i: int, v: wp.uint32): ...
 
 
 @wp.func
+def four_points(pts: wp.uint64, t: int):
+    """Points 4t … 4t + 3 of a flat (N, 3) float32 array through three 16-byte loads, as homogeneous float64."""
+    a = load4(pts, 3 * t)
+    b = load4(pts, 3 * t + 1)
+    c = load4(pts, 3 * t + 2)
+    one = wp.float64(1.0)
+    X0 = wp.vec4d(wp.float64(a[0]), wp.float64(a[1]), wp.float64(a[2]), one)
+    X1 = wp.vec4d(wp.float64(a[3]), wp.float64(b[0]), wp.float64(b[1]), one)
+    X2 = wp.vec4d(wp.float64(b[2]), wp.float64(b[3]), wp.float64(c[0]), one)
+    X3 = wp.vec4d(wp.float64(c[1]), wp.float64(c[2]), wp.float64(c[3]), one)
+    return X0, X1, X2, X3
+
+
+@wp.func
+def pack4(b0: wp.uint8, b1: wp.uint8, b2: wp.uint8, b3: wp.uint8) -> wp.uint32:
+    """Four culled bytes as one little-endian 32-bit word."""
+    return (wp.uint32(b0) | (wp.uint32(b1) << wp.uint32(8)) | (wp.uint32(b2) << wp.uint32(16))
+            | (wp.uint32(b3) << wp.uint32(24)))
+
+
+@wp.func
 def project_one_f32(X: wp.vec3, cam: CameraData):
     """Float32-only math (NOT the engine's precision: for measuring what float64 costs)."""
     d = X - wp.vec3(float(cam.C[0]), float(cam.C[1]), float(cam.C[2]))
@@ -213,14 +234,7 @@ def x2_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData), h: 
 def vec16_kernel(pts: wp.uint64, cams: wp.array(dtype=CameraData), q: int, uv: wp.uint64, depth: wp.uint64,
                  culled: wp.uint64):
     t = wp.tid()
-    a = load4(pts, 3 * t)
-    b = load4(pts, 3 * t + 1)
-    c = load4(pts, 3 * t + 2)
-    one = wp.float64(1.0)
-    X0 = wp.vec4d(wp.float64(a[0]), wp.float64(a[1]), wp.float64(a[2]), one)
-    X1 = wp.vec4d(wp.float64(a[3]), wp.float64(b[0]), wp.float64(b[1]), one)
-    X2 = wp.vec4d(wp.float64(b[2]), wp.float64(b[3]), wp.float64(c[0]), one)
-    X3 = wp.vec4d(wp.float64(c[1]), wp.float64(c[2]), wp.float64(c[3]), one)
+    X0, X1, X2, X3 = four_points(pts, t)
     for m in range(cams.shape[0]):
         cam = cams[m]
         row = wp.uint64(m) * wp.uint64(q)
@@ -235,22 +249,14 @@ def vec16_kernel(pts: wp.uint64, cams: wp.array(dtype=CameraData), q: int, uv: w
         store4(uv + row * wp.uint64(32), 2 * t, wp.vec4(u0, v0, u1, v1))
         store4(uv + row * wp.uint64(32), 2 * t + 1, wp.vec4(u2, v2, u3, v3))
         store4(depth + row * wp.uint64(16), t, wp.vec4(z0, z1, z2, z3))
-        store_u32(culled + row * wp.uint64(4), t, wp.uint32(b0) | (wp.uint32(b1) << wp.uint32(8))
-                  | (wp.uint32(b2) << wp.uint32(16)) | (wp.uint32(b3) << wp.uint32(24)))
+        store_u32(culled + row * wp.uint64(4), t, pack4(b0, b1, b2, b3))
 
 
 @wp.kernel(grid_stride=False)
 def cam_vec16_kernel(pts: wp.uint64, cam: CameraData, uv: wp.uint64, depth: wp.uint64, culled: wp.uint64):
     """One camera by value, four consecutive points a thread through 16-byte loads and stores."""
     t = wp.tid()
-    a = load4(pts, 3 * t)
-    b = load4(pts, 3 * t + 1)
-    c = load4(pts, 3 * t + 2)
-    one = wp.float64(1.0)
-    X0 = wp.vec4d(wp.float64(a[0]), wp.float64(a[1]), wp.float64(a[2]), one)
-    X1 = wp.vec4d(wp.float64(a[3]), wp.float64(b[0]), wp.float64(b[1]), one)
-    X2 = wp.vec4d(wp.float64(b[2]), wp.float64(b[3]), wp.float64(c[0]), one)
-    X3 = wp.vec4d(wp.float64(c[1]), wp.float64(c[2]), wp.float64(c[3]), one)
+    X0, X1, X2, X3 = four_points(pts, t)
     u0, v0, z0, b0 = project_one(X0, cam)
     u1, v1, z1, b1 = project_one(X1, cam)
     u2, v2, z2, b2 = project_one(X2, cam)
@@ -258,11 +264,8 @@ def cam_vec16_kernel(pts: wp.uint64, cam: CameraData, uv: wp.uint64, depth: wp.u
     store4(uv, 2 * t, wp.vec4(u0, v0, u1, v1))
     store4(uv, 2 * t + 1, wp.vec4(u2, v2, u3, v3))
     store4(depth, t, wp.vec4(z0, z1, z2, z3))
-    c0 = wp.uint32(body_bits(X0, cam, b0))
-    c1 = wp.uint32(body_bits(X1, cam, b1))
-    c2 = wp.uint32(body_bits(X2, cam, b2))
-    c3 = wp.uint32(body_bits(X3, cam, b3))
-    store_u32(culled, t, c0 | (c1 << wp.uint32(8)) | (c2 << wp.uint32(16)) | (c3 << wp.uint32(24)))
+    store_u32(culled, t, pack4(body_bits(X0, cam, b0), body_bits(X1, cam, b1), body_bits(X2, cam, b2),
+                               body_bits(X3, cam, b3)))
 
 
 @wp.kernel(grid_stride=False)
