@@ -53,26 +53,31 @@ class CameraData:
 CAMERA_DTYPE = np.dtype(CameraData.numpy_dtype())
 
 
-def _row_offsets(dtype: np.dtype, wide: bool) -> dict[str, int]:
+def _wide(name: str) -> bool:
+    """Whether field ``name`` of CameraData is float64 (a column of the float64 rows), else 32-bit."""
+    return CAMERA_DTYPE[name].base == np.float64
+
+
+def _row_offsets(wide: bool) -> dict[str, int]:
     """Column of each field's first value in a row of the float64 fields (``wide``) or of the 32-bit ones: fields
     in order, matrices row-major (as NumPy)."""
     offsets, column = {}, 0
-    for name in dtype.names:
-        if (dtype[name].base == np.float64) == wide:
+    for name in CAMERA_DTYPE.names:
+        if _wide(name) == wide:
             offsets[name] = column
-            column += int(np.prod(dtype[name].shape, dtype=np.int64))  # mat33d 9, vec3d 3, a scalar 1
+            column += int(np.prod(CAMERA_DTYPE[name].shape, dtype=np.int64))  # mat33d 9, vec3d 3, a scalar 1
     offsets["end"] = column
     return offsets
 
 
 #: Column offsets of the float64 rows of :func:`camera_rows`, by field name (``ROW.R`` = 0, ``ROW.C`` = 9, then
 #: the body's float64 fields; ``ROW.end``: used)
-ROW = types.SimpleNamespace(**_row_offsets(CAMERA_DTYPE, True))
+ROW = types.SimpleNamespace(**_row_offsets(True))
 #: Column offsets of the 32-bit rows of :func:`camera_rows` (``ROW32.fx`` = 0, …, ``ROW32.has_body``), float32
 #: values: the float32 fields as they are, the int32 flags as 0.0 / 1.0. A kernel reads them without the float64 →
 #: float32 conversion that a float64 column would cost in its camera loop (on the H100/H200, 16 conversions a
 #: clock per multiprocessor against 64 float64 or 128 float32 operations).
-ROW32 = types.SimpleNamespace(**_row_offsets(CAMERA_DTYPE, False))
+ROW32 = types.SimpleNamespace(**_row_offsets(False))
 #: float64 columns per camera row: the float64 fields, padded to an even count (16-byte rows)
 TABLE_FIELDS = ROW.end + ROW.end % 2
 #: the leading float64 columns that the projection needs (the body's follow): the no-body kernel stages only these
@@ -260,17 +265,12 @@ def camera_rows(table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     float64, columns at :data:`ROW`, and (M, TABLE_FIELDS32) float32, columns at :data:`ROW32` (its int32 fields
     are small flags, exact in float32)."""
     m = len(table)
-    out = []
-    for wide, width, dtype in ((True, TABLE_FIELDS, np.float64), (False, TABLE_FIELDS32, np.float32)):
-        rows = np.zeros((m, width), dtype)
-        col = 0
-        for name in CAMERA_DTYPE.names:
-            if (CAMERA_DTYPE[name].base == np.float64) == wide:
-                vals = np.asarray(table[name], dtype).reshape(m, -1)
-                rows[:, col:col + vals.shape[1]] = vals
-                col += vals.shape[1]
-        out.append(rows)
-    return out[0], out[1]
+    rows, rows32 = np.zeros((m, TABLE_FIELDS)), np.zeros((m, TABLE_FIELDS32), np.float32)
+    for name in CAMERA_DTYPE.names:
+        dest, col = (rows, getattr(ROW, name)) if _wide(name) else (rows32, getattr(ROW32, name))
+        vals = np.asarray(table[name], dest.dtype).reshape(m, -1)
+        dest[:, col:col + vals.shape[1]] = vals
+    return rows, rows32
 
 
 def camera_struct(row: np.ndarray):
