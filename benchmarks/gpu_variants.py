@@ -454,11 +454,14 @@ def main() -> int:
         if m == 1:
             one = [uv_w[0], depth_w[0], culled_w[0]]
             c0 = camera_struct(table_np[0])
-            variants["shipped_cam"] = lambda: wp.launch(K.project_camera_kernel, dim=n, inputs=[pts, c0], outputs=one,
-                                                        device=dev, stream=stream, block_dim=GPU_CAMERA_BLOCK)
+            two_d = [uv_w, depth_w, culled_w]  # the shipped one-camera kernel writes row 0 of (1, N) outputs
+            variants["shipped_cam"] = lambda: wp.launch(K.project_camera_kernel, dim=n, inputs=[pts, c0],
+                                                        outputs=two_d, device=dev, stream=stream,
+                                                        block_dim=GPU_CAMERA_BLOCK)
             for bd in (64, 128, 512, 1024):
                 variants[f"cam_bd{bd}"] = lambda bd=bd: wp.launch(K.project_camera_kernel, dim=n, inputs=[pts, c0],
-                                                                  outputs=one, device=dev, stream=stream, block_dim=bd)
+                                                                  outputs=two_d, device=dev, stream=stream,
+                                                                  block_dim=bd)
             variants["cam_f32"] = lambda: wp.launch(f32_cam_kernel, dim=n, inputs=[pts, c0], outputs=one, device=dev,
                                                     stream=stream)
             variants["cam_nocull"] = lambda: wp.launch(nocull_cam_kernel, dim=n, inputs=[pts, c0], outputs=one,

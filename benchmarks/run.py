@@ -449,11 +449,10 @@ def run_cuda(args) -> dict:
         stream = wp.stream_from_torch(torch.cuda.current_stream())
         cam0 = camera_struct(table[0])
         rows, rows32 = (wp.array(r, device=dev) for r in camera_rows(table))
-        one = [uv[0], depth[0], culled[0]]
 
-        def kernel(m=m, cam0=cam0, rows=rows, rows32=rows32, pts=pts, uv=uv, depth=depth, culled=culled, one=one, n=n):
+        def kernel(m=m, cam0=cam0, rows=rows, rows32=rows32, pts=pts, uv=uv, depth=depth, culled=culled, n=n):
             if m == 1:
-                wp.launch(kernels.project_camera_kernel, dim=n, inputs=[pts, cam0], outputs=one,
+                wp.launch(kernels.project_camera_kernel, dim=n, inputs=[pts, cam0], outputs=[uv, depth, culled],
                           block_dim=GPU_CAMERA_BLOCK, device=dev, stream=stream)
             else:
                 wp.launch_tiled(kernels.project_table_kernels[(False, GPU_TABLE_POINTS)], dim=table_grid(n),
@@ -469,7 +468,7 @@ def run_cuda(args) -> dict:
                         "timing": "CUDA events, 10 back-to-back launches"})
         print(f"project    warpcam kernel n={n:,} m={m}: {t_k * 1e3:.4f} ms "
               f"({moved / t_k / 1e9:.0f} GB/s)", flush=True)
-        del kernel, uv, depth, culled, one  # the kernel's own outputs: room for the calls' outputs
+        del kernel, uv, depth, culled  # the kernel's own outputs: room for the calls' outputs
         proj = wc.Projector(cam, device=dev, reuse_outputs=True)
         t_p = events(lambda: proj(X))
         t_a = events(lambda: project(X, cam))

@@ -173,15 +173,49 @@ def test_gpu_layout_kernels_match_reference_on_cpu(with_body, per_thread, n):
                     inputs=[pts, rows, rows32, n], outputs=[uv, depth, culled], block_dim=1, device="cpu")
     dense = wc.project(X.astype(np.float32), cams, device="cpu", body=body)  # the CPU kernel
     for m, cam in enumerate(cams):
-        one = [wp.empty(n, dtype=t, device="cpu") for t in (wp.vec2, wp.float32, wp.uint8)]
+        one = [wp.empty((1, n), dtype=t, device="cpu") for t in (wp.vec2, wp.float32, wp.uint8)]
         wp.launch(kernels.project_camera_kernel, dim=n, inputs=[pts, camera_struct(table[m])], outputs=one,
                   device="cpu")
-        for got in ((uv.numpy()[m], depth.numpy()[m], culled.numpy()[m]), [o.numpy() for o in one]):
+        for got in ((uv.numpy()[m], depth.numpy()[m], culled.numpy()[m]), [o.numpy()[0] for o in one]):
             np.testing.assert_array_equal(got[2], dense.culled[m])
             both = got[2] == 0
             np.testing.assert_allclose(got[0][both], dense.uv[m][both], atol=1e-3)
             if not with_body:
                 _check_against_reference(*got, X.astype(np.float32).astype(np.float64), cam)
+
+
+@pytest.mark.parametrize("block_dim", [1, 128])
+def test_cached_launch_sets_every_parameter_and_keeps_no_array(block_dim):
+    """The plain CUDA call's recorded launches (launch._cached_launch), run here on the CPU: a second call with
+    other points, cameras, size and outputs writes what a fresh launch writes (the float64 reference), a point
+    type of its own gets its own launch, and the cache holds no reference to a call's arrays afterwards."""
+    import gc
+    import weakref
+
+    from warpcam.engine import kernels, launch
+    from warpcam.engine.cameras import camera_data, camera_specs, camera_struct
+
+    rng = np.random.default_rng(31)
+    cams = [_random_camera(wc.K_from_params(700, 720, 1, 3, 4), wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"), rng,
+                           inside_cloud=False) for _ in range(2)]
+    table = camera_data(camera_specs(cams), None, None, 0.0, None, None)
+    launch._CUDA_LOCAL.__dict__.clear()
+    refs = []
+    for k, (n, dtype, vec) in enumerate([(3000, np.float32, wp.vec3), (1234, np.float32, wp.vec3),
+                                          (2000, np.float64, wp.vec3d), (777, np.float32, wp.vec3)]):
+        X = _mixed_points(rng, n)[:, :3].astype(dtype)
+        cam = cams[k % 2]
+        pts = wp.array(X, dtype=vec, device="cpu")
+        outs = [wp.empty((1, n), dtype=t, device="cpu") for t in (wp.vec2, wp.float32, wp.uint8)]
+        launch._cached_launch(kernels.project_camera_kernel, pts, [n],
+                              [pts, camera_struct(table[k % 2]), *outs], block_dim, "cpu")
+        _check_against_reference(outs[0].numpy()[0], outs[1].numpy()[0], outs[2].numpy()[0],
+                                 X.astype(np.float64), cam)
+        refs += [weakref.ref(a) for a in (pts, *outs)]
+        del pts, outs
+    assert len(launch._CUDA_LOCAL.__dict__) == 2  # one recorded launch per point type
+    gc.collect()
+    assert all(r() is None for r in refs)
 
 
 def test_compaction_matches_nonzero_order(device):

@@ -154,19 +154,21 @@ def body_bits(X: wp.vec4d, cam: CameraData, bits: wp.uint8) -> wp.uint8:
 def project_camera_kernel(
     points: wp.array(dtype=Any),
     cam: CameraData,
-    uv: wp.array(dtype=wp.vec2),
-    depth: wp.array(dtype=wp.float32),
-    culled: wp.array(dtype=wp.uint8),
+    uv: wp.array2d(dtype=wp.vec2),
+    depth: wp.array2d(dtype=wp.float32),
+    culled: wp.array2d(dtype=wp.uint8),
 ):
     """GPU layout for one camera, passed by value: its fields are read from the constant bank, so the kernel
     needs few registers (32 on sm_90; the table kernels need 56, or 66 with the body test), runs at full
-    occupancy and keeps enough loads in flight to stream at memory speed. Launch dim N."""
+    occupancy and keeps enough loads in flight to stream at memory speed. Launch dim N; outputs (1, N), row 0
+    (the call's own (M, N) arrays, no per-call Warp slice: on the H100 as fast as 1-D outputs, 0.092 against
+    0.091 ms at 10⁷ points)."""
     i = wp.tid()
     X = homogeneous(points[i])
     u, v, z, bits = project_one(X, cam)
-    uv[i] = wp.vec2(u, v)
-    depth[i] = z
-    culled[i] = body_bits(X, cam, bits)  # (camera fields are kernel parameters: no aliasing with the stores)
+    uv[0, i] = wp.vec2(u, v)
+    depth[0, i] = z
+    culled[0, i] = body_bits(X, cam, bits)  # (camera fields are kernel parameters: no aliasing with the stores)
 
 
 @wp.func

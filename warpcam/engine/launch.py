@@ -45,19 +45,51 @@ def cuda_launches(points: wp.array, cams, outs, count: int, dev: str, record: bo
     """Launch (or, with ``record``, only record) the CUDA projection of ``count`` points into ``outs``
     ((M, count) uv, depth, culled): the one-camera kernel, or the table kernel per group of up to TABLE_CAMERAS
     cameras. Returns the recorded :class:`warp.Launch` objects, to run with ``.launch(stream)`` (empty without
-    ``record``)."""
+    ``record``). Without ``record`` the launches are this thread's recorded ones for the kernel and point type,
+    their parameters set anew (:func:`_cached_launch`)."""
     launches = []
     if isinstance(cams, list):  # groups of up to TABLE_CAMERAS cameras, each table in shared memory
+        m = outs[0].shape[0]
         for m0, m1, rows, rows32, with_body in cams:
-            cmd = wp.launch_tiled(_k.project_table_kernels[(with_body, GPU_TABLE_POINTS)], dim=table_grid(count),
-                                  inputs=[points, rows, rows32, count], outputs=[o[m0:m1] for o in outs],
-                                  block_dim=GPU_BLOCK, device=dev, record_cmd=record)
-            launches.append(cmd)
+            group = outs if m0 == 0 and m1 == m else [o[m0:m1] for o in outs]
+            kernel = _k.project_table_kernels[(with_body, GPU_TABLE_POINTS)]
+            args = [points, rows, rows32, count, *group]
+            if record:
+                launches.append(wp.launch_tiled(kernel, dim=table_grid(count), inputs=args[:4], outputs=args[4:],
+                                                block_dim=GPU_BLOCK, device=dev, record_cmd=True))
+            else:
+                _cached_launch(kernel, points, [*table_grid(count), GPU_BLOCK], args, GPU_BLOCK, dev)
+    elif record:
+        launches.append(wp.launch(_k.project_camera_kernel, dim=count, inputs=[points, cams], outputs=list(outs),
+                                  block_dim=GPU_CAMERA_BLOCK, device=dev, record_cmd=True))
     else:
-        launches.append(wp.launch(_k.project_camera_kernel, dim=count, inputs=[points, cams],
-                                  outputs=[o[0] for o in outs], block_dim=GPU_CAMERA_BLOCK, device=dev,
-                                  record_cmd=record))
-    return launches if record else []
+        _cached_launch(_k.project_camera_kernel, points, [count], [points, cams, *outs], GPU_CAMERA_BLOCK, dev)
+    return launches
+
+
+_CUDA_LOCAL = threading.local()  # each calling thread's recorded CUDA launches, by (kernel, point type, device)
+
+
+def _cached_launch(kernel, points: wp.array, dim: list[int], args: list, block_dim: int, dev: str) -> None:
+    """Launch ``kernel`` on the current stream of ``dev`` through this thread's recorded launch of it for this
+    point type (recorded on first use), its parameters and dimensions set to ``args`` and ``dim``: the public
+    ``warp.Launch`` setters instead of a whole :func:`warp.launch` (which infers the generic kernel's overload and
+    builds a launch every call). The recorded launch keeps only the packed parameters (pointers), not the arrays."""
+    cache = _CUDA_LOCAL.__dict__
+    key = (kernel, points.dtype, dev)
+    entry = cache.get(key)
+    if entry is None:
+        cmd = wp.launch(kernel, dim=dim, inputs=args, block_dim=block_dim, device=dev, record_cmd=True)
+        cmd.fwd_args = None  # it would keep the call's arrays (its points and outputs) alive until the next call
+        cache[key] = [cmd, list(dim)]
+    else:
+        cmd, last_dim = entry
+        if dim != last_dim:
+            cmd.set_dim(dim)
+            entry[1] = list(dim)
+        for i, a in enumerate(args):
+            cmd.set_param_at_index(i, a)
+    cmd.launch()
 
 
 class DirectLaunch:
