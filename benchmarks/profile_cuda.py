@@ -27,6 +27,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", default="1e3,1e7", help="comma-separated sizes")
     ap.add_argument("--calls", type=int, default=200)
+    ap.add_argument("--trace-n", default="1e8", help="size of the device-side trace of the plain call (0: none)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     import torch
@@ -39,6 +40,8 @@ def main() -> int:
         profile_size(torch, wc, scene, n, args.calls, report)
         if n <= 10**4:
             replay_steps(torch, wc, scene, n, report)
+    if float(args.trace_n) > 0:
+        device_trace(torch, wc, scene, int(float(args.trace_n)), report)
     print(report.getvalue())
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -71,6 +74,52 @@ def profile_size(torch, wc, scene, n: int, calls: int, report) -> None:
         report.write(s.getvalue())
 
 
+def device_trace(torch, wc, scene, n: int, report, calls: int = 5) -> None:
+    """What runs on the device, and for how long, in ``calls`` plain ``wc.project`` calls and as many Projector
+    calls on the same points (``torch.profiler`` with CUDA activities): where a plain call's device time beyond
+    its kernel goes."""
+    from torch.profiler import ProfilerActivity, profile
+
+    X_np, cams = scene(n, 1)
+    X = torch.from_numpy(X_np).cuda()
+    del X_np
+    proj = wc.Projector(cams[0], device="cuda:0", reuse_outputs=True)
+    for name, fn in (("Projector", lambda: proj(X)), ("wc.project", lambda: wc.project(X, cams[0]))):
+        for _ in range(3):
+            fn()
+        torch.cuda.synchronize()
+        with profile(activities=[ProfilerActivity.CPU, ProfilerActivity.CUDA]) as prof:
+            for _ in range(calls):
+                fn()
+            torch.cuda.synchronize()
+        table = prof.key_averages().table(sort_by="self_cuda_time_total", row_limit=14, max_name_column_width=60)
+        report.write(f"== device trace, {name}: n={n:,}, {calls} calls\n{table}\n")
+    torch.cuda.empty_cache()
+
+
+def graph_step(torch, launch, stream, steps: dict) -> None:
+    """The same recorded launch captured in a CUDA graph (``wp.ScopedCapture``) and replayed by one call of
+    Warp's native graph launcher with ctypes arguments built once (2 arguments where a kernel launch takes 11): a
+    measurement of whether a graph launch would be the cheaper replay, not a path of the package."""
+    import ctypes
+
+    import warp as wp
+
+    from warpcam.engine.launch import _warp_runtime
+
+    side = wp.Stream("cuda:0")
+    with wp.ScopedCapture(device="cuda:0", stream=side) as capture:
+        launch.cmd.launch(side)
+    wp.capture_launch(capture.graph, stream)  # builds the executable graph
+    torch.cuda.synchronize()
+    core = _warp_runtime().core
+    bare = core._FuncPtr(("wp_cuda_graph_launch", core))
+    bare.restype = ctypes.c_bool
+    args = (capture.graph.graph_exec, ctypes.c_void_p(stream.cuda_stream))
+    steps["(graph: wp.capture_launch)"] = lambda: wp.capture_launch(capture.graph, stream)
+    steps["(graph: native launcher)"] = lambda: bare(*args)
+
+
 def replay_steps(torch, wc, scene, n: int, report, calls: int = 2000) -> None:
     """Median µs per call of each step of a Projector replay, of CuPy's raw-kernel call and of a synchronize."""
     from run import CUPY_KERNEL, cupy_camera
@@ -81,12 +130,18 @@ def replay_steps(torch, wc, scene, n: int, report, calls: int = 2000) -> None:
     proj(X)
     proj(X)
     replay = proj._replay
+    handle = replay.handle()
     stream = replay.stream(X)
     launch = replay.launches[0]  # a DirectLaunch where this Warp's launcher is the one it knows
-    steps = {"Projector call (replay)": lambda: proj(X), "  launches_for": lambda: replay.launches_for(X),
-             "  stream": lambda: replay.stream(X), f"  {type(launch).__name__}": lambda: launch(stream)}
-    if hasattr(launch, "cmd"):
-        steps["  (warp.Launch.launch)"] = lambda: launch.cmd.launch(stream)
+    steps = {"Projector call (replay)": lambda: proj(X), "  _Replay.run": lambda: replay.run(X),
+             "  launches_for": lambda: replay.launches_for(X),
+             "  handle": replay.handle, f"  {type(launch).__name__}": lambda: launch(handle),
+             "(stream as a Warp stream)": lambda: replay.stream(X),
+             "(warp.Launch.launch)": lambda: launch.cmd.launch(stream)}
+    try:
+        graph_step(torch, launch, stream, steps)
+    except Exception as err:  # a measurement aside: its failure is reported, the replay steps still run
+        report.write(f"(graph step not measured: {type(err).__name__}: {err})\n")
     steps["torch.cuda.synchronize"] = torch.cuda.synchronize
     try:
         import cupy

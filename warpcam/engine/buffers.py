@@ -13,11 +13,18 @@ import warp as wp
 from .arrays import ALIGN_MIN_BYTES, PointsIn, empty_aligned
 from .results import Projection
 
+#: points per CUDA launch over device-resident points (Warp's launch dims and the kernels' indices are int32)
+DEVICE_POINTS = (1 << 31) - (1 << 16)
 
-def chunk_points(chunk_size, m: int, n: int, dev: str, progress: bool) -> int:
-    """Points per chunk: ``chunk_size`` validated, or by default as many as fit in ~1 GiB of outputs on CUDA
-    (13 bytes per point and camera, plus the point) and all of them on the CPU (4 Mi with a progress bar)."""
+
+def chunk_points(chunk_size, m: int, n: int, dev: str, progress: bool, on_device: bool = False) -> int:
+    """Points per chunk: ``chunk_size`` validated, or by default: host data through CUDA, as many as fit in ~1 GiB
+    of outputs (13 bytes per point and camera, plus the point); points already on the CUDA device (``on_device``:
+    their outputs are allocated whole anyway), all of them up to :data:`DEVICE_POINTS` a launch; on the CPU, all
+    of them (4 Mi with a progress bar)."""
     if chunk_size is None:
+        if dev != "cpu" and on_device:
+            return max(1, min(n, DEVICE_POINTS))
         chunk = max(1 << 16, (1 << 30) // (13 * max(m, 1) + 32)) if dev != "cpu" else max(n, 1)
         if progress and dev == "cpu":
             chunk = 1 << 22

@@ -55,21 +55,32 @@ def caller_stream(points, kind: str, dev: str):
         if not points.is_cuda:
             return None
         return torch_stream(points.get_device(), dev)
-    import cupy
-
-    handle = cupy.cuda.get_current_stream().ptr
+    handle = cupy_stream_handle()
     return _wrapped_stream((dev, handle), lambda: wp.Stream(dev, cuda_stream=handle))
 
 
 def torch_stream(index: int, dev: str):
-    """PyTorch's current stream on CUDA device ``index`` as a Warp stream on ``dev``. The raw handle comes from
-    ``torch._C._cuda_getCurrentRawStream`` where PyTorch has it (one C call; ``torch.cuda.current_stream`` builds
-    a Stream object each time, a few µs)."""
+    """PyTorch's current stream on CUDA device ``index`` as a Warp stream on ``dev``."""
+    import torch
+
+    handle = torch_stream_handle(index)
+    return _wrapped_stream((dev, handle), lambda: wp.stream_from_torch(torch.cuda.current_stream(index)))
+
+
+def torch_stream_handle(index: int) -> int:
+    """The raw handle of PyTorch's current stream on CUDA device ``index``: ``torch._C._cuda_getCurrentRawStream``
+    where PyTorch has it (one C call; ``torch.cuda.current_stream`` builds a Stream object each time, a few µs)."""
     import torch
 
     raw = getattr(torch._C, "_cuda_getCurrentRawStream", None)
-    handle = raw(index) if raw is not None else torch.cuda.current_stream(index).cuda_stream
-    return _wrapped_stream((dev, handle), lambda: wp.stream_from_torch(torch.cuda.current_stream(index)))
+    return raw(index) if raw is not None else torch.cuda.current_stream(index).cuda_stream
+
+
+def cupy_stream_handle() -> int:
+    """The raw handle of CuPy's current stream (on CuPy's current device)."""
+    import cupy
+
+    return cupy.cuda.get_current_stream().ptr
 
 
 #: Warp streams wrapping the callers' PyTorch / CuPy streams, by (device, handle); each keeps its source alive

@@ -21,7 +21,7 @@ from .buffers import Buffers, chunk_points, host_points, progress_over
 from .cameras import CameraSpec, camera_data, camera_specs, device_cameras
 from .compact import compact_project, compact_visible
 from .device import caller_stream, resolve_device
-from .launch import project_chunk
+from .launch import ROW_STRIDE_LIMIT, project_chunk
 from .pool import call_threads
 from .results import CompactProjection, Projection
 from .zbuffer import zbuffer_cull
@@ -117,7 +117,7 @@ def project(
         the dense result is needed (each pixel's nearest point) and compacted afterwards.
     chunk_size : int, optional
         Points per chunk: host data larger than device memory streams through a CUDA device in chunks
-        (default: as many as fit in ~1 GiB of outputs).
+        (default: as many as fit in ~1 GiB of outputs; points already on the device: all of them, one launch).
     threads : int, optional
         CPU threads (default: one for calls below :data:`~warpcam.engine.pool.SMALL_CALL` camera × points, half
         that with compaction or the z-buffer, where handing slices to a pool costs more than it saves; all cores
@@ -152,7 +152,8 @@ def project(
         points=pts, cameras=specs, table=table, device=dev, zbuffer=zbuffer,
         return_depth_image=bool(return_depth_image), compact=compact,
         threads=call_threads(threads, len(specs) * pts.n, dev, compact or zbuffer),
-        chunk=chunk_points(chunk_size, len(specs), pts.n, dev, progress), progress=progress, out=out)
+        chunk=chunk_points(chunk_size, len(specs), pts.n, dev, progress, pts.device_array is not None),
+        progress=progress, out=out)
     return run_on_stream(points, request)
 
 
@@ -193,6 +194,12 @@ def run(request: ProjectRequest) -> Projection | CompactProjection:
     if need > CHECK_MEMORY_ABOVE:
         check_memory(need, f"projecting {n} points through {m} camera(s)", "pass fewer points or cameras per "
                      "call, use compact=True without the z-buffer, or use smaller images for the z-buffer")
+    if request.zbuffer and m > 1 and dev != "cpu" and request.points.device_array is not None \
+            and 8 * n >= ROW_STRIDE_LIMIT:
+        raise ValueError(f"zbuffer=True on a CUDA device takes fewer than {ROW_STRIDE_LIMIT // 8:,} device-resident "
+                         f"points a call with several cameras (got {n:,} points and {m} cameras: the z-buffer "
+                         "kernels index the (M, N) outputs with int32 row strides); pass fewer points a call, one "
+                         "camera a call, or host points (they stream through the device in chunks)")
     dense_out = out if isinstance(out, Projection) else None
     buf = Buffers(request.points, m, dev, request.chunk, dense_out)
     cams = request.cams if request.cams is not None else device_cameras(request.table, dev) if m else None

@@ -18,8 +18,8 @@ from .arrays import data_ptr, points_in
 from .blocks import project_block_kernels
 from .buffers import chunk_points, host_outputs, host_outputs_fit
 from .cameras import camera_data, camera_specs, device_cameras
-from .device import caller_stream, resolve_device, torch_stream
-from .launch import DirectLaunch, cpu_launches, project_cpu
+from .device import caller_stream, cupy_stream_handle, resolve_device, torch_stream, torch_stream_handle
+from .launch import DirectLaunch, WarpLaunch, cpu_launches, project_cpu
 from .pipeline import ProjectRequest, check_flags, run_on_stream
 from .pool import call_threads, cpu_threads
 from .results import CompactProjection, Projection
@@ -89,12 +89,9 @@ class Projector:
                  and chunk_size is None)
         replay = self._replay
         if replay is not None and dense and out is None and replay.result is self._last:
-            launches = replay.launches_for(points)
-            if launches is not None:  # the same points, cameras and outputs: the recorded launches again
-                stream = replay.stream(points)
-                for launch in launches:
-                    launch(stream)
-                return replay.result
+            result = replay.run(points)
+            if result is not None:  # the same points, cameras and outputs: the recorded launches ran again
+                return result
         m = len(self.cameras)
         if (type(points) is np.ndarray and self.device == "cpu" and dense and points.ndim == 2
                 and points.dtype.type in (np.float32, np.float64) and points.shape[1] in (3, 4) and m
@@ -113,7 +110,8 @@ class Projector:
             points=pts, cameras=self.cameras, table=self.table, device=self.device, zbuffer=zbuffer,
             return_depth_image=bool(return_depth_image), compact=compact,
             threads=call_threads(self.threads, m * pts.n, self.device, compact or zbuffer),
-            chunk=chunk_points(chunk_size, m, pts.n, self.device, progress), progress=progress, out=out,
+            chunk=chunk_points(chunk_size, m, pts.n, self.device, progress, pts.device_array is not None),
+            progress=progress, out=out,
             cams=self._cams)
         result = run_on_stream(points, request)
         if self.reuse_outputs:
@@ -137,7 +135,7 @@ class Projector:
         from .launch import cuda_launches
 
         launches = cuda_launches(pts.device_array, self._cams, result._dense, pts.n, self.device, record=True)
-        self._replay = _Replay(key, points, [DirectLaunch.make(cmd) or cmd.launch for cmd in launches], result,
+        self._replay = _Replay(key, points, [DirectLaunch.make(cmd) or WarpLaunch(cmd) for cmd in launches], result,
                                self.device)
 
     def _dense_cpu(self, points: np.ndarray, out: Projection | None) -> Projection:
@@ -180,19 +178,46 @@ def _fits(result: Projection | CompactProjection, m: int, n: int, on_device: boo
 
 
 class _Replay:
-    """The recorded launches of a Projector's last dense call on device points (callables taking the stream:
-    :class:`~warpcam.engine.launch.DirectLaunch`, else :meth:`warp.Launch.launch`), and what they depend on.
+    """The recorded launches of a Projector's last dense call on device points (callables taking the raw stream
+    handle: :class:`~warpcam.engine.launch.DirectLaunch`, else :class:`~warpcam.engine.launch.WarpLaunch`), and
+    what they depend on.
 
     The common case of a loop — the very same tensor object again — is checked with a few attribute reads
     (pointer, shape, dtype, contiguity); any other object through the full :func:`_device_key`. The caller's
     current stream is read each call (a PyTorch raw stream handle needs one C call), so a replay runs ordered
     with the caller's work on whatever stream is current."""
 
-    __slots__ = ("device", "dtype", "key", "launches", "obj", "result")
+    __slots__ = ("device", "dtype", "key", "launches", "obj", "raw_stream", "result", "wp_device")
 
     def __init__(self, key: tuple, points, launches: list, result: Projection, device: str):
         self.key, self.obj, self.launches, self.result, self.device = key, points, launches, result, device
         self.dtype = points.dtype  # PyTorch's dtypes are singletons: an identity test for the same object
+        self.wp_device = wp.get_device(device)
+        self.raw_stream = None  # PyTorch's current raw stream handle by device index, one C call (where it has it)
+        if key[0] == "torch":
+            import torch
+
+            self.raw_stream = getattr(torch._C, "_cuda_getCurrentRawStream", None)
+
+    def run(self, points) -> Projection | None:
+        """The launches again on the caller's current stream, and the result they write, when ``points`` is what
+        they were recorded for (else None, nothing launched). The loop's case — the same PyTorch tensor again —
+        is checked inline (each method call costs a fraction of a µs, and a replay's Python side is a few µs)."""
+        key = self.key
+        raw = self.raw_stream
+        if points is self.obj and raw is not None:
+            if not (points.data_ptr() == key[1] and points.dtype is self.dtype and points.shape == key[2]
+                    and points.is_contiguous() and not points.requires_grad):
+                return None
+            handle = raw(key[4])
+        elif self.launches_for(points) is None:
+            return None
+        else:
+            handle = self.handle()
+        for launch in self.launches:
+            if not launch(handle):  # under a Warp capture, or after a launch error: Warp's own launch
+                launch.cmd.launch(self.stream(points))
+        return self.result
 
     def launches_for(self, points) -> list | None:
         """The launches when ``points`` is what they were recorded for (else None)."""
@@ -208,6 +233,16 @@ class _Replay:
                 same = points.data.ptr == key[1] and points.shape == key[2] and points.flags.c_contiguous
             return self.launches if same else None
         return self.launches if _device_key(points) == key else None
+
+    def handle(self) -> int:
+        """The raw handle of the caller's current stream: PyTorch's or CuPy's, or for Warp arrays the device's
+        current Warp stream (a ``wp.ScopedStream`` included)."""
+        kind = self.key[0]
+        if kind == "torch":
+            return torch_stream_handle(self.key[4])
+        if kind == "cupy":
+            return cupy_stream_handle()
+        return self.wp_device.stream.cuda_stream
 
     def stream(self, points):
         """The caller's current stream as a Warp stream (None for Warp arrays: the device's stream)."""
