@@ -1,6 +1,7 @@
 """Where a whole CUDA call's time goes beyond its kernel (issue 16's whole-call goal): cProfile of back-to-back
 ``wc.Projector`` and ``wc.project`` calls on device-resident PyTorch points, and, at the smallest size, the
-Projector's replay taken apart (each step timed on its own) beside CuPy's raw-kernel call and a synchronize.
+Projector's replay taken apart (each step timed on its own: its CUDA graph launch, and the kernel launch it replaces)
+beside CuPy's raw-kernel call and a synchronize; a device-side trace (``torch.profiler``) of plain calls at 10⁸.
 
     python benchmarks/profile_cuda.py [--n 1e3,1e7] [--calls 200] [--out DIR]
 
@@ -97,29 +98,6 @@ def device_trace(torch, wc, scene, n: int, report, calls: int = 5) -> None:
     torch.cuda.empty_cache()
 
 
-def graph_step(torch, launch, stream, steps: dict) -> None:
-    """The same recorded launch captured in a CUDA graph (``wp.ScopedCapture``) and replayed by one call of
-    Warp's native graph launcher with ctypes arguments built once (2 arguments where a kernel launch takes 11): a
-    measurement of whether a graph launch would be the cheaper replay, not a path of the package."""
-    import ctypes
-
-    import warp as wp
-
-    from warpcam.engine.launch import _warp_runtime
-
-    side = wp.Stream("cuda:0")
-    with wp.ScopedCapture(device="cuda:0", stream=side) as capture:
-        launch.cmd.launch(side)
-    wp.capture_launch(capture.graph, stream)  # builds the executable graph
-    torch.cuda.synchronize()
-    core = _warp_runtime().core
-    bare = core._FuncPtr(("wp_cuda_graph_launch", core))
-    bare.restype = ctypes.c_bool
-    args = (capture.graph.graph_exec, ctypes.c_void_p(stream.cuda_stream))
-    steps["(graph: wp.capture_launch)"] = lambda: wp.capture_launch(capture.graph, stream)
-    steps["(graph: native launcher)"] = lambda: bare(*args)
-
-
 def replay_steps(torch, wc, scene, n: int, report, calls: int = 2000) -> None:
     """Median µs per call of each step of a Projector replay, of CuPy's raw-kernel call and of a synchronize."""
     from run import CUPY_KERNEL, cupy_camera
@@ -135,13 +113,11 @@ def replay_steps(torch, wc, scene, n: int, report, calls: int = 2000) -> None:
     launch = replay.launches[0]  # a DirectLaunch where this Warp's launcher is the one it knows
     steps = {"Projector call (replay)": lambda: proj(X), "  _Replay.run": lambda: replay.run(X),
              "  launches_for": lambda: replay.launches_for(X),
-             "  handle": replay.handle, f"  {type(launch).__name__}": lambda: launch(handle),
+             "  handle": replay.handle, f"({type(launch).__name__}, one kernel launch)": lambda: launch(handle),
              "(stream as a Warp stream)": lambda: replay.stream(X),
              "(warp.Launch.launch)": lambda: launch.cmd.launch(stream)}
-    try:
-        graph_step(torch, launch, stream, steps)
-    except Exception as err:  # a measurement aside: its failure is reported, the replay steps still run
-        report.write(f"(graph step not measured: {type(err).__name__}: {err})\n")
+    if replay.graph:
+        steps[f"  {type(replay.graph).__name__}"] = lambda: replay.graph(handle)
     steps["torch.cuda.synchronize"] = torch.cuda.synchronize
     try:
         import cupy

@@ -9,7 +9,7 @@ import pytest
 from engine_reference import reference
 
 import warpcam as wc
-from warpcam.engine.launch import DirectLaunch
+from warpcam.engine.launch import DirectLaunch, GraphLaunch
 
 
 def _reference(X, cams):
@@ -140,6 +140,7 @@ def test_projector_replays_its_launches_on_device_points(cuda_device, m):
     Xt.mul_(1.25).add_(0.1)  # in place: the same pointer, new values
     again = proj(Xt)
     assert again is first  # the reused result, its arrays overwritten by the replay
+    assert isinstance(proj._replay.graph, GraphLaunch)  # the first replay captured the launches as one CUDA graph
     check(again, Xt)
     Yt = torch.from_numpy(X[::-1].copy()).to(cuda_device)
     other = proj(Yt)  # another tensor: the general path, recorded anew
@@ -313,3 +314,37 @@ def test_two_cameras_over_2_28_device_points_write_their_own_rows(cuda_device):
     del r
     with pytest.raises(ValueError, match="fewer than 268,435,456 device-resident points"):
         wc.project(Xt, cams, zbuffer=True)
+
+
+def test_projector_replay_inside_a_pytorch_cuda_graph(cuda_device):
+    """A replay while PyTorch captures the caller's stream (``torch.cuda.graph``) goes in as kernel launches (the
+    projector's own CUDA graph declines on a capturing stream, and none is made there): PyTorch's graph, replayed
+    after in-place updates of the points, writes the float64 reference's values; the projector's graph, made at
+    the next replay outside the capture, then does too."""
+    torch = pytest.importorskip("torch")
+    X, cams = _scene(20_000, seed=44)
+    cams = cams[:3]
+    Xt = torch.from_numpy(X).to(cuda_device)
+    proj = wc.Projector(cams, device=cuda_device, reuse_outputs=True)
+
+    def check(r, scale):
+        torch.cuda.synchronize()
+        uv, bits, away = _reference(X * np.float32(scale), cams)
+        culled = r.culled.cpu().numpy()
+        np.testing.assert_array_equal(culled[away], bits[away])
+        both = (bits == 0) & (culled == 0)
+        np.testing.assert_allclose(r.uv.cpu().numpy()[both], uv[both], atol=1e-3)
+
+    first = proj(Xt)
+    graph = torch.cuda.CUDAGraph()
+    with torch.cuda.graph(graph):
+        assert proj(Xt) is first  # the first replay, during PyTorch's capture
+    assert proj._replay.graph is None  # not made during the capture
+    for scale in (0.75, 1.5):
+        Xt.copy_(torch.from_numpy(X * np.float32(scale)).to(cuda_device))
+        graph.replay()
+        check(first, scale)
+    Xt.copy_(torch.from_numpy(X).to(cuda_device))
+    assert proj(Xt) is first
+    assert isinstance(proj._replay.graph, GraphLaunch)
+    check(first, 1.0)

@@ -19,7 +19,7 @@ from .blocks import project_block_kernels
 from .buffers import chunk_points, host_outputs, host_outputs_fit
 from .cameras import camera_data, camera_specs, device_cameras
 from .device import caller_stream, cupy_stream_handle, resolve_device, torch_stream, torch_stream_handle
-from .launch import DirectLaunch, WarpLaunch, cpu_launches, project_cpu
+from .launch import DirectLaunch, GraphLaunch, WarpLaunch, cpu_launches, project_cpu
 from .pipeline import ProjectRequest, check_flags, run_on_stream
 from .pool import call_threads, cpu_threads
 from .results import CompactProjection, Projection
@@ -187,12 +187,13 @@ class _Replay:
     current stream is read each call (a PyTorch raw stream handle needs one C call), so a replay runs ordered
     with the caller's work on whatever stream is current."""
 
-    __slots__ = ("device", "dtype", "key", "launches", "obj", "raw_stream", "result", "wp_device")
+    __slots__ = ("device", "dtype", "graph", "key", "launches", "obj", "raw_stream", "result", "wp_device")
 
     def __init__(self, key: tuple, points, launches: list, result: Projection, device: str):
         self.key, self.obj, self.launches, self.result, self.device = key, points, launches, result, device
         self.dtype = points.dtype  # PyTorch's dtypes are singletons: an identity test for the same object
         self.wp_device = wp.get_device(device)
+        self.graph: GraphLaunch | bool | None = None  # the launches as one CUDA graph, captured on the first replay
         self.raw_stream = None  # PyTorch's current raw stream handle by device index, one C call (where it has it)
         if key[0] == "torch":
             import torch
@@ -214,6 +215,11 @@ class _Replay:
             return None
         else:
             handle = self.handle()
+        graph = self.graph
+        if graph is None:  # the first replay: capture the launches (False: no graph; None: not during a capture)
+            graph = self.graph = GraphLaunch.make([launch.cmd for launch in self.launches], self.device, handle)
+        if graph and graph(handle):
+            return self.result
         for launch in self.launches:
             if not launch(handle):  # under a Warp capture, or after a launch error: Warp's own launch
                 launch.cmd.launch(self.stream(points))
