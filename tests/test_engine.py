@@ -218,6 +218,41 @@ def test_cached_launch_sets_every_parameter_and_keeps_no_array(block_dim):
     assert all(r() is None for r in refs)
 
 
+@pytest.mark.parametrize("per_thread", [1, 2])
+def test_cached_table_launch_rewrites_arrays_counts_and_tables_in_place(per_thread):
+    """The plain CUDA call's recorded table-kernel launch (launch._cached_launch: array descriptors rewritten in
+    place, the count and the camera tables set when they change), run here on the CPU with one thread a block:
+    calls that change N, the cameras, the point type and write into row views of larger outputs (a data pointer
+    that is not the allocation's) each equal the CPU engine's result, and rows outside the view stay untouched."""
+    from warpcam.engine import kernels, launch
+    from warpcam.engine.cameras import camera_data, camera_rows, camera_specs
+
+    rng = np.random.default_rng(37)
+    kernel = kernels.project_table_kernels[(False, per_thread)]
+    launch._CUDA_LOCAL.__dict__.clear()
+    for n, dtype, vec, m0 in [(3001, np.float32, wp.vec4, 1), (1500, np.float32, wp.vec4, 0),
+                              (2222, np.float64, wp.vec4d, 2), (999, np.float32, wp.vec4, 1)]:
+        cams = [_random_camera(wc.K_from_params(600, 640, 0.5, 2, 3), wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"),
+                               rng, inside_cloud=False) for _ in range(3)]
+        table = camera_data(camera_specs(cams), None, None, 0.0, None, None)
+        rows, rows32 = (wp.array(r, device="cpu") for r in camera_rows(table))
+        X = _mixed_points(rng, n).astype(dtype)
+        pts = wp.array(X, dtype=vec, device="cpu")
+        outs = [wp.full((5, n), value, dtype=t, device="cpu")
+                for t, value in ((wp.vec2, wp.vec2(7.0, 7.0)), (wp.float32, 7.0), (wp.uint8, 77))]
+        group = [o[m0:m0 + 3] for o in outs]
+        launch._cached_launch(kernel, pts, [-(-n // per_thread), 1], [pts, rows, rows32, n, *group], 1, "cpu")
+        dense = wc.project(X, cams, device="cpu")
+        uv, depth, culled = (o.numpy() for o in outs)
+        np.testing.assert_array_equal(culled[m0:m0 + 3], dense.culled)
+        both = dense.culled == 0
+        np.testing.assert_allclose(uv[m0:m0 + 3][both], dense.uv[both], atol=1e-3)
+        np.testing.assert_allclose(depth[m0:m0 + 3][both], dense.depth[both], rtol=1e-6)
+        others = [r for r in range(5) if not m0 <= r < m0 + 3]
+        assert (culled[others] == 77).all() and (depth[others] == 7.0).all()
+    assert len(launch._CUDA_LOCAL.__dict__) == 2  # one recorded launch per point type
+
+
 def test_compaction_matches_nonzero_order(device):
     rng = np.random.default_rng(5)
     cams = [wc.Camera.look_at(rng.normal(size=3) * 5, [0, 0, 0], [0, 0, 1], wc.K_from_fov(70, 200, 100), 200, 100)

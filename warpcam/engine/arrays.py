@@ -102,7 +102,11 @@ def points_in(points) -> PointsIn:
         if dev is None:
             return PointsIn(np.ascontiguousarray(points.detach().numpy()), None, n, width, dt, kind, None)
         t = points.detach().contiguous()
-        return PointsIn(None, wp.from_torch(t, dtype=_VEC[(width, dt)]), n, width, dt, kind, dev)
+        if n == 0:
+            return PointsIn(None, wp.from_torch(t, dtype=_VEC[(width, dt)]), n, width, dt, kind, dev)
+        arr = wp.array(ptr=t.data_ptr(), dtype=_VEC[(width, dt)], shape=(n,), device=dev)  # wp.from_torch's view
+        arr._ref = t  # keep the tensor alive
+        return PointsIn(None, arr, n, width, dt, kind, dev)
     if kind == "cupy":
         n, width, dt = _check_shape_dtype(points.shape, points.dtype)
         c = points if points.flags.c_contiguous else points.copy()

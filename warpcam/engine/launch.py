@@ -87,10 +87,14 @@ _CUDA_LOCAL = threading.local()  # each calling thread's recorded CUDA launches,
 
 def _cached_launch(kernel, points: wp.array, dim: list[int], args: list, block_dim: int, dev: str) -> None:
     """Launch ``kernel`` on the current stream of ``dev`` through this thread's recorded launch of it for this
-    point type (recorded on first use), its parameters and dimensions set to ``args`` and ``dim``: the public
-    ``warp.Launch`` setters instead of a whole :func:`warp.launch` (which infers the generic kernel's overload and
-    builds a launch every call). The recorded launch keeps only the packed parameters (pointers), not the arrays;
-    under an APIC capture (which records a launch from its arrays) this is a whole :func:`warp.launch`."""
+    point type (recorded on first use), its parameters and dimensions set to ``args`` and ``dim``, where a whole
+    :func:`warp.launch` infers the generic kernel's overload and builds a launch every call. The array parameters'
+    packed descriptors are rewritten in place (:func:`_point_param_at`; the kernel's types fix their dtypes and
+    dimensions, and the engine's arrays are contiguous and carry no gradient), other parameters are set through
+    ``warp.Launch.set_param_at_index`` when they are not the object set last, and the launch goes through
+    :class:`DirectLaunch` (rebuilt when the dimensions change). The recording keeps only the packed parameters
+    (pointers), not the arrays; under an APIC capture (which records a launch from its arrays) this is a whole
+    :func:`warp.launch`."""
     if getattr(_warp_runtime(), "_apic_capture", None) is not None:  # Warp records a launch from its arrays
         wp.launch(kernel, dim=dim, inputs=args, block_dim=block_dim, device=dev)
         return
@@ -100,15 +104,35 @@ def _cached_launch(kernel, points: wp.array, dim: list[int], args: list, block_d
     if entry is None:
         cmd = wp.launch(kernel, dim=dim, inputs=args, block_dim=block_dim, device=dev, record_cmd=True)
         cmd.fwd_args = None  # it would keep the call's arrays (its points and outputs) alive until the next call
-        cache[key] = [cmd, list(dim)]
+        kept = [None if isinstance(a, wp.array) else a for a in args]  # the other parameters, by identity
+        entry = cache[key] = [cmd, list(dim), DirectLaunch.make(cmd), kept]
     else:
-        cmd, last_dim = entry
+        cmd, last_dim, _, kept = entry
         if dim != last_dim:
             cmd.set_dim(dim)
             entry[1] = list(dim)
+            entry[2] = DirectLaunch.make(cmd)  # its arguments hold the launch size
+        params = cmd.params
         for i, a in enumerate(args):
-            cmd.set_param_at_index(i, a)
-    cmd.launch()
+            if isinstance(a, wp.array):
+                _point_param_at(params[i + 1], a)
+            elif a is not kept[i]:
+                cmd.set_param_at_index(i, a)
+                kept[i] = a
+    direct = entry[2]
+    if direct is None or not direct(cmd.device.stream.cuda_stream):
+        cmd.launch()
+
+
+def _point_param_at(param, a: wp.array) -> None:
+    """Rewrite the packed array descriptor ``param`` (Warp's ``array_t``, whose address the recorded launch
+    passes) to describe ``a``: its data pointer, shape and byte strides — what ``a.__ctype__()`` holds for an
+    array without gradient."""
+    param.data = a.ptr
+    shape, strides = param.shape, param.strides
+    for d, (size, stride) in enumerate(zip(a.shape, a.strides, strict=True)):
+        shape[d] = size
+        strides[d] = stride
 
 
 def _warp_context():
