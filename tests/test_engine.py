@@ -463,3 +463,45 @@ def test_out_reuses_buffers_and_checks_them():
         wc.project(X2[:10], cam, device="cpu", out=first)
     with pytest.raises(TypeError, match="Projection"):
         wc.project(X2, cam, device="cpu", out=np.zeros(3))
+
+
+@pytest.mark.parametrize(("resident", "n", "chunk", "refused"), [
+    (True, 1 << 28, 1 << 28, "device-resident"), (True, (1 << 28) - 1, 1 << 28, None),
+    (False, 1 << 29, 1 << 28, "chunk_size=268,435,456"), (False, 1 << 29, (1 << 28) - 1, None),
+    (False, (1 << 28) - 1, 1 << 29, None)])
+def test_cuda_zbuffer_with_several_cameras_refuses_rows_past_int32_strides(resident, n, chunk, refused, monkeypatch):
+    """The CUDA z-buffer's kernels index (M, rows) outputs whose row stride is 8·rows bytes, past Warp's int32 array
+    strides from 2²⁸ rows on: a call with several cameras is refused there before anything is allocated, with a
+    message naming the limit (device-resident points: N; host points streamed through the device: the chunk), and
+    taken below it. Checked on the validated request (no device or memory needed: nothing runs before the check;
+    where the call is taken, the stand-in points stop it right after)."""
+    from warpcam.engine import pipeline
+    from warpcam.engine.arrays import PointsIn
+    from warpcam.engine.cameras import camera_data, camera_specs
+
+    cams = camera_specs([wc.Camera.look_at([0, -5, 0], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 64, 48), 64, 48)] * 2)
+    table = camera_data(cams, None, None, 0.0, None, None)
+    monkeypatch.setattr(pipeline, "CHECK_MEMORY_ABOVE", float("inf"))  # the host-memory estimate is not the point
+
+    class StopError(Exception):
+        pass
+
+    def stop(*args, **kwargs):
+        raise StopError
+
+    monkeypatch.setattr(pipeline, "Buffers", stop)  # what runs right after the check
+    pts = PointsIn(None, object() if resident else None, n, 3, np.float32, "torch" if resident else "numpy",
+                   "cuda:0" if resident else None)
+    request = pipeline.ProjectRequest(points=pts, cameras=cams, table=table, device="cuda:0", zbuffer=True,
+                                      return_depth_image=False, compact=False, chunk=chunk, threads=1, progress=False,
+                                      out=None)
+    if refused is None:
+        with pytest.raises(StopError):
+            pipeline.run(request)
+    else:
+        with pytest.raises(ValueError, match=refused) as err:
+            pipeline.run(request)
+        assert "268,435,456" in str(err.value) and "2 cameras" in str(err.value)
+    request.cameras, request.table = cams[:1], table[:1]  # one camera: one row, never refused
+    with pytest.raises(StopError):
+        pipeline.run(request)

@@ -179,8 +179,9 @@ def _fits(result: Projection | CompactProjection, m: int, n: int, on_device: boo
 
 class _Replay:
     """The recorded launches of a Projector's last dense call on device points (callables taking the raw stream
-    handle: :class:`~warpcam.engine.launch.DirectLaunch`, else :class:`~warpcam.engine.launch.WarpLaunch`), and
-    what they depend on.
+    handle: :class:`~warpcam.engine.launch.DirectLaunch`, else :class:`~warpcam.engine.launch.WarpLaunch`), from
+    the first replay on also captured as one CUDA graph (:class:`~warpcam.engine.launch.GraphLaunch`, launched
+    instead of them wherever no capture is active), and what they depend on.
 
     The common case of a loop — the very same tensor object again — is checked with a few attribute reads
     (pointer, shape, dtype, contiguity); any other object through the full :func:`_device_key`. The caller's
