@@ -76,6 +76,16 @@ def test_K_builders():
     np.testing.assert_allclose(wc.K_from_fov(90, 200, 100, pixel_aspect=2.0)[1, 1], 50.0)
 
 
+@pytest.mark.parametrize(("fov", "aspect"), [(5e-324, 1.0), (1e-310, 1.0), (1e-6, 1e-320)])
+def test_K_from_fov_refuses_a_focal_length_that_is_not_finite(fov, aspect):
+    """A field of view so small (or a pixel aspect so extreme) that f = (W/2) / tan(fov/2) is not a finite positive
+    number of pixels is refused with a message naming both, instead of an inf or a division warning."""
+    with pytest.raises(ValueError, match=r"fov_deg=.* gives a focal length that is not a finite positive"):
+        wc.K_from_fov(fov, 1024, 768, pixel_aspect=aspect)
+    assert np.isfinite(wc.K_from_fov(1e-6, 1024, 768)).all()  # tiny but representable: the float64 value
+    np.testing.assert_allclose(wc.K_from_fov(1e-6, 1024, 768)[0, 0], 512 / np.tan(np.radians(1e-6) / 2))
+
+
 @given(st.floats(1.0, 170.0), st.integers(1, 5000), st.integers(1, 5000))
 def test_fov_round_trip(fov, W, H):
     for axis, i in (("horizontal", 0), ("vertical", 1), ("diagonal", 2)):

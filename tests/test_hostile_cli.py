@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 from hostile import mutate, mutations
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import warpcam as wc
@@ -187,6 +187,8 @@ def test_stars_hostile_catalog(capsys, tmp_path, content, match):
 
 
 @FEW
+@example(option="--fov", value="5e-324")  # found by hypothesis: f = (W/2) / tan(fov/2) overflowed
+@example(option="--full-well-e", value="5e-324")  # found by hypothesis: gain = full well / 4095 underflowed to 0
 @given(option=st.sampled_from(["--fov", "--ra", "--dec", "--roll", "--psf-sigma-px", "--read-noise-e",
                                "--full-well-e", "--pixel-pitch-um", "--exposure-s", "--mag-limit", "--epoch"]),
        value=st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.text(max_size=6)))

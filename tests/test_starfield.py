@@ -154,6 +154,13 @@ def test_sensor_errors():
         Sensor(read_noise_e=-1)
     with pytest.raises(ValueError, match="full_well_e must be positive"):
         Sensor(full_well_e=0)
+    # a gain whose reciprocal (the quantiser's float32 factor) overflows: the full well's, or a given one
+    with pytest.raises(ValueError, match=r"gain in use, 0\.0 e/ADU .* too small to quantise"):
+        Sensor(full_well_e=5e-324, bit_depth=12)
+    with pytest.raises(ValueError, match=r"gain in use, 1e-45 e/ADU .* too small to quantise"):
+        Sensor(gain_e_per_adu=1e-45, bit_depth=8)
+    assert Sensor(full_well_e=5e-324).gain == 1.0  # no quantisation: the full well only clips
+    assert Sensor(full_well_e=4095.0, bit_depth=12).gain == 1.0
     with pytest.raises(ValueError, match=r"electrons must be a \(H, W\) float32 array"):
         apply_sensor(np.zeros((4, 4)), Sensor(), exposure_s=1.0)
     with pytest.raises(ValueError, match="seed must be an integer"):

@@ -10,6 +10,7 @@ Conventions (stated once, in docs/conventions.md; tested in ``tests/test_camera.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -134,15 +135,19 @@ def K_from_fov(
         raise ValueError(f"fov_deg must lie in (0, 180) for a pinhole camera, got {fov}")
     if aspect <= 0:
         raise ValueError(f"pixel_aspect must be positive, got {aspect}")
-    t = np.tan(np.radians(fov) / 2)
+    t, aspect = float(np.tan(np.radians(fov) / 2)), float(aspect)  # Python floats: overflow gives inf, no warning
     if axis == "horizontal":
-        fx = width / 2 / t
+        half = width / 2
     elif axis == "vertical":
-        fx = aspect * height / 2 / t
+        half = aspect * height / 2
     elif axis == "diagonal":
-        fx = np.hypot(width / 2, aspect * height / 2) / t
+        half = float(np.hypot(width / 2, aspect * height / 2))
     else:
         raise ValueError(f"axis must be 'horizontal', 'vertical' or 'diagonal', got {axis!r}")
+    fx = half / t if t > 0 else math.inf
+    if not (math.isfinite(fx) and math.isfinite(fx / aspect) and fx / aspect > 0):
+        raise ValueError(f"fov_deg={fov} with pixel_aspect={aspect} gives a focal length that is not a finite "
+                         f"positive number of pixels ({fx} px): the field of view is too small")
     off = _check_convention(pixel_convention)
     return K_from_params(fx, fx / aspect, width / 2 + off, height / 2 + off)
 

@@ -183,6 +183,12 @@ class Sensor:
             raise ValueError(f"bit_depth must be an integer in 1..16 or None, got {self.bit_depth!r}")
         if self.gain_e_per_adu is not None:
             _positive("gain_e_per_adu", self.gain_e_per_adu)
+        if self.bit_depth is not None:  # quantisation multiplies by 1 / gain in float32
+            gain = self.gain
+            if not (gain > 0 and 1.0 / gain <= float(np.finfo(np.float32).max)):
+                raise ValueError(f"the gain in use, {gain!r} e/ADU (gain_e_per_adu={self.gain_e_per_adu!r}, "
+                                 f"full_well_e={self.full_well_e!r}, bit_depth={self.bit_depth}), is too small to "
+                                 "quantise: 1 / gain must be a finite float32")
 
     @property
     def gain(self) -> float:
