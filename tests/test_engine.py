@@ -505,3 +505,34 @@ def test_cuda_zbuffer_with_several_cameras_refuses_rows_past_int32_strides(resid
     request.cameras, request.table = cams[:1], table[:1]  # one camera: one row, never refused
     with pytest.raises(StopError):
         pipeline.run(request)
+
+
+def test_native_launchers_are_taken_only_with_the_signature_they_are_written_for():
+    """The replays' native functions (launch._bare_native): Warp's own declaration must match the signature the
+    caller passes ctypes values for, else none is taken; the one taken converts nothing (no ``argtypes``) and
+    returns what Warp's returns. Their per-stream argument tuples (launch._stream_args) are built once a handle."""
+    import ctypes
+
+    from warpcam.engine import launch
+
+    core = launch._warp_runtime().core
+    vp, i32 = ctypes.c_void_p, ctypes.c_int
+    kernel_sig = [vp, vp, ctypes.c_size_t, i32, i32, i32, i32, i32, ctypes.POINTER(vp), vp, vp]
+    assert list(core.wp_cuda_launch_kernel.argtypes) == kernel_sig  # what DirectLaunch is written for
+    bare = launch._bare_native(core, "wp_cuda_launch_kernel", kernel_sig, ctypes.c_size_t)
+    assert bare is not None and bare.argtypes is None and bare.restype is ctypes.c_size_t
+    assert launch._bare_native(core, "wp_cuda_launch_kernel", kernel_sig[:-1], ctypes.c_size_t) is None
+    assert launch._bare_native(core, "wp_cuda_launch_kernel", kernel_sig, ctypes.c_int) is None
+    assert launch._bare_native(core, "wp_no_such_function", [vp], ctypes.c_int) is None
+    assert launch._bare_native(None, "wp_cuda_launch_kernel", kernel_sig, ctypes.c_size_t) is None
+    cache, built = {}, []
+
+    def build(h):
+        built.append(h.value)
+        return (h, None)
+
+    first = launch._stream_args(cache, 1234, build)
+    assert first[0].value == 1234 and launch._stream_args(cache, 1234, build) is first and built == [1234]
+    for h in range(1, 70):
+        launch._stream_args(cache, h, build)
+    assert len(cache) <= 64 and launch._stream_args(cache, 69, build)[0].value == 69

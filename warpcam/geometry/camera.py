@@ -145,11 +145,12 @@ def K_from_fov(
     else:
         raise ValueError(f"axis must be 'horizontal', 'vertical' or 'diagonal', got {axis!r}")
     fx = half / t if t > 0 else math.inf
-    if not (math.isfinite(fx) and math.isfinite(fx / aspect) and fx / aspect > 0):
+    fy = fx / aspect
+    if not (math.isfinite(fx) and math.isfinite(fy) and fy > 0):
         raise ValueError(f"fov_deg={fov} with pixel_aspect={aspect} gives a focal length that is not a finite "
                          f"positive number of pixels ({fx} px): the field of view is too small")
     off = _check_convention(pixel_convention)
-    return K_from_params(fx, fx / aspect, width / 2 + off, height / 2 + off)
+    return K_from_params(fx, fy, width / 2 + off, height / 2 + off)
 
 
 def K_from_K_pixel_convention(K, src: str, dst: str) -> np.ndarray:
