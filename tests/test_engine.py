@@ -218,6 +218,42 @@ def test_cached_launch_sets_every_parameter_and_keeps_no_array(block_dim):
     assert all(r() is None for r in refs)
 
 
+def test_cached_launch_leaves_the_recording_calls_arrays_as_they_are():
+    """Warp keeps each array's packed descriptor on the array (``array.__ctype__()``) and a recorded launch packs
+    that very object, so the plain CUDA call's recorded launch (launch._cached_launch, run here on the CPU), whose
+    descriptors later calls rewrite in place, must hold copies. Found on the H100: a Projector's reused outputs,
+    recorded by the first plain call in the process, were re-aimed at a later call's outputs, and its replays
+    wrote there. Here: after a second call into other arrays, a plain ``wp.launch`` into the first call's arrays
+    writes them (the float64 reference) and leaves the second call's as they were."""
+    from warpcam.engine import kernels, launch
+    from warpcam.engine.cameras import camera_data, camera_specs, camera_struct
+
+    rng = np.random.default_rng(41)
+    cams = [_random_camera(wc.K_from_params(700, 720, 1, 3, 4), wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"), rng,
+                           inside_cloud=False) for _ in range(2)]
+    table = camera_data(camera_specs(cams), None, None, 0.0, None, None)
+    launch._CUDA_LOCAL.__dict__.clear()
+    calls = []
+    for k, n in enumerate((2000, 1500)):
+        X = _mixed_points(rng, n)[:, :3].astype(np.float32)
+        pts = wp.array(X, dtype=wp.vec3, device="cpu")
+        outs = [wp.empty((1, n), dtype=t, device="cpu") for t in (wp.vec2, wp.float32, wp.uint8)]
+        launch._cached_launch(kernels.project_camera_kernel, pts, [n], [pts, camera_struct(table[k]), *outs], 1,
+                              "cpu")
+        calls.append((X, pts, outs))
+    (X0, pts0, outs0), (_, _, outs1) = calls
+    for a in (pts0, *outs0):
+        assert a.__ctype__().data == a.ptr and tuple(a.__ctype__().shape[:a.ndim]) == a.shape
+    second = [o.numpy().copy() for o in outs1]
+    for o in outs0:
+        o.zero_()
+    wp.launch(kernels.project_camera_kernel, dim=len(X0), inputs=[pts0, camera_struct(table[0]), *outs0],
+              device="cpu")
+    _check_against_reference(*(o.numpy()[0] for o in outs0), X0.astype(np.float64), cams[0])
+    for o, before in zip(outs1, second, strict=True):
+        np.testing.assert_array_equal(o.numpy(), before)
+
+
 @pytest.mark.parametrize("per_thread", [1, 2])
 def test_cached_table_launch_rewrites_arrays_counts_and_tables_in_place(per_thread):
     """The plain CUDA call's recorded table-kernel launch (launch._cached_launch: array descriptors rewritten in

@@ -164,6 +164,35 @@ def test_projector_replays_its_launches_on_device_points(cuda_device, m):
 
 
 @pytest.mark.parametrize("m", [1, 5])
+def test_projector_replay_after_the_threads_first_plain_call(cuda_device, m):
+    """A Projector's first call is the thread's first plain launch (it records the thread's launch with the
+    Projector's outputs); a plain call after it rewrites that recording's array descriptors. Warp packs the
+    descriptor each array keeps, so without copies of its own the recording re-aimed the Projector's outputs at the
+    plain call's, and the replays wrote there (found on the H100 when this ran first in a process). Both the
+    replay and the plain call's result against the float64 reference."""
+    from warpcam.engine import launch
+
+    torch = pytest.importorskip("torch")
+    X, cams = _scene(50_000, seed=20 + m)
+    cams = cams[:m]
+    launch._CUDA_LOCAL.__dict__.clear()  # as in a fresh process or thread
+    Xt = torch.from_numpy(X).to(cuda_device)
+    proj = wc.Projector(cams, device=cuda_device, reuse_outputs=True)
+    first = proj(Xt)
+    other = wc.project(Xt * 0.8, cams)
+    Xt.mul_(1.25).add_(0.1)
+    again = proj(Xt)
+    assert again is first
+    torch.cuda.synchronize()
+    for r, pts in ((again, X * np.float32(1.25) + np.float32(0.1)), (other, X * np.float32(0.8))):
+        uv, bits, away = _reference(pts, cams)
+        culled = r.culled.cpu().numpy()
+        np.testing.assert_array_equal(culled[away], bits[away])
+        both = (bits == 0) & (culled == 0)
+        np.testing.assert_allclose(r.uv.cpu().numpy()[both], uv[both], atol=1e-3)
+
+
+@pytest.mark.parametrize("m", [1, 5])
 def test_projector_replay_on_warp_points_on_scoped_streams_and_in_a_graph(cuda_device, m):
     """The replay of Warp-array points runs on Warp's current stream (a wp.ScopedStream included) and inside a
     Warp graph capture (where it goes through warp.Launch.launch, which keeps the module for the graph): each

@@ -93,8 +93,10 @@ def _cached_launch(kernel, points: wp.array, dim: list[int], args: list, block_d
     dimensions, and the engine's arrays are contiguous and carry no gradient), other parameters are set through
     ``warp.Launch.set_param_at_index`` when they are not the object set last, and the launch goes through
     :class:`DirectLaunch` (rebuilt when the dimensions change). The recording keeps only the packed parameters
-    (pointers), not the arrays; under an APIC capture (which records a launch from its arrays) this is a whole
-    :func:`warp.launch`."""
+    (pointers), not the arrays, and its array descriptors are copies of its own: Warp packs the descriptor each
+    array keeps (``array.__ctype__()``), so rewriting that one would re-aim the recording call's arrays (a
+    Projector's reused outputs, a caller's Warp points) at a later call's memory for every later launch of them.
+    Under an APIC capture (which records a launch from its arrays) this is a whole :func:`warp.launch`."""
     if getattr(_warp_runtime(), "_apic_capture", None) is not None:  # Warp records a launch from its arrays
         wp.launch(kernel, dim=dim, inputs=args, block_dim=block_dim, device=dev)
         return
@@ -104,6 +106,10 @@ def _cached_launch(kernel, points: wp.array, dim: list[int], args: list, block_d
     if entry is None:
         cmd = wp.launch(kernel, dim=dim, inputs=args, block_dim=block_dim, device=dev, record_cmd=True)
         cmd.fwd_args = None  # it would keep the call's arrays (its points and outputs) alive until the next call
+        for i, a in enumerate(args):
+            if isinstance(a, wp.array):  # descriptors of its own: later calls rewrite them in place
+                own = cmd.params[i + 1]
+                cmd.set_param_at_index_from_ctype(i, type(own).from_buffer_copy(own))
         kept = [None if isinstance(a, wp.array) else a for a in args]  # the other parameters, by identity
         entry = cache[key] = [cmd, list(dim), DirectLaunch.make(cmd), kept]
     else:
