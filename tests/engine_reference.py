@@ -36,3 +36,41 @@ def reference(points, cam, near=-np.inf, far=np.inf, margin=0.0):
     edge = np.min(np.abs(np.stack([uv[:, 0] + margin, uv[:, 0] - W - margin, uv[:, 1] + margin,
                                    uv[:, 1] - H - margin])), axis=0)
     return uv, depth, bits, edge
+
+
+def zbuffer_reference(Xh, plain, cams):
+    """Per camera: which points the z-buffer keeps visible, its depth image and how many visible points fall off
+    the sensor, from a lexsort over (pixel, depth, index) of the plain projection ``plain`` of ``Xh``."""
+    out = []
+    for m, cam in enumerate(cams):
+        culled = np.asarray(plain.culled)[m]
+        uv = np.asarray(plain.uv)[m]
+        depth = np.where(Xh[:, 3] == 0, np.inf, np.asarray(plain.depth)[m])
+        idx = np.nonzero(culled == 0)[0]
+        pix = np.floor(uv[idx]).astype(np.int64)
+        on = (pix[:, 0] >= 0) & (pix[:, 0] < cam.width) & (pix[:, 1] >= 0) & (pix[:, 1] < cam.height)
+        off = idx[~on]  # inside the margin, off the sensor
+        idx, pix = idx[on], pix[on]
+        flat = pix[:, 1] * cam.width + pix[:, 0]
+        order = np.lexsort((idx, depth[idx], flat))  # by pixel, then depth, then index
+        first = np.ones(len(order), bool)
+        first[1:] = flat[order][1:] != flat[order][:-1]
+        keep = np.zeros(len(Xh), bool)
+        keep[idx[order][first]] = True
+        keep[off] = True  # no pixel: left visible
+        image = np.full(cam.width * cam.height, np.inf, np.float32)
+        winners = idx[order][first]
+        image[flat[order][first]] = np.where(np.isinf(depth[winners]), np.inf, depth[winners])
+        out.append((keep, image.reshape(cam.height, cam.width), len(off)))
+    return out
+
+
+def check_zbuffer(z, plain, reference_result):
+    """A z-buffered result ``z`` against :func:`zbuffer_reference`: which points stay visible, the depth images
+    (when ``z`` has them), and only the ZBUFFER bit on the points it hides."""
+    for m, (keep, image, _) in enumerate(reference_result):
+        np.testing.assert_array_equal(np.asarray(z.visible)[m], keep)
+        if z.depth_images is not None:
+            np.testing.assert_array_equal(z.depth_images[m], image)
+        hidden = (np.asarray(plain.culled)[m] == 0) & ~keep
+        assert np.all(np.asarray(z.culled)[m][hidden] == BITS["zbuffer"])  # hidden: only the z-buffer bit

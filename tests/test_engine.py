@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import warp as wp
-from engine_reference import BITS, reference
+from engine_reference import BITS, check_zbuffer, reference, zbuffer_reference
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import intrinsics, rotations
@@ -306,42 +306,6 @@ def test_compaction_matches_nonzero_order(device):
     np.testing.assert_array_equal(c.offsets, np.concatenate([[0], np.cumsum(vis.sum(axis=1))]))
 
 
-def _zbuffer_reference(Xh, plain, cams):
-    """Per camera: which points the z-buffer keeps visible, its depth image and how many visible points fall off
-    the sensor, from a lexsort over (pixel, depth, index) of the plain projection ``plain`` of ``Xh``."""
-    out = []
-    for m, cam in enumerate(cams):
-        culled = np.asarray(plain.culled)[m]
-        uv = np.asarray(plain.uv)[m]
-        depth = np.where(Xh[:, 3] == 0, np.inf, np.asarray(plain.depth)[m])
-        idx = np.nonzero(culled == 0)[0]
-        pix = np.floor(uv[idx]).astype(np.int64)
-        on = (pix[:, 0] >= 0) & (pix[:, 0] < cam.width) & (pix[:, 1] >= 0) & (pix[:, 1] < cam.height)
-        off = idx[~on]  # inside the margin, off the sensor
-        idx, pix = idx[on], pix[on]
-        flat = pix[:, 1] * cam.width + pix[:, 0]
-        order = np.lexsort((idx, depth[idx], flat))  # by pixel, then depth, then index
-        first = np.ones(len(order), bool)
-        first[1:] = flat[order][1:] != flat[order][:-1]
-        keep = np.zeros(len(Xh), bool)
-        keep[idx[order][first]] = True
-        keep[off] = True  # no pixel: left visible
-        image = np.full(cam.width * cam.height, np.inf, np.float32)
-        winners = idx[order][first]
-        image[flat[order][first]] = np.where(np.isinf(depth[winners]), np.inf, depth[winners])
-        out.append((keep, image.reshape(cam.height, cam.width), len(off)))
-    return out
-
-
-def _check_zbuffer(z, plain, reference_result):
-    for m, (keep, image, _) in enumerate(reference_result):
-        np.testing.assert_array_equal(np.asarray(z.visible)[m], keep)
-        if z.depth_images is not None:
-            np.testing.assert_array_equal(z.depth_images[m], image)
-        hidden = (np.asarray(plain.culled)[m] == 0) & ~keep
-        assert np.all(np.asarray(z.culled)[m][hidden] == BITS["zbuffer"])  # hidden: only the z-buffer bit
-
-
 @pytest.mark.parametrize("split", [{}, {"threads": 2, "chunk_size": 7_777}, {"threads": 2, "margin_px": 6.0}])
 def test_zbuffer_matches_sort_reference(device, split):
     """Against a lexsort over (pixel, depth, index); also with several threads (CPU point lanes and bands),
@@ -363,9 +327,9 @@ def test_zbuffer_matches_sort_reference(device, split):
     z = wc.project(Xh, cams, device=device, zbuffer=True, return_depth_image=True, **split)
     np.testing.assert_array_equal(np.asarray(wc.project(Xh, cams, device=device, zbuffer=True, **split).culled),
                                   np.asarray(z.culled))
-    ref = _zbuffer_reference(Xh, plain, cams)
+    ref = zbuffer_reference(Xh, plain, cams)
     assert margin == 0.0 or all(r[2] > 0 for r in ref)
-    _check_zbuffer(z, plain, ref)
+    check_zbuffer(z, plain, ref)
 
 
 @settings(max_examples=40, deadline=None)
@@ -392,7 +356,7 @@ def test_cpu_zbuffer_bands_match_sort_reference(seed, n, threads, shift, span, s
         mp.setattr(zbands, "ZSPAN", span)
         mp.setattr(zbands, "ZLANE_POINTS", 64)  # up to 3 lanes of points
         z = wc.project(Xh, cams, device="cpu", zbuffer=True, return_depth_image=depth_image, threads=threads)
-    _check_zbuffer(z, plain, _zbuffer_reference(Xh, plain, cams))
+    check_zbuffer(z, plain, zbuffer_reference(Xh, plain, cams))
 
 
 def test_cpu_zbuffer_refuses_too_many_points(monkeypatch):
@@ -501,46 +465,61 @@ def test_out_reuses_buffers_and_checks_them():
         wc.project(X2, cam, device="cpu", out=np.zeros(3))
 
 
-@pytest.mark.parametrize(("resident", "n", "chunk", "refused"), [
-    (True, 1 << 28, 1 << 28, "device-resident"), (True, (1 << 28) - 1, 1 << 28, None),
-    (False, 1 << 29, 1 << 28, "chunk_size=268,435,456"), (False, 1 << 29, (1 << 28) - 1, None),
-    (False, (1 << 28) - 1, 1 << 29, None)])
-def test_cuda_zbuffer_with_several_cameras_refuses_rows_past_int32_strides(resident, n, chunk, refused, monkeypatch):
-    """The CUDA z-buffer's kernels index (M, rows) outputs whose row stride is 8·rows bytes, past Warp's int32 array
-    strides from 2²⁸ rows on: a call with several cameras is refused there before anything is allocated, with a
-    message naming the limit (device-resident points: N; host points streamed through the device: the chunk), and
-    taken below it. Checked on the validated request (no device or memory needed: nothing runs before the check;
-    where the call is taken, the stand-in points stop it right after)."""
-    from warpcam.engine import pipeline
-    from warpcam.engine.arrays import PointsIn
-    from warpcam.engine.cameras import camera_data, camera_specs
+def test_camera_spans_split_where_warp_row_strides_wrap():
+    """Warp packs an array's strides into int32s: an (M, N) vec2 output's camera rows, 8·N bytes apart, wrap from
+    N = 2²⁸ on (the descriptor below: no memory behind it). There the kernels over (M, N) outputs go one camera a
+    launch, into (1, N) views whose addresses Python computes; below, and for one camera, all in one launch."""
+    from warpcam.engine.arrays import camera_spans, camera_views
 
-    cams = camera_specs([wc.Camera.look_at([0, -5, 0], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 64, 48), 64, 48)] * 2)
-    table = camera_data(cams, None, None, 0.0, None, None)
-    monkeypatch.setattr(pipeline, "CHECK_MEMORY_ABOVE", float("inf"))  # the host-memory estimate is not the point
+    wide = wp.array(ptr=1 << 20, shape=(3, 1 << 28), dtype=wp.vec2, device="cpu")
+    assert wide.strides[0] == 1 << 31 and wide.__ctype__().strides[0] != 1 << 31  # wrapped in the kernel's view
+    assert camera_spans(wide) == [(0, 1), (1, 2), (2, 3)]
+    row = camera_views([wide], 2, 3)[0]
+    assert row.shape == (1, 1 << 28) and row.ptr == wide.ptr + 2 * (1 << 31)
+    narrow = wp.array(ptr=1 << 20, shape=(3, (1 << 28) - 1), dtype=wp.vec2, device="cpu")
+    assert narrow.__ctype__().strides[0] == narrow.strides[0] and camera_spans(narrow) == [(0, 3)]
+    assert camera_views([narrow], 0, 3)[0] is narrow
+    assert camera_spans(wp.array(ptr=1 << 20, shape=(1, 1 << 30), dtype=wp.vec2, device="cpu")) == [(0, 1)]
+    # NumPy arrays (host outputs) by the same stride (a view with nothing behind it, never read)
+    host = np.lib.stride_tricks.as_strided(np.zeros(1, np.float32), shape=(2, 1 << 28, 2), strides=(8 << 28, 8, 4))
+    assert camera_spans(host) == [(0, 1), (1, 2)]
 
-    class StopError(Exception):
-        pass
 
-    def stop(*args, **kwargs):
-        raise StopError
+def test_rows_past_int32_strides_go_one_camera_a_launch(device, monkeypatch):
+    """With the row-stride limit lowered to 8 · 4096 bytes every kernel over (M, N) outputs goes one camera a
+    launch (CUDA: the projection's table kernel, the z-buffer's three passes; both devices: the compaction of a
+    z-buffered result, whose camera index then comes from the launch): the plain projection against the float64
+    reference, the z-buffer and its depth images against the lexsort reference, its compaction against the
+    reference's visible points."""
+    from warpcam.engine import arrays
 
-    monkeypatch.setattr(pipeline, "Buffers", stop)  # what runs right after the check
-    pts = PointsIn(None, object() if resident else None, n, 3, np.float32, "torch" if resident else "numpy",
-                   "cuda:0" if resident else None)
-    request = pipeline.ProjectRequest(points=pts, cameras=cams, table=table, device="cuda:0", zbuffer=True,
-                                      return_depth_image=False, compact=False, chunk=chunk, threads=1, progress=False,
-                                      out=None)
-    if refused is None:
-        with pytest.raises(StopError):
-            pipeline.run(request)
-    else:
-        with pytest.raises(ValueError, match=refused) as err:
-            pipeline.run(request)
-        assert "268,435,456" in str(err.value) and "2 cameras" in str(err.value)
-    request.cameras, request.table = cams[:1], table[:1]  # one camera: one row, never refused
-    with pytest.raises(StopError):
-        pipeline.run(request)
+    rng = np.random.default_rng(11)
+    cams = [wc.Camera.look_at([0, -6, 1], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 64, 48), 64, 48),
+            wc.Camera.look_at([5, 1, 2], [0, 0, 0], [0, 0, 1], wc.K_from_fov(40, 40, 30), 40, 30),
+            wc.Camera.look_at([1, 4, -3], [0, 0, 0], [0, 0, 1], wc.K_from_fov(50, 320, 240), 320, 240)]
+    X = rng.normal(size=(20_000, 3))
+    X[::5] = X[1::5][: len(X[::5])]  # exact duplicates: ties broken by index
+    Xh = np.hstack([X, np.ones((len(X), 1))])
+    Xh[::97, 3] = 0.0  # directions: behind every point in their pixel
+    monkeypatch.setattr(arrays, "ROW_STRIDE_LIMIT", 8 * 4096)
+    plain = wc.project(Xh, cams, device=device)
+    assert arrays.camera_spans(np.asarray(plain.uv)) == [(0, 1), (1, 2), (2, 3)]
+    for m, cam in enumerate(cams):
+        uv, _, bits, edge = reference(Xh, cam)
+        away = edge > 1e-4
+        np.testing.assert_array_equal(np.asarray(plain.culled)[m][away], bits[away])
+        seen = (bits == 0) & away
+        np.testing.assert_allclose(np.asarray(plain.uv)[m][seen], uv[seen], atol=1e-3)
+    z = wc.project(Xh, cams, device=device, zbuffer=True, return_depth_image=True)
+    ref = zbuffer_reference(Xh, plain, cams)
+    check_zbuffer(z, plain, ref)
+    c = wc.project(Xh, cams, device=device, zbuffer=True, compact=True)
+    keep = np.stack([r[0] for r in ref])
+    cam_i, pt_i = np.nonzero(keep)
+    np.testing.assert_array_equal(np.asarray(c.camera_index), cam_i)
+    np.testing.assert_array_equal(np.asarray(c.point_index), pt_i)
+    np.testing.assert_array_equal(np.asarray(c.uv), np.asarray(z.uv)[cam_i, pt_i])
+    np.testing.assert_array_equal(np.asarray(c.depth), np.asarray(z.depth)[cam_i, pt_i])
 
 
 def test_native_launchers_are_taken_only_with_the_signature_they_are_written_for():

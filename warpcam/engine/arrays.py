@@ -171,3 +171,25 @@ def data_ptr(a: np.ndarray) -> int:
         return ctypes.addressof(ctypes.c_char.from_buffer(a))
     except (TypeError, ValueError, BufferError):
         return a.ctypes.data
+
+
+#: bytes between rows that Warp's array strides (int32) hold: a (M, N) output's camera rows lie 8·N bytes apart
+ROW_STRIDE_LIMIT = 1 << 31
+
+
+def camera_spans(uv) -> list[tuple[int, int]]:
+    """The camera ranges [c0, c1) a kernel over (M, rows) outputs is launched for, ``uv`` the largest of them
+    ((M, rows) vec2, a Warp or NumPy array): all M cameras in one launch, or one camera a launch where a row
+    stride does not fit an int32 (2²⁸ rows or more: Warp would wrap the stride and the kernels would read and
+    write other rows' memory). A one-camera launch takes the (1, rows) views ``a[c0:c1]``, whose addresses Python
+    computes, and its camera index is ``c0 +`` the kernel's."""
+    m = uv.shape[0]
+    if m <= 1 or uv.strides[0] < ROW_STRIDE_LIMIT:
+        return [(0, m)]
+    return [(c, c + 1) for c in range(m)]
+
+
+def camera_views(arrays, c0: int, c1: int) -> list:
+    """``arrays`` (each (M, …): outputs, or per-camera tables) as they are for all M cameras, else their rows
+    [c0, c1) (see :func:`camera_spans`)."""
+    return list(arrays) if c0 == 0 and c1 == arrays[0].shape[0] else [a[c0:c1] for a in arrays]

@@ -16,7 +16,7 @@ import numpy as np
 import warp as wp
 
 from . import kernels as _k
-from .arrays import ALIGN_MIN_BYTES, PointsIn, empty_aligned
+from .arrays import ALIGN_MIN_BYTES, PointsIn, camera_spans, camera_views, empty_aligned
 from .kernels import CameraData, body_bits, homogeneous, project_one
 from .pool import on_pool
 
@@ -52,11 +52,14 @@ def write_kernel(
     b0: int,
     offsets: wp.array(dtype=wp.int64),
     point_base: wp.int64,
+    m0: int,
     cam_index: wp.array(dtype=wp.int32),
     point_index: wp.array(dtype=wp.int64),
     out_uv: wp.array(dtype=wp.vec2),
     out_depth: wp.array(dtype=wp.float32),
 ):
+    """Launch dim (M, blocks), as :func:`count_kernel`: block b0 + b of camera m writes its visible points from
+    its offset; the outputs' rows are cameras ``m0 + m``."""
     m, bl = wp.tid()
     b = b0 + bl
     n = culled.shape[1]
@@ -65,7 +68,7 @@ def write_kernel(
     o = offsets[m * ((n + block - 1) // block) + b]
     for i in range(start, end):
         if culled[m, i] == wp.uint8(0):
-            cam_index[o] = m
+            cam_index[o] = m0 + m
             point_index[o] = point_base + wp.int64(i)
             out_uv[o] = uv[m, i]
             out_depth[o] = depth[m, i]
@@ -145,10 +148,14 @@ def compact_visible(buf: Buffers, threads: int) -> tuple[tuple, np.ndarray, np.n
     for s, e in buf.chunks if m else []:
         if e == s:
             continue
-        uv, depth, culled = buf.outputs(s, e, upload=True)
+        outs = buf.outputs(s, e, upload=True)
         nb = (e - s + COMPACT_BLOCK - 1) // COMPACT_BLOCK
         counts = wp.empty(m * nb, dtype=wp.int64, device=dev)
-        _launch_blocks(count_kernel, m, nb, dev, threads, [culled, COMPACT_BLOCK], [], [counts])
+        spans = camera_spans(outs[0])  # with several cameras and 2²⁸ rows or more, a launch a camera
+        for c0, c1 in spans:
+            part = counts if len(spans) == 1 else counts[c0 * nb:c1 * nb]
+            _launch_blocks(count_kernel, c1 - c0, nb, dev, threads, [camera_views(outs, c0, c1)[2], COMPACT_BLOCK],
+                           [], [part])
         offs = wp.empty_like(counts)
         wp.utils.array_scan(counts, offs, inclusive=False)
         tail = np.concatenate([offs[-1:].numpy(), counts[-1:].numpy()])  # the one host sync: output size
@@ -157,8 +164,10 @@ def compact_visible(buf: Buffers, threads: int) -> tuple[tuple, np.ndarray, np.n
         pt_i = wp.empty(total, dtype=wp.int64, device=dev)
         o_uv = wp.empty(total, dtype=wp.vec2, device=dev)
         o_d = wp.empty(total, dtype=wp.float32, device=dev)
-        _launch_blocks(write_kernel, m, nb, dev, threads, [uv, depth, culled, COMPACT_BLOCK],
-                       [offs, wp.int64(s)], [cam_i, pt_i, o_uv, o_d])
+        for c0, c1 in spans:
+            part = offs if len(spans) == 1 else offs[c0 * nb:c1 * nb]
+            _launch_blocks(write_kernel, c1 - c0, nb, dev, threads, [*camera_views(outs, c0, c1), COMPACT_BLOCK],
+                           [part, wp.int64(s), c0], [cam_i, pt_i, o_uv, o_d])
         per_cam = offs.numpy()[::nb] if total else np.zeros(m, np.int64)
         per_cam = np.diff(np.append(per_cam, total))
         parts.append((per_cam, (cam_i, pt_i, o_uv, o_d)))

@@ -8,7 +8,7 @@ import numpy as np
 import warp as wp
 
 from . import kernels as _k
-from .arrays import data_ptr, empty_aligned
+from .arrays import camera_spans, camera_views, data_ptr, empty_aligned
 from .blocks import STAGE_BYTES, STREAM_BYTES, project_block_kernels
 from .buffers import Buffers
 from .pool import _WARMED, cpu_pool
@@ -49,9 +49,8 @@ def cuda_launches(points: wp.array, cams, outs, count: int, dev: str, record: bo
     their parameters set anew (:func:`_cached_launch`)."""
     launches = []
     if isinstance(cams, list):  # groups of up to TABLE_CAMERAS cameras, each table in shared memory
-        m = outs[0].shape[0]
         for m0, m1, rows, rows32, with_body in split_groups(cams, outs[0]):
-            group = outs if m0 == 0 and m1 == m else [o[m0:m1] for o in outs]
+            group = camera_views(outs, m0, m1)
             kernel = _k.project_table_kernels[(with_body, GPU_TABLE_POINTS)]
             args = [points, rows, rows32, count, *group]
             if record:
@@ -67,16 +66,11 @@ def cuda_launches(points: wp.array, cams, outs, count: int, dev: str, record: bo
     return launches
 
 
-#: bytes between rows that Warp's array strides (int32) hold: a (M, N) output's camera rows lie 8·N bytes apart
-ROW_STRIDE_LIMIT = 1 << 31
-
-
 def split_groups(groups: list, uv: wp.array) -> list:
     """The camera groups of :func:`~warpcam.engine.cameras.prepare_device_cameras` to launch into outputs whose
-    largest, ``uv`` ((M, N) vec2), has ``uv``'s row stride: as they are, or one camera a group where a row stride
-    does not fit an int32 (N ≥ 2²⁸ points: Warp would wrap the stride and the kernels would write other rows'
-    memory); each one-camera group then writes row 0 of its own (1, N) views, whose addresses Python computes."""
-    if uv.strides[0] < ROW_STRIDE_LIMIT:
+    largest, ``uv`` ((M, N) vec2), has ``uv``'s row stride: as they are, or one camera a group where
+    :func:`camera_spans` splits the cameras; each one-camera group then writes row 0 of its own (1, N) views."""
+    if len(camera_spans(uv)) == 1:
         return groups
     return [(c, c + 1, rows[c - m0:c - m0 + 1], rows32[c - m0:c - m0 + 1], with_body)
             for m0, m1, rows, rows32, with_body in groups for c in range(m0, m1)]

@@ -21,7 +21,7 @@ from .buffers import Buffers, chunk_points, host_points, progress_over
 from .cameras import CameraSpec, camera_data, camera_specs, device_cameras
 from .compact import compact_project, compact_visible
 from .device import caller_stream, resolve_device
-from .launch import ROW_STRIDE_LIMIT, project_chunk
+from .launch import project_chunk
 from .pool import call_threads
 from .results import CompactProjection, Projection
 from .zbuffer import zbuffer_cull
@@ -194,18 +194,6 @@ def run(request: ProjectRequest) -> Projection | CompactProjection:
     if need > CHECK_MEMORY_ABOVE:
         check_memory(need, f"projecting {n} points through {m} camera(s)", "pass fewer points or cameras per "
                      "call, use compact=True without the z-buffer, or use smaller images for the z-buffer")
-    if request.zbuffer and m > 1 and dev != "cpu":  # the z-buffer kernels index (M, rows) outputs: int32 strides
-        if request.points.device_array is not None and 8 * n >= ROW_STRIDE_LIMIT:
-            raise ValueError(f"zbuffer=True on a CUDA device takes fewer than {ROW_STRIDE_LIMIT // 8:,} "
-                             f"device-resident points a call with several cameras (got {n:,} points and {m} cameras: "
-                             "the z-buffer kernels index the (M, N) outputs with int32 row strides); pass fewer "
-                             "points a call, one camera a call, or host points (they stream through the device in "
-                             "chunks)")
-        if request.points.device_array is None and 8 * min(request.chunk, n) >= ROW_STRIDE_LIMIT:
-            raise ValueError(f"zbuffer=True on a CUDA device takes chunks of fewer than {ROW_STRIDE_LIMIT // 8:,} "
-                             f"points with several cameras (got chunk_size={request.chunk:,} and {m} cameras: the "
-                             "z-buffer kernels index each chunk's (M, chunk) outputs with int32 row strides); pass a "
-                             "smaller chunk_size, or leave it at its default")
     dense_out = out if isinstance(out, Projection) else None
     buf = Buffers(request.points, m, dev, request.chunk, dense_out)
     cams = request.cams if request.cams is not None else device_cameras(request.table, dev) if m else None

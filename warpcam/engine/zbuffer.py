@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import warp as wp
 
+from .arrays import camera_spans, camera_views
 from .buffers import progress_over
 from .device import cpu_module_options
 from .kernels import FLT_MAX, ZBUFFER, point_w
@@ -148,19 +149,26 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
             zidx = wp.empty(pixels, dtype=wp.int64, device=dev)
         zdepth.fill_(float(np.finfo(np.float32).max))
         zidx.fill_(NO_POINT_INDEX)
+        sizes = (w_a, h_a, off_a)  # per camera; with several cameras and 2²⁸ rows or more, a launch a camera
         for s, e in progress_over(buf.chunks, progress, "z-buffer depth"):
-            uv, depth, culled = buf.outputs(s, e, upload=True)
-            wp.launch(zmin_kernel, dim=(m, e - s), inputs=[buf.points(s, e), uv, depth, culled, w_a, h_a, off_a],
-                      outputs=[zdepth], device=dev)
+            outs = buf.outputs(s, e, upload=True)
+            for c0, c1 in camera_spans(outs[0]):
+                wp.launch(zmin_kernel, dim=(c1 - c0, e - s), inputs=[buf.points(s, e), *camera_views(outs, c0, c1),
+                                                                     *camera_views(sizes, c0, c1)],
+                          outputs=[zdepth], device=dev)
         for s, e in progress_over(buf.chunks, progress, "z-buffer index"):
-            uv, depth, culled = buf.outputs(s, e, upload=True)
-            wp.launch(zindex_kernel, dim=(m, e - s),
-                      inputs=[buf.points(s, e), uv, depth, culled, w_a, h_a, off_a, zdepth, wp.int64(s)],
-                      outputs=[zidx], device=dev)
+            outs = buf.outputs(s, e, upload=True)
+            for c0, c1 in camera_spans(outs[0]):
+                wp.launch(zindex_kernel, dim=(c1 - c0, e - s),
+                          inputs=[buf.points(s, e), *camera_views(outs, c0, c1), *camera_views(sizes, c0, c1), zdepth,
+                                  wp.int64(s)],
+                          outputs=[zidx], device=dev)
         for s, e in progress_over(buf.chunks, progress, "z-buffer cull"):
             outs = buf.outputs(s, e, upload=True)
-            wp.launch(zcull_kernel, dim=(m, e - s), inputs=[outs[0], w_a, h_a, off_a, zidx, wp.int64(s)],
-                      outputs=[outs[2]], device=dev)
+            for c0, c1 in camera_spans(outs[0]):
+                uv, _, culled = camera_views(outs, c0, c1)
+                wp.launch(zcull_kernel, dim=(c1 - c0, e - s),
+                          inputs=[uv, *camera_views(sizes, c0, c1), zidx, wp.int64(s)], outputs=[culled], device=dev)
             buf.download(s, e, outs, which=(2,))
         zbuffers = (zdepth, zidx, None)
         flat = None
