@@ -261,13 +261,16 @@ def test_projector_refuses_bad_input():
             proj(X, **kw)
 
 
+@pytest.mark.parametrize("m", [1, 4])
 @pytest.mark.parametrize("cpu_blocks", [False, True])
 @pytest.mark.parametrize(("chunk", "streamed"), [(None, False), (6_000, False), (6_000, True), (None, True)])
-def test_gpu_compaction_kernels_on_cpu(monkeypatch, chunk, streamed, cpu_blocks):
-    """The CUDA compaction (a block of threads per (camera, block of points), one point per thread: count kernel
-    with a tile sum, device scan, write kernel with an exclusive tile scan; chunked, and host data streamed chunk by
-    chunk) is plain Warp: run it on the CPU against np.nonzero of the dense result — with Warp's CPU blocks, the
-    tile sums and scans over blocks of GPU_COMPACT_BLOCK threads as on the GPU."""
+def test_gpu_compaction_kernels_on_cpu(monkeypatch, chunk, streamed, cpu_blocks, m):
+    """The CUDA compaction (a block of threads per (camera, GPU_COUNT_SPAN blocks of points) in the count kernel,
+    each block's count a tile sum, per (camera, block) in the write kernel, one point per thread: device scan, the
+    cameras' first rows and the total read back at once, write kernel with an exclusive tile scan; chunked, and
+    host data streamed chunk by chunk; one camera by value, several as a table) is plain Warp: run it on the CPU
+    against np.nonzero of the dense result — with Warp's CPU blocks, the tile sums and scans over blocks of
+    GPU_COMPACT_BLOCK threads as on the GPU. 20,001 points: the last thread block's spans run past the end."""
     import warp as wp
 
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", cpu_blocks, raising=False)
@@ -277,7 +280,7 @@ def test_gpu_compaction_kernels_on_cpu(monkeypatch, chunk, streamed, cpu_blocks)
     from warpcam.engine.compact import _host_copy, compact_project
 
     rng = np.random.default_rng(13)
-    cams = _cams(rng, 4)
+    cams = _cams(rng, 4)[:m]
     X = rng.normal(size=(20_001, 3)).astype(np.float32)
     body = wc.Ellipsoid.sphere([0.0, 0.0, 0.5], 0.8)
     dense = wc.project(X, cams, device="cpu", body=body)

@@ -17,6 +17,7 @@ import warp as wp
 
 from . import kernels as _k
 from .arrays import ALIGN_MIN_BYTES, PointsIn, camera_spans, camera_views, empty_aligned
+from .cameras import camera_struct
 from .kernels import CameraData, body_bits, homogeneous, project_one
 from .pool import on_pool
 
@@ -26,6 +27,7 @@ if TYPE_CHECKING:
 wp.set_module_options({"enable_backward": False})
 
 COMPACT_BLOCK = 256  # points per compaction thread
+GPU_COUNT_SPAN = wp.constant(4)  # blocks of points a thread block of the GPU count pass counts
 
 
 @wp.kernel
@@ -96,34 +98,58 @@ def visible_of(points: wp.array(dtype=Any), cam: CameraData, i: int):
     return vis, u, v, z
 
 
+@wp.func
+def camera_at(cams: wp.array(dtype=CameraData), m: int) -> CameraData:
+    """Camera ``m`` of a table in global memory."""
+    return cams[m]
+
+
+@wp.func
+def camera_at(cam: CameraData, m: int) -> CameraData:  # noqa: F811  (a Warp overload)
+    """The one camera, passed by value (its fields in the constant bank, as the dense one-camera kernel)."""
+    return cam
+
+
 @wp.kernel
-def count_project_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData),
-                         counts: wp.array(dtype=wp.int64)):
-    """GPU count pass of compaction without the dense result: ``wp.launch_tiled`` dim (M, blocks), one point per
-    thread (consecutive threads read consecutive points). Block b of camera m sums its ``block_dim`` visible flags
-    (a tile sum) into ``counts[m·nb + b]``."""
-    m, b, lane = wp.tid()
+def count_project_kernel(points: wp.array(dtype=Any), cams: Any, counts: wp.array(dtype=wp.int64)):
+    """GPU count pass of compaction without the dense result: ``wp.launch_tiled`` dim (M, ⌈blocks /
+    GPU_COUNT_SPAN⌉), ``cams`` the camera table or one camera by value. A thread block counts GPU_COUNT_SPAN (4)
+    blocks of ``block_dim`` points (one point a thread in each, consecutive threads on consecutive points): all its
+    points projected first (more loads in flight), then one tile sum of each thread's four visible flags packed
+    in 16-bit fields of an int64 (a block's count is at most ``block_dim`` ≤ 2¹⁶ − 1), which gives the four
+    blocks' counts ``counts[m·nb + b]``."""
+    m, g, lane = wp.tid()
     bd = wp.block_dim()
     nb = (points.shape[0] + bd - 1) // bd
-    vis, _u, _v, _z = visible_of(points, cams[m], b * bd + lane)
-    total = wp.tile_sum(wp.tile(vis))
+    cam = camera_at(cams, m)
+    b = g * GPU_COUNT_SPAN
+    v0, _u0, _v0, _z0 = visible_of(points, cam, b * bd + lane)
+    v1, _u1, _v1, _z1 = visible_of(points, cam, (b + 1) * bd + lane)
+    v2, _u2, _v2, _z2 = visible_of(points, cam, (b + 2) * bd + lane)
+    v3, _u3, _v3, _z3 = visible_of(points, cam, (b + 3) * bd + lane)
+    packed = (wp.int64(v0) | (wp.int64(v1) << wp.int64(16)) | (wp.int64(v2) << wp.int64(32))
+              | (wp.int64(v3) << wp.int64(48)))
+    total = wp.tile_extract(wp.tile_sum(wp.tile(packed)), 0)
     if lane == 0:
-        counts[m * nb + b] = wp.int64(wp.tile_extract(total, 0))
+        mask = wp.int64(0xFFFF)
+        for k in range(GPU_COUNT_SPAN):
+            if b + k < nb:
+                counts[m * nb + b + k] = (total >> wp.int64(16 * k)) & mask
 
 
 @wp.kernel
-def write_project_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData),
-                         offsets: wp.array(dtype=wp.int64), point_base: wp.int64,
-                         cam_index: wp.array(dtype=wp.int32), point_index: wp.array(dtype=wp.int64),
-                         out_uv: wp.array(dtype=wp.vec2), out_depth: wp.array(dtype=wp.float32)):
-    """GPU write pass (launch as :func:`count_project_kernel`): each block projects its points again, an exclusive
-    tile scan of the visible flags gives each visible point its place after ``offsets[m·nb + b]`` (the exclusive
-    scan of the counts, camera-major), in point order."""
+def write_project_kernel(points: wp.array(dtype=Any), cams: Any, offsets: wp.array(dtype=wp.int64),
+                         point_base: wp.int64, cam_index: wp.array(dtype=wp.int32),
+                         point_index: wp.array(dtype=wp.int64), out_uv: wp.array(dtype=wp.vec2),
+                         out_depth: wp.array(dtype=wp.float32)):
+    """GPU write pass (launch dim (M, blocks), one point a thread, ``cams`` as :func:`count_project_kernel`):
+    each block projects its points again, an exclusive tile scan of the visible flags gives each visible point its
+    place after ``offsets[m·nb + b]`` (the exclusive scan of the counts, camera-major), in point order."""
     m, b, lane = wp.tid()
     bd = wp.block_dim()
     nb = (points.shape[0] + bd - 1) // bd
     i = b * bd + lane
-    vis, u, v, z = visible_of(points, cams[m], i)
+    vis, u, v, z = visible_of(points, camera_at(cams, m), i)
     pos = wp.untile(wp.tile_scan_exclusive(wp.tile(vis)))
     if vis == 1:
         o = offsets[m * nb + b] + wp.int64(pos)
@@ -131,6 +157,19 @@ def write_project_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=Camer
         point_index[o] = point_base + wp.int64(i)
         out_uv[o] = wp.vec2(u, v)
         out_depth[o] = z
+
+
+@wp.kernel
+def scan_ends_kernel(counts: wp.array(dtype=wp.int64), offsets: wp.array(dtype=wp.int64), nb: int,
+                     ends: wp.array(dtype=wp.int64)):
+    """Launch dim M + 1: camera m's first output row (``offsets[m·nb]``) into ``ends[m]``, and the total (the
+    last block's offset and count) into ``ends[M]`` — one small read-back instead of the whole scan."""
+    m = wp.tid()
+    last = counts.shape[0] - 1
+    if m * nb <= last:
+        ends[m] = offsets[m * nb]
+    else:
+        ends[m] = offsets[last] + counts[last]
 
 
 def compact_visible(buf: Buffers, threads: int) -> tuple[tuple, np.ndarray, np.ndarray]:
@@ -298,6 +337,8 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
         cams = wp.array(ptr=table.ctypes.data, dtype=CameraData, shape=(m,), device="cpu")
         cams._ref = table
         host = pts.host
+    elif m == 1:  # by value: its fields in the constant bank
+        cams = camera_struct(table[0])
     else:
         raw = wp.array(np.frombuffer(table.tobytes(), np.uint8), dtype=wp.uint8, device=dev)  # the table's bytes
         cams = wp.array(ptr=raw.ptr, dtype=CameraData, shape=(m,), device=dev) if m else None
@@ -309,28 +350,34 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
             return pts.device_array[s:e]
         return wp.array(pts.host[s:e], dtype=pts.vec, device=dev)
 
-    # GPU kernels: one point per thread, a block of threads per (camera, block of points) — on a CPU (the tests) a
-    # Warp block is one thread unless wp.config.enable_cpu_blocks; CPU kernels: a task per CPU_COMPACT_BLOCK points
+    # GPU kernels: one point per thread, a block of threads per (camera, block of points; GPU_COUNT_SPAN blocks in
+    # the count pass) — on a CPU (the tests) a Warp block is one thread unless wp.config.enable_cpu_blocks; CPU
+    # kernels: a task per CPU_COMPACT_BLOCK points
     cpu_blocks = dev == "cpu" and bool(getattr(wp.config, "enable_cpu_blocks", False))
     block = (GPU_COMPACT_BLOCK if dev != "cpu" or cpu_blocks else 1) if gpu else CPU_COMPACT_BLOCK
 
     def tiled(kernel, nb: int, inputs: list, outputs: list) -> None:
         wp.launch_tiled(kernel, dim=[m, nb], inputs=inputs, outputs=outputs, block_dim=block, device=dev)
 
+    def count(points: wp.array, nb: int) -> wp.array:  # the count pass: nb blocks, GPU_COUNT_SPAN a thread block
+        counts_d = wp.empty(m * nb, dtype=wp.int64, device=dev)
+        tiled(count_project_kernel, -(-nb // GPU_COUNT_SPAN), [points, cams], [counts_d])
+        return counts_d
+
     nbs = [-(-(e - s) // block) for s, e in chunks]
     if gpu and len(chunks) == 1 and not streamed:  # all on the device: one scan there, one sync
         s, e = chunks[0]
         points = device_points(s, e)
-        counts_d = wp.empty(m * nbs[0], dtype=wp.int64, device=dev)
-        tiled(count_project_kernel, nbs[0], [points, cams], [counts_d])
+        counts_d = count(points, nbs[0])
         offs_d = wp.empty_like(counts_d)
         wp.utils.array_scan(counts_d, offs_d, inclusive=False)
-        first = offs_d.numpy()[::nbs[0]]  # each camera's first offset (and the last block's count below)
-        total = int(offs_d[-1:].numpy()[0] + counts_d[-1:].numpy()[0])
+        ends = wp.empty(m + 1, dtype=wp.int64, device=dev)
+        wp.launch(scan_ends_kernel, dim=m + 1, inputs=[counts_d, offs_d, nbs[0]], outputs=[ends], device=dev)
+        offsets = ends.numpy()  # each camera's first output row and the total: the one read-back
+        total = int(offsets[-1])
         store = _storage(dev, host_out, total, out)
         if total:
             tiled(write_project_kernel, nbs[0], [points, cams, offs_d, wp.int64(s)], list(store.arrays))
-        offsets = np.append(first, total).astype(np.int64)
         return _views(store, total), np.diff(offsets), offsets, store
 
     if not gpu and m == 1 and len(chunks) == 1:  # one camera on the CPU: one pass (a chained scan)
@@ -344,10 +391,7 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
         if not gpu:
             _cpu_pass(host, s, e, cams, threads, False, sl, s)
         else:
-            points = device_points(s, e)
-            counts_d = wp.empty(sl.size, dtype=wp.int64, device=dev)
-            tiled(count_project_kernel, sl.shape[1], [points, cams], [counts_d])
-            sl[:] = counts_d.numpy().reshape(sl.shape)
+            sl[:] = count(device_points(s, e), sl.shape[1]).numpy().reshape(sl.shape)
     allc = np.concatenate(slots, axis=1) if slots else np.zeros((m, 0), np.int64)
     counts = allc.sum(axis=1).astype(np.int64)
     total = int(counts.sum())
