@@ -7,8 +7,10 @@ against earlier variants, each checked against the shipped result (``np.flatnonz
 
 Variants:
   table         the kernels before 2026-12-22 (the camera read from a one-row table in global memory, one block of
-                points a thread block in the count pass), with the whole scan read back
-  value         the same with the camera passed by value (its fields in the constant bank, as the dense kernel)
+                points a thread block in the count pass; the write pass is the shipped kernel given the table),
+                with the whole scan read back
+  value         the same with the camera passed by value (its fields in the constant bank, as the dense kernel;
+                the write pass is the shipped one)
   value_x4      by value, four points a thread in the count pass (block b holds 4 × 256 points, each thread's
                 k-th point in the k-th quarter) and in the write pass (four tile scans a block)
   shipped       what the engine launches (compact.count_project_kernel: by value, GPU_COUNT_SPAN blocks a thread
@@ -50,25 +52,6 @@ def count_table_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraD
 
 
 @wp.kernel
-def write_table_kernel(points: wp.array(dtype=Any), cams: wp.array(dtype=CameraData),
-                       offsets: wp.array(dtype=wp.int64), point_base: wp.int64,
-                       cam_index: wp.array(dtype=wp.int32), point_index: wp.array(dtype=wp.int64),
-                       out_uv: wp.array(dtype=wp.vec2), out_depth: wp.array(dtype=wp.float32)):
-    m, b, lane = wp.tid()
-    bd = wp.block_dim()
-    nb = (points.shape[0] + bd - 1) // bd
-    i = b * bd + lane
-    vis, u, v, z = visible_of(points, cams[m], i)
-    pos = wp.untile(wp.tile_scan_exclusive(wp.tile(vis)))
-    if vis == 1:
-        o = offsets[m * nb + b] + wp.int64(pos)
-        cam_index[o] = m
-        point_index[o] = point_base + wp.int64(i)
-        out_uv[o] = wp.vec2(u, v)
-        out_depth[o] = z
-
-
-@wp.kernel
 def count_value_kernel(points: wp.array(dtype=Any), cam: CameraData, counts: wp.array(dtype=wp.int64)):
     b, lane = wp.tid()
     bd = wp.block_dim()
@@ -76,23 +59,6 @@ def count_value_kernel(points: wp.array(dtype=Any), cam: CameraData, counts: wp.
     total = wp.tile_sum(wp.tile(vis))
     if lane == 0:
         counts[b] = wp.int64(wp.tile_extract(total, 0))
-
-
-@wp.kernel
-def write_value_kernel(points: wp.array(dtype=Any), cam: CameraData, offsets: wp.array(dtype=wp.int64),
-                       cam_index: wp.array(dtype=wp.int32), point_index: wp.array(dtype=wp.int64),
-                       out_uv: wp.array(dtype=wp.vec2), out_depth: wp.array(dtype=wp.float32)):
-    b, lane = wp.tid()
-    bd = wp.block_dim()
-    i = b * bd + lane
-    vis, u, v, z = visible_of(points, cam, i)
-    pos = wp.untile(wp.tile_scan_exclusive(wp.tile(vis)))
-    if vis == 1:
-        o = offsets[b] + wp.int64(pos)
-        cam_index[o] = 0
-        point_index[o] = wp.int64(i)
-        out_uv[o] = wp.vec2(u, v)
-        out_depth[o] = z
 
 
 @wp.kernel
@@ -173,8 +139,8 @@ def main() -> int:
                                                      stream=stream))
         row["whole_compact_out_s"] = ev(lambda: proj(Xt, compact=True))
         ends = wp.empty(2, dtype=wp.int64, device=dev)
-        variants = (("table", 1, count_table_kernel, write_table_kernel, cam_arr, 1),
-                    ("value", 1, count_value_kernel, write_value_kernel, cam_val, 1),
+        variants = (("table", 1, count_table_kernel, _c.write_project_kernel, cam_arr, 1),
+                    ("value", 1, count_value_kernel, _c.write_project_kernel, cam_val, 1),
                     ("value_x4", PER, count_x4_kernel, write_x4_kernel, cam_val, PER),
                     ("shipped", 1, _c.count_project_kernel, _c.write_project_kernel, cam_val,
                      _c.GPU_COUNT_SPAN))
@@ -182,16 +148,17 @@ def main() -> int:
             nb = -(-n // (bd * per))
             counts = wp.empty(nb, dtype=wp.int64, device=dev)
             offs = wp.empty_like(counts)
-            with_m = name in ("table", "shipped")  # (M, blocks) launches, the point base an input
+            count_m = name in ("table", "shipped")  # (M, blocks) launches
+            write_m = name != "value_x4"  # (M, blocks) launches, the point base an input
 
             def count():
                 grid = -(-nb // span) if name == "shipped" else nb
-                wp.launch_tiled(count_k, dim=[1, grid] if with_m else [grid], inputs=[X, cam], outputs=[counts],
+                wp.launch_tiled(count_k, dim=[1, grid] if count_m else [grid], inputs=[X, cam], outputs=[counts],
                                 block_dim=bd, device=dev, stream=stream)
 
             def write():
-                inputs = [X, cam, offs, wp.int64(0)] if with_m else [X, cam, offs]
-                wp.launch_tiled(write_k, dim=[1, nb] if with_m else [nb], inputs=inputs, outputs=outs,
+                inputs = [X, cam, offs, wp.int64(0)] if write_m else [X, cam, offs]
+                wp.launch_tiled(write_k, dim=[1, nb] if write_m else [nb], inputs=inputs, outputs=outs,
                                 block_dim=bd, device=dev, stream=stream)
 
             def readback():

@@ -184,6 +184,19 @@ def test_gpu_layout_kernels_match_reference_on_cpu(with_body, per_thread, n):
                 _check_against_reference(*got, X.astype(np.float32).astype(np.float64), cam)
 
 
+def _fresh_cached_launches(seed: int):
+    """An empty cache of the plain CUDA call's recorded launches (launch._cached_launch), and two random cameras
+    outside a point cloud with their camera_data table: ``(rng, cams, table)``."""
+    from warpcam.engine import launch
+    from warpcam.engine.cameras import camera_data, camera_specs
+
+    rng = np.random.default_rng(seed)
+    cams = [_random_camera(wc.K_from_params(700, 720, 1, 3, 4), wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"), rng,
+                           inside_cloud=False) for _ in range(2)]
+    launch._CUDA_LOCAL.__dict__.clear()
+    return rng, cams, camera_data(camera_specs(cams), None, None, 0.0, None, None)
+
+
 @pytest.mark.parametrize("block_dim", [1, 128])
 def test_cached_launch_sets_every_parameter_and_keeps_no_array(block_dim):
     """The plain CUDA call's recorded launches (launch._cached_launch), run here on the CPU: a second call with
@@ -193,13 +206,9 @@ def test_cached_launch_sets_every_parameter_and_keeps_no_array(block_dim):
     import weakref
 
     from warpcam.engine import kernels, launch
-    from warpcam.engine.cameras import camera_data, camera_specs, camera_struct
+    from warpcam.engine.cameras import camera_struct
 
-    rng = np.random.default_rng(31)
-    cams = [_random_camera(wc.K_from_params(700, 720, 1, 3, 4), wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"), rng,
-                           inside_cloud=False) for _ in range(2)]
-    table = camera_data(camera_specs(cams), None, None, 0.0, None, None)
-    launch._CUDA_LOCAL.__dict__.clear()
+    rng, cams, table = _fresh_cached_launches(31)
     refs = []
     for k, (n, dtype, vec) in enumerate([(3000, np.float32, wp.vec3), (1234, np.float32, wp.vec3),
                                           (2000, np.float64, wp.vec3d), (777, np.float32, wp.vec3)]):
@@ -226,13 +235,9 @@ def test_cached_launch_leaves_the_recording_calls_arrays_as_they_are():
     wrote there. Here: after a second call into other arrays, a plain ``wp.launch`` into the first call's arrays
     writes them (the float64 reference) and leaves the second call's as they were."""
     from warpcam.engine import kernels, launch
-    from warpcam.engine.cameras import camera_data, camera_specs, camera_struct
+    from warpcam.engine.cameras import camera_struct
 
-    rng = np.random.default_rng(41)
-    cams = [_random_camera(wc.K_from_params(700, 720, 1, 3, 4), wc.R_from_euler(rng.uniform(-3, 3, 3), "xyz"), rng,
-                           inside_cloud=False) for _ in range(2)]
-    table = camera_data(camera_specs(cams), None, None, 0.0, None, None)
-    launch._CUDA_LOCAL.__dict__.clear()
+    rng, cams, table = _fresh_cached_launches(41)
     calls = []
     for k, n in enumerate((2000, 1500)):
         X = _mixed_points(rng, n)[:, :3].astype(np.float32)
