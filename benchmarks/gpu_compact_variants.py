@@ -15,6 +15,9 @@ Variants:
                 k-th point in the k-th quarter) and in the write pass (four tile scans a block)
   shipped       what the engine launches (compact.count_project_kernel: by value, GPU_COUNT_SPAN blocks a thread
                 block, each block's tile sum; compact.write_project_kernel by value), with the one small read-back
+  write_packed  the shipped count pass, and a write pass over GPU_COUNT_SPAN blocks a thread block with one tile
+                scan of the four visible flags packed in 8-bit fields of a uint32 (block_dim ≤ 256): not kept,
+                2.04 against 1.83 ms for the shipped write pass at 10⁸ points on the H100 (compact_variants.json)
   dense         the dense one-camera kernel, for scale
 """
 
@@ -33,10 +36,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import warp as wp
 
-from warpcam.engine.compact import visible_of
+from warpcam.engine.compact import camera_at, visible_of
 from warpcam.engine.kernels import CameraData
 
 PER = 4  # points a thread of the _x4 variants
+SPAN = wp.constant(4)  # blocks a thread block of write_packed
 
 
 @wp.kernel
@@ -95,6 +99,50 @@ def write_x4_kernel(points: wp.array(dtype=Any), cam: CameraData, offsets: wp.ar
         base += wp.int64(wp.tile_extract(wp.tile_sum(t), 0))
 
 
+@wp.func
+def put(o: wp.int64, m: int, i: wp.int64, u: float, v: float, z: float, cam_index: wp.array(dtype=wp.int32),
+        point_index: wp.array(dtype=wp.int64), out_uv: wp.array(dtype=wp.vec2), out_depth: wp.array(dtype=wp.float32)):
+    cam_index[o] = m
+    point_index[o] = i
+    out_uv[o] = wp.vec2(u, v)
+    out_depth[o] = z
+
+
+@wp.kernel
+def write_packed_kernel(points: wp.array(dtype=Any), cams: Any, offsets: wp.array(dtype=wp.int64),
+                        point_base: wp.int64, cam_index: wp.array(dtype=wp.int32),
+                        point_index: wp.array(dtype=wp.int64), out_uv: wp.array(dtype=wp.vec2),
+                        out_depth: wp.array(dtype=wp.float32)):
+    m, g, lane = wp.tid()
+    bd = wp.block_dim()
+    nb = (points.shape[0] + bd - 1) // bd
+    cam = camera_at(cams, m)
+    b = g * SPAN
+    i0 = b * bd + lane
+    v0, u0, w0, z0 = visible_of(points, cam, i0)
+    v1, u1, w1, z1 = visible_of(points, cam, i0 + bd)
+    v2, u2, w2, z2 = visible_of(points, cam, i0 + 2 * bd)
+    v3, u3, w3, z3 = visible_of(points, cam, i0 + 3 * bd)
+    # 8-bit fields: an exclusive prefix over at most 256 lanes is at most 255 (tile scans take 32-bit types)
+    packed = (wp.uint32(v0) | (wp.uint32(v1) << wp.uint32(8)) | (wp.uint32(v2) << wp.uint32(16))
+              | (wp.uint32(v3) << wp.uint32(24)))
+    pre = wp.int64(wp.untile(wp.tile_scan_exclusive(wp.tile(packed))))
+    mask = wp.int64(0xFF)
+    row = m * nb + b
+    if v0 == 1:
+        put(offsets[row] + (pre & mask), m, point_base + wp.int64(i0), u0, w0, z0, cam_index, point_index, out_uv,
+            out_depth)
+    if v1 == 1:
+        put(offsets[row + 1] + ((pre >> wp.int64(8)) & mask), m, point_base + wp.int64(i0 + bd), u1, w1, z1,
+            cam_index, point_index, out_uv, out_depth)
+    if v2 == 1:
+        put(offsets[row + 2] + ((pre >> wp.int64(16)) & mask), m, point_base + wp.int64(i0 + 2 * bd), u2, w2, z2,
+            cam_index, point_index, out_uv, out_depth)
+    if v3 == 1:
+        put(offsets[row + 3] + ((pre >> wp.int64(24)) & mask), m, point_base + wp.int64(i0 + 3 * bd), u3, w3, z3,
+            cam_index, point_index, out_uv, out_depth)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("."))
@@ -143,26 +191,28 @@ def main() -> int:
                     ("value", 1, count_value_kernel, _c.write_project_kernel, cam_val, 1),
                     ("value_x4", PER, count_x4_kernel, write_x4_kernel, cam_val, PER),
                     ("shipped", 1, _c.count_project_kernel, _c.write_project_kernel, cam_val,
-                     _c.GPU_COUNT_SPAN))
+                     _c.GPU_COUNT_SPAN),
+                    ("write_packed", 1, _c.count_project_kernel, write_packed_kernel, cam_val, _c.GPU_COUNT_SPAN))
         for name, per, count_k, write_k, cam, span in variants:
             nb = -(-n // (bd * per))
             counts = wp.empty(nb, dtype=wp.int64, device=dev)
             offs = wp.empty_like(counts)
-            count_m = name in ("table", "shipped")  # (M, blocks) launches
+            count_m = name in ("table", "shipped", "write_packed")  # (M, blocks) launches
             write_m = name != "value_x4"  # (M, blocks) launches, the point base an input
 
             def count():
-                grid = -(-nb // span) if name == "shipped" else nb
+                grid = -(-nb // span) if count_m and name != "table" else nb
                 wp.launch_tiled(count_k, dim=[1, grid] if count_m else [grid], inputs=[X, cam], outputs=[counts],
                                 block_dim=bd, device=dev, stream=stream)
 
             def write():
                 inputs = [X, cam, offs, wp.int64(0)] if write_m else [X, cam, offs]
-                wp.launch_tiled(write_k, dim=[1, nb] if write_m else [nb], inputs=inputs, outputs=outs,
+                grid = -(-nb // SPAN) if name == "write_packed" else nb
+                wp.launch_tiled(write_k, dim=[1, grid] if write_m else [grid], inputs=inputs, outputs=outs,
                                 block_dim=bd, device=dev, stream=stream)
 
             def readback():
-                if name == "shipped":
+                if name in ("shipped", "write_packed"):
                     wp.launch(_c.scan_ends_kernel, dim=2, inputs=[counts, offs, nb], outputs=[ends], device=dev,
                               stream=stream)
                     return ends.numpy()
