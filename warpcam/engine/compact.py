@@ -172,6 +172,14 @@ def scan_ends_kernel(counts: wp.array(dtype=wp.int64), offsets: wp.array(dtype=w
         ends[m] = offsets[last] + counts[last]
 
 
+def scan_ends(counts: wp.array, offsets: wp.array, nb: int, m: int) -> np.ndarray:
+    """(M + 1,) int64: each camera's first output row and the total, from the (M·nb,) counts and their exclusive
+    scan, in one small read-back (:func:`scan_ends_kernel`)."""
+    ends = wp.empty(m + 1, dtype=wp.int64, device=counts.device)
+    wp.launch(scan_ends_kernel, dim=m + 1, inputs=[counts, offsets, nb], outputs=[ends], device=counts.device)
+    return ends.numpy()
+
+
 def compact_visible(buf: Buffers, threads: int) -> tuple[tuple, np.ndarray, np.ndarray]:
     """The visible points of ``buf``'s dense outputs, camera-major then by point index, over all its chunks.
 
@@ -197,8 +205,8 @@ def compact_visible(buf: Buffers, threads: int) -> tuple[tuple, np.ndarray, np.n
                            [], [part])
         offs = wp.empty_like(counts)
         wp.utils.array_scan(counts, offs, inclusive=False)
-        tail = np.concatenate([offs[-1:].numpy(), counts[-1:].numpy()])  # the one host sync: output size
-        total = int(tail.sum())
+        ends = scan_ends(counts, offs, nb, m)  # the one host sync: each camera's first row and the output size
+        total = int(ends[-1])
         cam_i = wp.empty(total, dtype=wp.int32, device=dev)
         pt_i = wp.empty(total, dtype=wp.int64, device=dev)
         o_uv = wp.empty(total, dtype=wp.vec2, device=dev)
@@ -207,9 +215,7 @@ def compact_visible(buf: Buffers, threads: int) -> tuple[tuple, np.ndarray, np.n
             part = offs if len(spans) == 1 else offs[c0 * nb:c1 * nb]
             _launch_blocks(write_kernel, c1 - c0, nb, dev, threads, [*camera_views(outs, c0, c1), COMPACT_BLOCK],
                            [part, wp.int64(s), c0], [cam_i, pt_i, o_uv, o_d])
-        per_cam = offs.numpy()[::nb] if total else np.zeros(m, np.int64)
-        per_cam = np.diff(np.append(per_cam, total))
-        parts.append((per_cam, (cam_i, pt_i, o_uv, o_d)))
+        parts.append((np.diff(ends), (cam_i, pt_i, o_uv, o_d)))
     counts = np.sum([p[0] for p in parts], axis=0).astype(np.int64) if parts else np.zeros(m, np.int64)
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     if len(parts) == 1:
@@ -371,9 +377,7 @@ def compact_project(pts: PointsIn, table: np.ndarray, dev: str, chunks: list, th
         counts_d = count(points, nbs[0])
         offs_d = wp.empty_like(counts_d)
         wp.utils.array_scan(counts_d, offs_d, inclusive=False)
-        ends = wp.empty(m + 1, dtype=wp.int64, device=dev)
-        wp.launch(scan_ends_kernel, dim=m + 1, inputs=[counts_d, offs_d, nbs[0]], outputs=[ends], device=dev)
-        offsets = ends.numpy()  # each camera's first output row and the total: the one read-back
+        offsets = scan_ends(counts_d, offs_d, nbs[0], m)  # each camera's first output row and the total
         total = int(offsets[-1])
         store = _storage(dev, host_out, total, out)
         if total:

@@ -151,16 +151,16 @@ def zbuffer_cull(buf: Buffers, specs: list[CameraSpec], return_depth_image: bool
         zidx.fill_(NO_POINT_INDEX)
         sizes = (w_a, h_a, off_a)  # per camera; with several cameras and 2²⁸ rows or more, a launch a camera
         for s, e in progress_over(buf.chunks, progress, "z-buffer depth"):
-            outs = buf.outputs(s, e, upload=True)
+            points, outs = buf.points(s, e), buf.outputs(s, e, upload=True)  # (host chunks: uploaded once)
             for c0, c1 in camera_spans(outs[0]):
-                wp.launch(zmin_kernel, dim=(c1 - c0, e - s), inputs=[buf.points(s, e), *camera_views(outs, c0, c1),
-                                                                     *camera_views(sizes, c0, c1)],
+                wp.launch(zmin_kernel, dim=(c1 - c0, e - s),
+                          inputs=[points, *camera_views(outs, c0, c1), *camera_views(sizes, c0, c1)],
                           outputs=[zdepth], device=dev)
         for s, e in progress_over(buf.chunks, progress, "z-buffer index"):
-            outs = buf.outputs(s, e, upload=True)
+            points, outs = buf.points(s, e), buf.outputs(s, e, upload=True)
             for c0, c1 in camera_spans(outs[0]):
                 wp.launch(zindex_kernel, dim=(c1 - c0, e - s),
-                          inputs=[buf.points(s, e), *camera_views(outs, c0, c1), *camera_views(sizes, c0, c1), zdepth,
+                          inputs=[points, *camera_views(outs, c0, c1), *camera_views(sizes, c0, c1), zdepth,
                                   wp.int64(s)],
                           outputs=[zidx], device=dev)
         for s, e in progress_over(buf.chunks, progress, "z-buffer cull"):
