@@ -23,6 +23,27 @@ def test_KRC_round_trip_at_any_scale(K, R, C, scale):
     assert np.linalg.det(R2) > 0 and K2[2, 2] == 1.0 and np.all(np.diag(K2) > 0)
 
 
+@given(rotations(), st.floats(0.2, 90.0), st.floats(1e6, 4e8), st.lists(st.floats(-1, 1), min_size=3, max_size=3),
+       scales)
+def test_cameras_far_from_the_origin_are_rank_3(R, fov_deg, distance_m, direction, scale):
+    """ECEF or lunar-distance centres with telephoto lenses: P's own singular values span |C| · cond(M), yet P
+    has rank 3 (M = K R is regular) — accepted everywhere P is taken, and decomposed."""
+    d = np.asarray(direction)
+    if np.linalg.norm(d) < 1e-3:
+        d = np.array([1.0, 0.0, 0.0])
+    C = d / np.linalg.norm(d) * distance_m
+    K = wc.K_from_fov(fov_deg, 1024, 768)
+    P = wc.P_from_KRC(K, R, C) * scale
+    K2, R2, C2 = wc.KRC_from_P(P)
+    assert _rel(K2, K) < 1e-9 and _rel(R2, R) < 1e-9
+    assert np.abs(C2 - C).max() < 1e-12 * distance_m * np.linalg.cond(K)
+    assert np.abs(wc.center_from_P(P)[:3] - C).max() < 1e-12 * distance_m * np.linalg.cond(K)
+    X = C + R.T @ np.array([0.1, -0.05, 1.0]) * 1e3  # 1 km in front
+    r = wc.project(X[None], P, image_size=(1024, 768), device="cpu")
+    x = K @ R @ (X - C)
+    np.testing.assert_allclose(np.asarray(r.uv)[0, 0], x[:2] / x[2], atol=1e-3 * fov_deg + 1e-2)
+
+
 @given(intrinsics(), rotations(), centers, scales)
 def test_center_is_right_null_space(K, R, C, scale):
     P = wc.P_from_KRC(K, R, C) * scale

@@ -415,14 +415,46 @@ def test_nan_inf_points_are_flagged_never_propagated(device):
 @pytest.mark.parametrize(("points", "exc", "match"), [
     (np.zeros((5, 2)), ValueError, r"\(N, 3\) or \(N, 4\)"),
     (np.zeros((5, 3, 1)), ValueError, r"\(N, 3\) or \(N, 4\)"),
-    (np.zeros((5, 3), np.float16), TypeError, "float32 or float64"),
+    (np.zeros((5, 3), np.longdouble), TypeError, "float32 or float64"),
     (np.zeros((5, 3), complex), TypeError, "float32 or float64"),
+    (np.zeros((5, 3), bool), TypeError, "float32 or float64"),
     ("points", TypeError, "numeric"),
 ])
 def test_bad_points(points, exc, match):
     cam = wc.Camera(np.eye(3), np.eye(3), [0, 0, 0], 10, 10)
     with pytest.raises(exc, match=match):
         wc.project(points, cam, device="cpu")
+    with pytest.raises(exc, match=match):
+        wc.Projector(cam, device="cpu")(points)
+
+
+@pytest.mark.parametrize("dtype", [">f8", ">f4", "<f2", ">f2", ">i4", "<u2"])
+def test_points_of_other_byte_orders_and_exact_dtypes_are_converted(dtype):
+    """Big-endian floats (FITS catalogs), float16 and integers project as their exact native float32/float64
+    values, through every path: ``project`` (dense, compact, z-buffer), ``Projector`` and ``warpcam.dask``."""
+    import dask
+    import dask.array as da
+
+    from warpcam.dask import project as project_dask
+
+    rng = np.random.default_rng(3)
+    cams = [wc.Camera.look_at(c, [0, 0, 0], [0, 0, 1], wc.K_from_fov(60, 64, 48), 64, 48)
+            for c in ([0, -30, 5], [4, -25, -3])]
+    X = np.round(rng.normal(scale=8, size=(3000, 3))).astype(dtype)
+    native = X.astype(np.float64 if np.dtype(dtype).kind in "iu" else
+                      np.float32 if np.dtype(dtype).itemsize <= 4 else np.float64)
+    assert not (X.dtype.isnative and X.dtype == native.dtype)
+    for kw in ({}, {"compact": True}, {"zbuffer": True}):
+        ref = wc.project(native, cams, device="cpu", **kw)
+        for got in (wc.project(X, cams, device="cpu", **kw), wc.Projector(cams, device="cpu")(X, **kw)):
+            for name in ("uv", "depth", "culled", "point_index", "counts"):
+                if hasattr(ref, name):
+                    np.testing.assert_array_equal(np.asarray(getattr(got, name)), np.asarray(getattr(ref, name)))
+    with dask.config.set(scheduler="synchronous"):
+        lazy = project_dask(da.from_array(X, chunks=700), cams).compute_compact()
+    ref = wc.project(native, cams, device="cpu", compact=True)
+    np.testing.assert_array_equal(lazy.point_index, ref.point_index)
+    np.testing.assert_array_equal(lazy.uv, ref.uv)
 
 
 @pytest.mark.parametrize(("kwargs", "exc", "match"), [

@@ -89,6 +89,21 @@ def test_model_written_by_pycolmap_reads_back(tmp_path, binary):
         assert np.abs(wc.project_points(rec_.camera.P, X) - wc.project_points(cam.P, X)).max() < TOL_PX
 
 
+def test_a_named_file_picks_its_encoding(tmp_path):
+    """Both encodings in one folder (``colmap model_converter --output_type TXT`` into the model's own folder),
+    here with different cameras written by pycolmap: the directory reads the binary model (COLMAP's preference),
+    a named ``.txt`` file the text model, a named ``.bin`` file the binary one."""
+    text_cams, bin_cams = cameras(3, seed=5), cameras(4, seed=6)
+    _pycolmap_model(text_cams).write_text(str(tmp_path))
+    _pycolmap_model(bin_cams).write_binary(str(tmp_path))
+    for path, want in [(tmp_path, bin_cams), (tmp_path / "cameras.txt", text_cams),
+                       (tmp_path / "images.txt", text_cams), (tmp_path / "points3D.bin", bin_cams)]:
+        got = wc.io.read_cameras(path)
+        assert [r.camera.name for r in got] == [c.name for c in want]
+        for rec_, cam in zip(got, want, strict=True):
+            assert_same_P(rec_.camera, cam, rtol=1e-12)
+
+
 def test_pixel_convention_is_colmaps(tmp_path):
     """COLMAP's centered principal point is (W/2, H/2) (its FAQ): a point on the axis lands on (cx, cy) exactly."""
     cam = wc.Camera(wc.K_from_params(1000.0, 1000.0, 320.0, 240.0), np.eye(3), [0, 0, 0], 640, 480, "c.png")

@@ -124,6 +124,21 @@ def test_round_trip(tmp_path_factory, cam, suffix):
     assert_same_P(back.camera, cam, rtol=1e-12)
 
 
+@given(pinhole_cameras(), st.floats(-1.0, 1.0), st.sampled_from([".yml", ".json"]))
+def test_sub_tolerance_skew_is_written_as_none(tmp_path_factory, cam, skew, suffix):
+    """A rounding skew (``Camera.from_P`` of a decomposed P leaves ~1e-14) is below what moves a pixel: the
+    writer drops it, so OpenCV and warpcam's reader (which refuses any skew) read the file back."""
+    K = cam.K.copy()
+    K[0, 1] = skew * 0.5e-9 * K[1, 1] / max(abs(K[1, 2]), abs(cam.height - K[1, 2]), 1.0)  # ≤ 0.5e-9 px
+    skewed = wc.Camera(K, cam.R, cam.C, cam.width, cam.height, name=cam.name)
+    path = write_opencv(tmp_path_factory.mktemp("o") / f"c{suffix}", skewed)
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    assert fs.getNode("camera_matrix").mat()[0, 1] == 0.0
+    fs.release()
+    (back,) = read_opencv(path)
+    assert_same_P(back.camera, skewed, rtol=1e-9)
+
+
 def test_refusals(tmp_path):
     rng = np.random.default_rng(13)
     with pytest.raises(ValueError, match="holds one camera, got 2"):
@@ -171,7 +186,7 @@ distortion_coefficients: !!opencv-matrix
     (GOOD + "tvec: [ 0, 0, 1 ]\n", r"translation t / tvec needs its rotation"),
     (GOOD + "image_width: 3\n", r":16: key 'image_width' appears twice"),
     (GOOD.replace("%YAML:1.0", "%YAML 1.2"), None),
-    ("image_width: 3\n", r":1: an OpenCV FileStorage YAML file starts with '%YAML:1.0'"),
+    ("image_width: 3\n", r"missing key 'image_height'"),  # no %YAML header (ROS camera_info): the same keys
     (GOOD + 'camera_name: "a\\qb"\n', r":16: bad string .*Invalid \\escape"),
 ])
 def test_hostile_yaml(tmp_path, text, match):
@@ -183,6 +198,71 @@ def test_hostile_yaml(tmp_path, text, match):
     with pytest.raises(ValueError, match=match) as info:
         read_opencv(path)
     assert str(info.value).startswith(str(path))
+
+
+ROS_CAMERA_INFO = """image_width: 640
+image_height: 480
+camera_name: narrow_stereo
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [430.15, 0.0, 311.71, 0.0, 430.5, 221.84, 0.0, 0.0, 1.0]
+distortion_model: plumb_bob
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [0.0, 0.0, 0.0, 0.0, 0.0]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [430.15, 0.0, 311.71, 0.0, 0.0, 430.5, 221.84, 0.0, 0.0, 0.0, 1.0, 0.0]
+"""
+
+
+def test_ros_camera_info(tmp_path):
+    """camera_calibration_parsers' YAML (no %YAML header, plain rows/cols/data maps): ROS image_geometry puts
+    integer coordinates at pixel centres as OpenCV does, so its projection is cv2.projectPoints' + 0.5."""
+    path = tmp_path / "camera_info.yaml"
+    path.write_text(ROS_CAMERA_INFO)
+    (rec,) = wc.io.read_cameras(path)
+    K_ros = np.array([[430.15, 0.0, 311.71], [0.0, 430.5, 221.84], [0.0, 0.0, 1.0]])
+    X = np.random.default_rng(4).uniform([-1, -1, 2], [1, 1, 5], (50, 3))
+    ref = cv2.projectPoints(X, np.zeros(3), np.zeros(3), K_ros, np.zeros(5))[0].reshape(-1, 2) + 0.5
+    np.testing.assert_allclose(wc.project_points(rec.camera.P, X), ref, atol=1e-9)
+    assert (rec.camera.width, rec.camera.height, rec.camera.name) == (640, 480, "narrow_stereo")
+
+
+@pytest.mark.parametrize("suffix", [".yml", ".json"])
+def test_names_beyond_ascii_read_by_filestorage(tmp_path, suffix):
+    name = 'Kamera_Süd_日本 "a\\b"'
+    cam = random_camera(np.random.default_rng(2), name)
+    path = write_opencv(tmp_path / f"c{suffix}", cam)
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    assert fs.getNode("camera_name").string() == name
+    fs.release()
+    assert read_opencv(path)[0].camera.name == name
+
+
+def test_filestorage_json_comments(tmp_path):
+    """FileStorage.writeComment (OpenCV's calibration sample writes its flags so) in JSON: read as cv2 reads it."""
+    path = str(tmp_path / "calib.json")
+    K_cv = np.array([[1000.0, 0, 639.5], [0, 1010.0, 359.5], [0, 0, 1]])
+    fs = cv2.FileStorage(path, cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", 1280)
+    fs.write("image_height", 720)
+    fs.writeComment("flags: +fix_principal_point")
+    fs.write("camera_matrix", K_cv)
+    fs.writeComment("no distortion // here")
+    fs.write("distortion_coefficients", np.zeros((5, 1)))
+    fs.release()
+    assert "// flags" in (tmp_path / "calib.json").read_text()
+    (rec,) = read_opencv(path)
+    np.testing.assert_array_equal(rec.camera.K, K_cv + [[0, 0, 0.5], [0, 0, 0.5], [0, 0, 0]])
+
 
 
 def test_truncated_files_raise_value_error(tmp_path):

@@ -133,6 +133,17 @@ def test_bad_input():
         SkyIndex(np.zeros((5, 4)), grid="octree")
     with pytest.raises(ValueError, match="compact"):
         SkyIndex(np.zeros((5, 4))).project(wc.star_tracker_camera(20, 64, 64, 5.5, 0, 0, 0), compact=False)
+    with pytest.raises(ValueError, match="dtype int64"):
+        SkyIndex(np.zeros((5, 4), np.int64))
+
+
+def test_big_endian_directions_project_as_native():
+    """A big-endian catalog (FITS) is converted once: the same cells and projection as the native array."""
+    d = catalog(5, 20_000, np.float64)
+    cams = [wc.star_tracker_camera(20, 128, 128, 5.5, ra, dec, 30) for ra, dec in ((10, 80), (200, -30))]
+    got, ref = SkyIndex(d.astype(">f8")).project(cams), wc.project(d, cams, compact=True)
+    np.testing.assert_array_equal(got.point_index, ref.point_index)
+    np.testing.assert_array_equal(got.uv, ref.uv)
 
 
 @settings(max_examples=15)

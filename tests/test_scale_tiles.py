@@ -122,3 +122,5 @@ def test_bad_input():
         PointTiles([[1.0, 2.0, 3.0]])
     with pytest.raises(ValueError, match="points_per_tile"):
         PointTiles(np.zeros((3, 3)), points_per_tile=0)
+    with pytest.raises(ValueError, match=r"native byte order.*dtype >f8; convert it first: points.astype\('float64'\)"):
+        PointTiles(np.zeros((3, 3), ">f8"))  # kept (a memory map is not copied): the caller converts

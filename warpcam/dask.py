@@ -27,7 +27,7 @@ import numpy as np
 
 from .engine.cameras import camera_specs
 from .engine.results import CompactProjection
-from .io.points import memmap_npy
+from .io.points import memmap_npy, points_dtype
 
 
 @dataclass
@@ -173,8 +173,12 @@ def project(points, cameras, *, image_size=None, w: float | None = None, near=No
                         f"{type(points).__name__}; use warpcam.project for in-memory arrays")
     if points.ndim != 2 or points.shape[1] not in (3, 4):
         raise ValueError(f"points must have shape (N, 3) or (N, 4), got {points.shape}")
-    if np.dtype(points.dtype) not in (np.float32, np.float64):
-        raise TypeError(f"points must be float32 or float64, got {points.dtype}")
+    want = points_dtype(points.dtype)
+    if want is None:
+        raise TypeError(f"points must be float32 or float64 (float16 and integers are converted), got "
+                        f"{points.dtype}")
+    if np.dtype(points.dtype) != want:  # integers, float16, another byte order: converted chunk by chunk
+        points = points.astype(want)
     if w is not None and not np.isfinite(w):
         raise ValueError(f"w must be a finite number, got {w}")
     specs = camera_specs(cameras, image_size)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from ..io.points import points_dtype
 from .device import _init
 
 
@@ -116,11 +117,12 @@ def points_in(points) -> PointsIn:
     if isinstance(points, (str, bytes)):
         raise TypeError(f"points must be a numeric array, got {type(points).__name__}")
     a = np.asarray(points)
-    if a.dtype.kind in "iu":
-        a = a.astype(np.float64)
-    if a.dtype.kind != "f":
-        raise TypeError(f"points must be float32 or float64, got {a.dtype}")
-    n, width, dt = _check_shape_dtype(a.shape, a.dtype)
+    want = points_dtype(a.dtype)
+    if want is None:
+        raise TypeError(f"points must be float32 or float64 (float16 and integers are converted), got {a.dtype}")
+    n, width, dt = _check_shape_dtype(a.shape, want)
+    if a.dtype != want:  # integers, float16, another byte order: converted (exactly)
+        a = a.astype(want)
     return PointsIn(np.ascontiguousarray(a), None, n, width, dt, kind, None)
 
 

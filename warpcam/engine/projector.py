@@ -94,7 +94,8 @@ class Projector:
                 return result
         m = len(self.cameras)
         if (type(points) is np.ndarray and self.device == "cpu" and dense and points.ndim == 2
-                and points.dtype.type in (np.float32, np.float64) and points.shape[1] in (3, 4) and m
+                and points.dtype.type in (np.float32, np.float64) and points.dtype.isnative
+                and points.shape[1] in (3, 4) and m
                 and points.shape[0]):
             return self._dense_cpu(points, out)
         dense_replayable = self.reuse_outputs and out is None and self.device != "cpu" and m and dense

@@ -69,12 +69,19 @@ def as_rotation(name: str, R, atol: float = 1e-9) -> np.ndarray:
 
 
 def as_P(name: str, P) -> np.ndarray:
-    """Return ``P`` as a (3, 4) float64 camera matrix of rank 3."""
+    """Return ``P`` as a (3, 4) float64 camera matrix of rank 3.
+
+    The rank is read off the singular values of P with each column scaled to unit length (zero columns left
+    as they are): scaling columns keeps the rank, and takes out the size of the centre's column
+    ``p4 = −M C``, so a camera far from the world origin (ECEF metres, a telephoto lens) is not mistaken for a
+    singular one (its P's own singular values span |C| times more)."""
     P = as_float_array(name, P, (3, 4))
-    s = np.linalg.svd(P, compute_uv=False)
+    norms = np.linalg.norm(P, axis=0)
+    s = np.linalg.svd(P / np.where(norms > 0.0, norms, 1.0), compute_uv=False)
     if s[0] == 0.0 or s[2] <= 1e-12 * s[0]:
+        values = np.array2string(np.linalg.svd(P, compute_uv=False), precision=3)
         raise ValueError(
-            f"{name} must have rank 3, got singular values {np.array2string(s, precision=3)}: "
+            f"{name} must have rank 3, got singular values {values}: "
             "a rank-deficient P maps space to a line or a point, not an image"
         )
     return P

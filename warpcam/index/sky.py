@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from ..io.points import points_dtype
 from .batch import camera_groups, check_compact, indices_of_runs, project_groups, validate_call
 from .cones import PAD_RAD, field_bounds_from_specs
 
@@ -184,10 +185,13 @@ class SkyIndex:
 
     def __init__(self, directions, *, grid: str = "cube", cell_deg: float | None = None):
         d = np.asarray(directions)
-        if not isinstance(directions, np.ndarray) or d.ndim != 2 or d.shape[1] != 4 or d.dtype not in (
-                np.float32, np.float64):
+        want = points_dtype(d.dtype)
+        if not isinstance(directions, np.ndarray) or d.ndim != 2 or d.shape[1] != 4 or want not in (
+                np.float32, np.float64) or d.dtype.kind != "f":
             raise ValueError(f"directions must be an (N, 4) float32 or float64 NumPy array with w = 0, got "
                              f"{type(directions).__name__} of shape {getattr(d, 'shape', None)} and dtype {d.dtype}")
+        if d.dtype != want:  # float16 or another byte order: converted once (exactly)
+            d = d.astype(want)
         w_bad = np.count_nonzero(d[:, 3] != 0)
         if w_bad:
             raise ValueError(f"directions must all have w = 0 (use PointTiles for points), got {w_bad} rows "

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..io.points import points_dtype
 from .batch import check_compact, indices_of_runs, project_groups, validate_call
 from .cones import boxes_meet_frusta, field_bounds_from_specs
 
@@ -70,8 +71,12 @@ class PointTiles:
         p = points
         if not isinstance(p, np.ndarray) or p.ndim != 2 or p.shape[1] not in (3, 4) or p.dtype not in (
                 np.float32, np.float64):
-            raise ValueError(f"points must be an (N, 3) or (N, 4) float32 or float64 NumPy array, got "
-                             f"{type(p).__name__} of shape {getattr(p, 'shape', None)}")
+            hint = ""
+            if isinstance(p, np.ndarray) and points_dtype(p.dtype) is not None:  # kept, not copied: convert first
+                hint = f"; convert it first: points.astype({str(points_dtype(p.dtype))!r})"
+            raise ValueError(f"points must be an (N, 3) or (N, 4) float32 or float64 NumPy array in native byte "
+                             f"order, got {type(p).__name__} of shape {getattr(p, 'shape', None)} and dtype "
+                             f"{getattr(p, 'dtype', None)}{hint}")
         if int(points_per_tile) < 1:
             raise ValueError(f"points_per_tile must be at least 1, got {points_per_tile}")
         n = len(p)

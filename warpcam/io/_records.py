@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections import Counter
 from pathlib import Path
 
 from ..geometry.blender import skew_residual_px
@@ -65,7 +66,7 @@ def image_names(records, suffix: str = "") -> list[str]:
     still collide get ``_<index>``.
     """
     base = [rec.camera.name or "camera" for rec in records]
-    repeated = {n for n in base if base.count(n) > 1}
+    repeated = {n for n, k in Counter(base).items() if k > 1}
     names = []
     for i, (rec, name) in enumerate(zip(records, base, strict=True)):
         if name in repeated:
@@ -90,6 +91,11 @@ def load_json(path):
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise ValueError(f"{path} is not UTF-8 text: {exc}") from exc
+    return parse_json(path, text)
+
+
+def parse_json(path, text: str):
+    """:func:`load_json` of a file's ``text`` already read."""
     try:
         return loads_strict(text)  # NaN/Infinity/1e400 (with the key), duplicate keys, deep nesting refused
     except json.JSONDecodeError as exc:

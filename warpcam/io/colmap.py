@@ -386,13 +386,14 @@ def _model_dir(path) -> Path:
 
 
 def colmap_kind(path) -> str | None:
-    """``'colmap-bin'`` or ``'colmap'`` if ``path`` (a model directory or a file in one) holds a binary / text
-    model (binary first, as COLMAP prefers it), else None."""
+    """``'colmap-bin'`` or ``'colmap'`` if ``path`` holds a binary / text model, else None: a model directory
+    (binary first, as COLMAP prefers it), or one of its files (that file's encoding: ``images.txt`` names the
+    text model even where a binary one lies beside it, as ``colmap model_converter`` leaves them)."""
+    path = Path(path)
     d = _model_dir(path)
-    if (d / "cameras.bin").is_file() and (d / "images.bin").is_file():
-        return "colmap-bin"
-    if (d / "cameras.txt").is_file() and (d / "images.txt").is_file():
-        return "colmap"
+    for ext in (path.suffix[1:],) if path.name in MODEL_FILES else ("bin", "txt"):
+        if (d / f"cameras.{ext}").is_file() and (d / f"images.{ext}").is_file():
+            return "colmap-bin" if ext == "bin" else "colmap"
     return None
 
 
@@ -404,7 +405,8 @@ def read_colmap(path, binary: bool | None = None) -> list[CameraRecord]:
     path : str or os.PathLike
         The model directory (``sparse/0``) or one of its files.
     binary : bool, optional
-        Read the ``.bin`` (True) or ``.txt`` (False) files; default: binary when both exist, as COLMAP does.
+        Read the ``.bin`` (True) or ``.txt`` (False) files; default: the named file's encoding, or for a
+        directory binary when both exist, as COLMAP does.
 
     Raises
     ------
@@ -414,7 +416,7 @@ def read_colmap(path, binary: bool | None = None) -> list[CameraRecord]:
     """
     d = _model_dir(path)
     if binary is None:
-        kind = colmap_kind(d)
+        kind = colmap_kind(path)
         if kind is None:
             raise ValueError(f"{d} holds no COLMAP model (cameras.txt + images.txt or cameras.bin + images.bin)")
         binary = kind == "colmap-bin"

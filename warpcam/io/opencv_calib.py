@@ -4,7 +4,8 @@ Keys (those of OpenCV's ``calibration.cpp`` sample and ROS ``camera_info`` files
 ``image_height``, ``camera_matrix`` (3×3), ``distortion_coefficients`` (1×N, all zero: warpcam has no
 distortion) and the pose, world → camera, as ``R`` (3×3) and ``t`` (3×1) or ``rvec`` / ``tvec``
 (``x_cam = R X + t``). Matrices are ``!!opencv-matrix`` (YAML) / ``"type_id": "opencv-matrix"`` (JSON)
-maps of ``rows, cols, dt, data`` (row-major); a plain ``{rows, cols, data}`` map or a nested list is read too.
+maps of ``rows, cols, dt, data`` (row-major); a plain ``{rows, cols, data}`` map or a nested list is read too,
+and in JSON the whole-line ``//`` comments that ``FileStorage.writeComment`` writes.
 
 Conversion (``docs/formats.md``, *OpenCV*): OpenCV puts integer coordinates at pixel centers, so
 ``cx_opencv = cx − 0.5``, ``cy_opencv = cy − 0.5`` (:func:`~warpcam.geometry.camera.K_from_K_pixel_convention`);
@@ -13,7 +14,8 @@ Conversion (``docs/formats.md``, *OpenCV*): OpenCV puts integer coordinates at p
 has no skew (``cv2.projectPoints`` ignores ``camera_matrix[0, 1]``), so a skewed K is refused both ways, as
 are orthographic cameras.
 
-Only the subset of YAML that FileStorage writes is parsed: ``%YAML:1.0`` / ``---`` headers, block maps
+Only the subset of YAML that FileStorage writes is parsed: ``%YAML:1.0`` / ``---`` headers (optional: ROS
+``camera_info`` files have none), block maps
 by indentation, ``- `` sequences, flow ``[...]`` / ``{...}`` (over several lines) and plain or quoted scalars.
 """
 
@@ -27,7 +29,7 @@ import numpy as np
 
 from ..geometry.camera import Camera, K_from_K_pixel_convention
 from ..geometry.rotation_formats import C_from_Rt, R_from_rotvec, R_from_rounded
-from ._records import as_records, integer, load_json, number, require_pinhole
+from ._records import as_records, integer, number, parse_json, require_pinhole
 from .atomic import atomic_write
 from .cameras_json import CameraRecord
 
@@ -51,8 +53,9 @@ def calibration_from_record(rec: CameraRecord) -> dict:
     cam = rec.camera
     if not isinstance(cam, Camera):
         raise ValueError(f"OpenCV's camera model is a pinhole: {type(cam).__name__} {cam.name!r} has no OpenCV form")
-    out = {"image_width": cam.width, "image_height": cam.height,
-           "camera_matrix": K_from_K_pixel_convention(cam.K, "corner", "opencv"),
+    K_cv = K_from_K_pixel_convention(cam.K, "corner", "opencv")
+    K_cv[0, 1] = 0.0  # what is left of skew here is below SKEW_TOL_PX (callers refuse more: require_pinhole)
+    out = {"image_width": cam.width, "image_height": cam.height, "camera_matrix": K_cv,
            "distortion_coefficients": np.zeros((1, 5)), "R": cam.R.copy(), "t": cam.t.reshape(3, 1)}
     if cam.name is not None:
         out["camera_name"] = cam.name
@@ -67,7 +70,7 @@ def yaml_text(fields: dict) -> str:
             lines += [f"{key}: !!opencv-matrix", f"   rows: {value.shape[0]}", f"   cols: {value.shape[1]}",
                       "   dt: d", f"   data: [ {', '.join(_fmt(v) for v in value.ravel())} ]"]
         elif isinstance(value, str):
-            lines.append(f"{key}: {json.dumps(value)}")
+            lines.append(f"{key}: {json.dumps(value, ensure_ascii=False)}")  # UTF-8 as is (no \u escapes)
         else:
             lines.append(f"{key}: {int(value)}")
     return "\n".join(lines) + "\n"
@@ -105,7 +108,10 @@ def write_opencv(path, records, fmt: str | None = None) -> Path:
     if fmt not in ("yaml", "json"):
         raise ValueError(f"fmt must be 'yaml' or 'json', got {fmt!r}")
     fields = calibration_from_record(records[0])
-    text = yaml_text(fields) if fmt == "yaml" else json.dumps(json_document(fields), indent=4, allow_nan=False) + "\n"
+    if fmt == "yaml":
+        text = yaml_text(fields)
+    else:  # names in UTF-8 as they are: FileStorage reads no \u escapes
+        text = json.dumps(json_document(fields), indent=4, allow_nan=False, ensure_ascii=False) + "\n"
     data = text.encode("utf-8")
     return atomic_write(path, lambda f: f.write(data))
 
@@ -266,11 +272,10 @@ def _block(lines: _Lines, indent: int):
 
 
 def parse_filestorage_yaml(path, text: str) -> dict:
-    """The top-level map of a ``cv2.FileStorage`` YAML text; ``ValueError`` names ``file:line``."""
+    """The top-level map of a ``cv2.FileStorage`` YAML text (or a ROS ``camera_info`` file: the same subset
+    without the ``%YAML:1.0`` header); ``ValueError`` names ``file:line``."""
     path = Path(path)
-    if not text.lstrip().startswith("%YAML"):
-        raise ValueError(f"{path}:1: an OpenCV FileStorage YAML file starts with '%YAML:1.0'")
-    lines = _Lines(path, text)
+    lines = _Lines(path, text)  # the %YAML:1.0 header is optional (ROS camera_info files have none)
     if lines.peek() is None:
         raise ValueError(f"{path}: the file holds no keys")
     doc = _block(lines, lines.peek()[1])
@@ -371,7 +376,10 @@ def read_opencv(path) -> list[CameraRecord]:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise ValueError(f"{path} is not UTF-8 text: {exc}") from exc
-    doc = load_json(path) if text.lstrip().startswith("{") else parse_filestorage_yaml(path, text)
+    if text.lstrip().startswith("{"):  # FileStorage.writeComment puts whole-line // comments in its JSON
+        doc = parse_json(path, re.sub(r"(?m)^[ \t]*//.*$", "", text))  # blanked: line numbers kept
+    else:
+        doc = parse_filestorage_yaml(path, text)
     if not isinstance(doc, dict):
         raise ValueError(f"{path}: the top level must be a map of keys")
     try:

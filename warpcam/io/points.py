@@ -117,6 +117,20 @@ def npy_header(path) -> tuple[tuple[int, ...], np.dtype, bool, int]:
     return shape, dtype, fortran, offset
 
 
+def points_dtype(dtype) -> np.dtype | None:
+    """The dtype points of ``dtype`` are projected in: float32 and float64 in native byte order (big-endian
+    arrays, e.g. from FITS files, are converted), float16 as float32, integers as float64 (all exact); None for
+    any other dtype (bool, complex, float128, structured, object, ...)."""
+    dt = np.dtype(dtype)
+    if dt.names is not None or dt.subdtype is not None:
+        return None
+    if dt.kind in "iu":
+        return np.dtype(np.float64)
+    if dt.kind != "f" or f"f{dt.itemsize}" not in _FLOAT_KINDS:
+        return None
+    return np.dtype(np.float32) if dt.itemsize == 2 else dt.newbyteorder("=")
+
+
 def load_npy(path, what: str, ncols: tuple[int, ...]) -> np.ndarray:
     """A real (N, k) array from an ``.npy`` file, k in ``ncols``, after :func:`npy_header` checks.
 
@@ -124,8 +138,7 @@ def load_npy(path, what: str, ncols: tuple[int, ...]) -> np.ndarray:
     """
     path = Path(path)
     shape, dtype, _, _ = npy_header(path)
-    if dtype.names is not None or dtype.subdtype is not None or dtype.kind not in "fiu" or (
-            dtype.kind == "f" and f"f{dtype.itemsize}" not in _FLOAT_KINDS):
+    if points_dtype(dtype) is None:
         raise ValueError(f"{path}: {what} must be real numbers (float16/32/64 or integers), got dtype {dtype}")
     want = " or ".join(f"(N, {k})" for k in ncols)
     if len(shape) != 2 or shape[1] not in ncols:
@@ -139,11 +152,7 @@ def load_npy(path, what: str, ncols: tuple[int, ...]) -> np.ndarray:
         a = np.load(path, allow_pickle=False)
     except (ValueError, OSError, EOFError) as exc:
         raise ValueError(f"{path}: cannot read: {exc}") from None
-    if a.dtype.kind in "iu":
-        return a.astype(np.float64)
-    if a.dtype.itemsize == 2:
-        return a.astype(np.float32)
-    return a.astype(a.dtype.newbyteorder("="), copy=False)
+    return a.astype(points_dtype(a.dtype), copy=False)
 
 
 def memmap_npy(path, what: str = "points", ncols: tuple[int, ...] = (3, 4)) -> np.ndarray:
