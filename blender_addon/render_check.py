@@ -198,6 +198,7 @@ def render_check_dir(context, cam_obj, directory, frame: int | None = None, *, m
         if frame is not None:
             scene.frame_set(frame)
         (record,) = scene_io.records_from_scene(context, [cam_obj])
+        record = scene_io.whole_frame(record)  # the check renders the whole frame (use_border off)
         marker_doc = markers_in_scene(scene, context.evaluated_depsgraph_get()) if markers else None
         seconds = {"dense": render_exr(scene, view_layer, cam_obj, directory / DENSE_EXR)}
         if marker_doc is not None:

@@ -5,6 +5,8 @@ The conversion to K, R, C is not done here; it is ``warpcam.geometry.blender`` (
 
 from __future__ import annotations
 
+import dataclasses
+
 import bpy
 import numpy as np
 from mathutils import Matrix
@@ -14,6 +16,11 @@ from ._deps import blender, cameras_json
 #: Camera-data properties keyframed when an import carries several frames of one camera.
 ANIMATED_DATA_PATHS = ("lens", "shift_x", "shift_y", "ortho_scale", "clip_start", "clip_end",
                        "sensor_width", "sensor_height")
+#: The object property that holds its rotation, by ``Object.rotation_mode`` (Euler orders: rotation_euler).
+ROTATION_PATHS = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
+#: Largest pixel error between an imported camera as Blender evaluates it and the file's, over the image, that
+#: is Blender's float32 storage (measured: below 1e-3 px); more is reported (constraints, drivers, animation).
+IMPORT_CHECK_PX = 0.01
 
 
 def params_from_bpy(scene, cam_obj) -> blender.BlenderCameraParams:
@@ -51,6 +58,8 @@ def params_from_bpy(scene, cam_obj) -> blender.BlenderCameraParams:
         clip_start=cam.clip_start,
         clip_end=cam.clip_end,
         matrix_world=np.array(cam_obj.matrix_world, dtype=np.float64),
+        crop_border=((render.border_min_x, render.border_max_x, render.border_min_y, render.border_max_y)
+                     if render.use_border and render.use_crop_to_border else None),
     )
 
 
@@ -79,10 +88,21 @@ def params_to_bpy(params, scene, cam_obj, frame: int | None = None) -> None:
     render.resolution_percentage = params.resolution_percentage
     render.pixel_aspect_x = params.pixel_aspect_x
     render.pixel_aspect_y = params.pixel_aspect_y
-    cam_obj.matrix_world = Matrix(params.matrix_world.tolist())
+    if params.crop_border is not None:
+        render.use_border = render.use_crop_to_border = True
+        (render.border_min_x, render.border_max_x, render.border_min_y,
+         render.border_max_y) = params.crop_border
+    else:  # the whole frame is the image (a render region without the crop may stay)
+        render.use_crop_to_border = False
+    previous = cam_obj.rotation_euler.copy(), cam_obj.rotation_quaternion.copy()
+    cam_obj.matrix_world = Matrix(params.matrix_world.tolist())  # into the object's own rotation mode
+    if cam_obj.rotation_mode not in ROTATION_PATHS:
+        cam_obj.rotation_euler.make_compatible(previous[0])  # keys of one camera interpolate the short way
+    elif cam_obj.rotation_mode == "QUATERNION" and cam_obj.rotation_quaternion.dot(previous[1]) < 0:
+        cam_obj.rotation_quaternion.negate()
     if frame is not None:
         cam_obj.keyframe_insert("location", frame=frame)
-        cam_obj.keyframe_insert("rotation_euler", frame=frame)
+        cam_obj.keyframe_insert(ROTATION_PATHS.get(cam_obj.rotation_mode, "rotation_euler"), frame=frame)
         for path in ANIMATED_DATA_PATHS:
             cam.keyframe_insert(path, frame=frame)
 
@@ -109,13 +129,53 @@ def records_from_scene(context, objects, frames=None) -> list:
                 scene.frame_set(frame)
             depsgraph = context.evaluated_depsgraph_get()
             for obj in objects:
-                params = params_from_bpy(scene, obj.evaluated_get(depsgraph))
+                params = evaluated_params(context, scene, obj, depsgraph)
                 cam = blender.camera_from_blender(params, obj.name)
                 records.append(cameras_json.CameraRecord(cam, scene.frame_current, params))
     finally:
         if frames is not None:
             scene.frame_set(start[0], subframe=start[1])
     return records
+
+
+def evaluated_params(context, scene, obj, depsgraph) -> blender.BlenderCameraParams:
+    """:func:`params_from_bpy` of ``obj`` as Blender evaluates it at the current frame.
+
+    A camera the view layer does not evaluate (disabled in viewports, in an excluded collection) has no
+    evaluated pose of its own: its ``matrix_world`` is stale or the identity. Blender always evaluates the
+    scene camera, so such a camera is made the scene camera and the current frame is evaluated again (as a
+    render would: animated values not keyed are reset to their keys) while it is read, then the scene camera
+    is put back.
+
+    Raises
+    ------
+    ValueError
+        Not a camera, settings K cannot express (:func:`params_from_bpy`), or a camera Blender still does not
+        evaluate.
+    """
+    ev = obj.evaluated_get(depsgraph)
+    if ev.is_evaluated or getattr(obj, "type", None) != "CAMERA":
+        return params_from_bpy(scene, ev)
+    keep = scene.camera
+    try:
+        scene.camera = obj
+        scene.frame_set(scene.frame_current, subframe=scene.frame_subframe)  # its animation, parents, data
+        ev = obj.evaluated_get(context.evaluated_depsgraph_get())
+        if not ev.is_evaluated:
+            raise ValueError(f"camera {obj.name!r} is not evaluated by Blender (disabled in viewports or in an "
+                             "excluded collection): its pose is unknown; enable it")
+        return params_from_bpy(scene, ev)
+    finally:
+        scene.camera = keep
+        context.evaluated_depsgraph_get()
+
+
+def whole_frame(record):
+    """``record`` (exported from Blender) for the whole frame: without its render region's crop, if any."""
+    if record.blender is None or record.blender.crop_border is None:
+        return record
+    params = dataclasses.replace(record.blender, crop_border=None)
+    return cameras_json.CameraRecord(blender.camera_from_blender(params, record.camera.name), record.frame, params)
 
 
 def plan_import(records) -> tuple[list, float]:
@@ -159,23 +219,57 @@ def apply_import(scene, plan) -> tuple[list, list[str]]:
     groups: dict[str, list] = {}
     for name, frame, params in plan:
         groups.setdefault(name, []).append((frame, params))
-    render_keys = {(p.resolution_x, p.resolution_y, p.resolution_percentage, p.pixel_aspect_x, p.pixel_aspect_y)
-                   for _, _, p in plan}
+    render_keys = {(p.resolution_x, p.resolution_y, p.resolution_percentage, p.pixel_aspect_x, p.pixel_aspect_y,
+                    p.crop_border) for _, _, p in plan}
     notes = []
     if len(render_keys) > 1:
-        notes.append(f"cameras need {len(render_keys)} different render resolutions / pixel aspects; "
+        notes.append(f"cameras need {len(render_keys)} different render resolutions / pixel aspects / crops; "
                      "Blender has one per scene, the last camera's is set")
-    objects = []
+    objects, applied = [], []
     for name, items in groups.items():
         obj = bpy.data.objects.get(name)
         if obj is None or obj.type != "CAMERA":
             obj = bpy.data.objects.new(name, bpy.data.cameras.new(name))
             scene.collection.objects.link(obj)
-        keyed = len(items) > 1
+        # several frames are keyed; so is one into a camera already animated (else its keys would undo it)
+        keyed = len(items) > 1 or _animated(obj)
         for frame, params in items:
-            params_to_bpy(params, scene, obj, frame if keyed and frame is not None else None)
+            at = (scene.frame_current if frame is None else frame) if keyed else None
+            params_to_bpy(params, scene, obj, at)
+            applied.append((obj, at, params))
         objects.append(obj)
     if scene.camera is None and objects:
         scene.camera = objects[0]
     scene.frame_set(scene.frame_current)
+    notes += _check_applied(bpy.context, scene, applied)
     return objects, notes
+
+
+def _animated(obj) -> bool:
+    """Whether the camera object or its data has an action or drivers (keys that re-evaluate on frame_set)."""
+    return any(ad is not None and (ad.action is not None or len(ad.drivers) > 0)
+               for ad in (obj.animation_data, obj.data.animation_data))
+
+
+def _check_applied(context, scene, applied) -> list[str]:
+    """Notes for the imported cameras that Blender does not evaluate to what was written (a constraint, a
+    driver, a parent's motion...): the largest pixel error over the image, at depths 1 to 100 in front,
+    between the evaluated camera and the file's (more than :data:`IMPORT_CHECK_PX`)."""
+    notes = []
+    start = (scene.frame_current, scene.frame_subframe)
+    try:
+        for obj, frame, params in applied:
+            if frame is not None and frame != scene.frame_current:
+                scene.frame_set(frame)
+            want = blender.camera_from_blender(params)
+            got = blender.camera_from_blender(
+                evaluated_params(context, scene, obj, context.evaluated_depsgraph_get()))
+            err = blender.pixel_error_px(want, got)
+            if err > IMPORT_CHECK_PX:
+                at = "" if frame is None else f" at frame {frame}"
+                notes.append(f"camera {obj.name!r}{at}: Blender evaluates it {err:.3g} px off the imported camera "
+                             "(constraints, drivers, a parent or other animation on it override the import)")
+    finally:
+        if scene.frame_current != start[0] or scene.frame_subframe != start[1]:
+            scene.frame_set(start[0], subframe=start[1])
+    return notes

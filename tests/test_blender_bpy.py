@@ -407,3 +407,172 @@ def test_panel_items_show_the_camera():
     assert f"{cam.fov_deg.horizontal:.4f}" in fov
     ortho = wc.OrthographicCamera(wc.K_from_params(50.0, 40.0, 10, 10), np.eye(3), [0, 0, 0], 20, 20)
     assert any(t.startswith("orthographic: 50 px per unit") for _, t in panel.panel_items(ortho))
+
+
+def _emissive_spheres(scene, n=40, seed=0):
+    """Small emissive spheres in front of the camera (a render with sharp, varied pixels)."""
+    from scenes._common import material, uv_sphere_mesh
+
+    rng = np.random.default_rng(seed)
+    mat = material("emit", emission=1.0)
+    for i in range(n):
+        obj = bpy.data.objects.new(f"s{i}", uv_sphere_mesh(f"s{i}", 0.15, 12, 6))
+        scene.collection.objects.link(obj)
+        obj.location = (rng.uniform(-2, 2), rng.uniform(-1, 1), rng.uniform(-1.5, 1.5))
+        obj.data.materials.append(mat)
+
+
+def _render_png(scene, path):
+    """Blender's own render of the scene camera, as (H, W, 4) floats with row 0 at the top."""
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    image = bpy.data.images.load(str(path))
+    try:
+        return np.array(image.pixels[:]).reshape(image.size[1], image.size[0], 4)[::-1]
+    finally:
+        bpy.data.images.remove(image)
+
+
+@pytest.mark.parametrize(("res", "border"), [((67, 53), (0.123, 0.877, 0.31, 0.79)),
+                                             ((64, 48), (0.5, 1.0, 0.0, 0.5)),
+                                             ((41, 60), (0.0, 0.333, 0.251, 1.0))])
+def test_crop_to_render_region_is_the_rendered_image(scene, tmp_path, res, border):
+    """Crop to Render Region: Cycles renders the region, and the exported camera is that image's — the same
+    pixels as the whole frame's render at the exported crop, and world_to_camera_view's frame coordinates less
+    the crop's corner. Export → JSON → import restores the crop."""
+    cam_obj = add_camera(scene, "Crop", location=(0.3, -6.0, 0.4), rotation=(1.5, 0.02, 0.05), scale=(1, 1, 1))
+    scene.camera = cam_obj
+    _emissive_spheres(scene)
+    r = scene.render
+    r.engine, r.dither_intensity = "CYCLES", 0.0
+    scene.cycles.samples, scene.cycles.device, scene.cycles.use_denoising = 1, "CPU", False
+    r.resolution_x, r.resolution_y, r.resolution_percentage = *res, 100
+    r.image_settings.file_format, scene.view_settings.view_transform = "PNG", "Standard"
+    whole = _render_png(scene, tmp_path / "whole.png")
+    r.use_border = r.use_crop_to_border = True
+    r.border_min_x, r.border_max_x, r.border_min_y, r.border_max_y = border
+    cropped = _render_png(scene, tmp_path / "crop.png")
+    (rec,) = scene_io.records_from_scene(bpy.context, [cam_obj])
+    cam = rec.camera
+    assert cropped.shape[:2] == (cam.height, cam.width)
+    full = scene_io.whole_frame(rec).camera
+    x0, y0 = np.round(full.K[:2, 2] - cam.K[:2, 2]).astype(int)
+    np.testing.assert_allclose(whole[y0:y0 + cam.height, x0:x0 + cam.width], cropped, atol=1.5 / 255)
+    assert np.abs(whole).max() > 0.5  # the spheres are in the picture
+    X = points_in_front(cam)
+    frame_px = oracle(scene, cam_obj, X, full.width, full.height)
+    assert np.abs(project(cam, X) - (frame_px - [x0, y0])).max() < TOL_PX
+    path = tmp_path / "crop.json"
+    wc.io.write_cameras(path, [rec])
+    (back,) = read_cameras_json(path)
+    assert back.blender.crop_border == pytest.approx(border, abs=1e-7)
+    r.use_border = r.use_crop_to_border = False
+    plan, _ = scene_io.plan_import([CameraRecord(back.camera, None, back.blender)])
+    (obj,), notes = scene_io.apply_import(scene, plan)
+    assert notes == [] and r.use_crop_to_border
+    again = scene_io.camera_from_bpy(scene, obj)
+    assert (again.width, again.height) == (cam.width, cam.height)
+    np.testing.assert_allclose(again.P / np.abs(again.P).max(), cam.P / np.abs(cam.P).max(), atol=1e-6)
+
+
+@pytest.mark.parametrize("hidden", ["hide_viewport", "exclude"])
+def test_cameras_the_view_layer_does_not_evaluate_export_their_pose(scene, hidden):
+    """A camera disabled in viewports or in an excluded collection (with an animated parent and lens): its
+    export at each frame is what Blender evaluates when the camera is visible; the scene camera and the frame
+    are put back."""
+    other = add_camera(scene, "Other")
+    scene.camera = other
+    coll = bpy.data.collections.new("Cams")
+    scene.collection.children.link(coll)
+    parent = bpy.data.objects.new("Rig", None)
+    coll.objects.link(parent)
+    cam_obj = bpy.data.objects.new("Hidden", bpy.data.cameras.new("Hidden"))
+    coll.objects.link(cam_obj)
+    cam_obj.parent = parent
+    animate(scene, cam_obj)
+    for frame, z in ((1, 0.0), (50, 5.0)):
+        parent.location = (0.0, 0.0, z)
+        parent.keyframe_insert("location", frame=frame)
+    scene.frame_set(10)
+    visible = scene_io.records_from_scene(bpy.context, [cam_obj], [1, 10, 17, 33, 50])
+    if hidden == "hide_viewport":
+        cam_obj.hide_viewport = parent.hide_viewport = True
+    else:
+        bpy.context.view_layer.layer_collection.children["Cams"].exclude = True
+    assert not cam_obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).is_evaluated
+    got = scene_io.records_from_scene(bpy.context, [cam_obj], [1, 10, 17, 33, 50])
+    assert scene.camera is other and scene.frame_current == 10
+    assert len({tuple(r.camera.C) for r in got}) == 5
+    for a, b in zip(got, visible, strict=True):
+        assert a.frame == b.frame
+        np.testing.assert_allclose(a.camera.P, b.camera.P, rtol=0, atol=1e-9 * np.abs(b.camera.P).max())
+    (now,) = scene_io.records_from_scene(bpy.context, [cam_obj])  # the current frame, no frame list
+    (want,) = [r for r in visible if r.frame == 10]
+    np.testing.assert_allclose(now.camera.P, want.camera.P, rtol=0, atol=1e-9 * np.abs(want.camera.P).max())
+    assert now.frame == 10 and scene.camera is other
+
+
+@pytest.mark.parametrize("mode", ["XYZ", "ZXY", "QUATERNION", "AXIS_ANGLE"])
+def test_import_into_a_camera_of_any_rotation_mode_keys_its_rotation(scene, mode):
+    """Two frames of one camera into an existing camera whose rotation lives in rotation_quaternion or
+    rotation_axis_angle: each frame is Blender's world_to_camera_view of the file's camera."""
+    obj = add_camera(scene, "Cam", scale=(1, 1, 1))
+    obj.rotation_mode = mode
+    K = wc.K_from_fov(50, 640, 480)
+    cams = [wc.Camera.look_at(eye, [0, 0, 0], [0, 0, 1], K, 640, 480, "Cam")
+            for eye in ([3.0, -9.0, 2.0], [-6.0, 4.0, 5.0])]
+    plan, _ = scene_io.plan_import([CameraRecord(c, f) for c, f in zip(cams, (1, 10), strict=True)])
+    (obj,), notes = scene_io.apply_import(scene, plan)
+    assert notes == [] and obj.rotation_mode == mode
+    for cam, frame in zip(cams, (1, 10), strict=True):
+        scene.frame_set(frame)
+        assert max_error(scene, obj, cam) < TOL_PX
+
+
+def test_import_into_an_animated_camera_holds_at_its_frame(scene):
+    """One camera into a camera with object and lens keys: keyed at the current frame (else the keys would
+    undo it when the frame is evaluated), its other keys kept."""
+    obj = add_camera(scene, "Cam", scale=(1, 1, 1))
+    animate(scene, obj)
+    scene.frame_set(30)
+    K = wc.K_from_fov(40, 640, 480)
+    cam = wc.Camera.look_at([8.0, -6.0, 3.0], [0, 0, 0], [0, 0, 1], K, 640, 480, "Cam")
+    plan, _ = scene_io.plan_import([CameraRecord(cam)])
+    (obj,), notes = scene_io.apply_import(scene, plan)
+    assert notes == [] and scene.frame_current == 30
+    scene.frame_set(31)
+    scene.frame_set(30)
+    assert max_error(scene, obj, cam) < TOL_PX
+    scene.frame_set(1)
+    np.testing.assert_allclose(obj.location, (0.0, -10.0, 2.0), atol=1e-6)  # the earlier key is kept
+
+
+def test_import_reports_what_blender_overrides(scene):
+    """A Track To constraint aims the camera elsewhere: the import says by how many pixels Blender's camera
+    misses the file's (measured against world_to_camera_view)."""
+    target = bpy.data.objects.new("Target", None)
+    scene.collection.objects.link(target)
+    target.location = (5.0, 5.0, 0.0)
+    obj = add_camera(scene, "Cam", scale=(1, 1, 1))
+    con = obj.constraints.new("TRACK_TO")
+    con.target = target
+    K = wc.K_from_fov(40, 640, 480)
+    cam = wc.Camera.look_at([0.0, -8.0, 1.0], [0, 0, 0], [0, 0, 1], K, 640, 480, "Cam")
+    plan, _ = scene_io.plan_import([CameraRecord(cam)])
+    _, notes = scene_io.apply_import(scene, plan)
+    assert len(notes) == 1 and "'Cam'" in notes[0] and "override the import" in notes[0]
+    reported = float(notes[0].split("evaluates it ")[1].split(" px")[0])
+    u, v = np.meshgrid(np.linspace(0, 640, 5), np.linspace(0, 480, 5))
+    rays = np.linalg.solve(K, np.column_stack([u.ravel(), v.ravel(), np.ones(25)]).T).T
+    X = np.concatenate([rays * d for d in (1.0, 100.0)]) @ cam.R + cam.C
+    measured = np.abs(oracle_any(scene, obj, X, 640, 480) - project(cam, X)).max()
+    assert reported == pytest.approx(measured, rel=1e-3, abs=0.05)
+
+
+def oracle_any(scene, obj, X, width, height):
+    """:func:`oracle` for points on either side of the camera (world_to_camera_view's x, y divide by depth)."""
+    out = []
+    for x in X:
+        ndc = world_to_camera_view(scene, obj, Vector(x.tolist()))
+        out.append((ndc.x * width, (1.0 - ndc.y) * height))
+    return np.array(out)

@@ -1,11 +1,12 @@
 """Blender camera parameters ↔ K, R, C (pure NumPy; the bpy oracle is in test_blender_bpy.py)."""
 
 import dataclasses
+import json
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 from strategies import centers, rotations
 
@@ -17,6 +18,7 @@ from warpcam.geometry.blender import (
     blender_from_camera,
     blender_params_from_dict,
     camera_from_blender,
+    crop_rect_from_blender,
     dict_from_blender_params,
     matrix_world_from_RC,
     render_size_from_blender,
@@ -57,7 +59,13 @@ def blender_params(draw):
     pct = draw(st.integers(max(1, math.ceil(100 * 4 / min(rx, ry))), 400))
     mw = matrix_world_from_RC(draw(rotations()), draw(centers))
     mw[:3, :3] *= draw(st.floats(0.01, 100.0))
+    crop = None
+    if draw(st.booleans()):  # a render region cropped to, at least a pixel each way
+        W, H = rx * pct // 100, ry * pct // 100
+        x0, y0 = draw(st.floats(0.0, 1.0 - 1.5 / W)), draw(st.floats(0.0, 1.0 - 1.5 / H))
+        crop = (x0, draw(st.floats(x0 + 1.5 / W, 1.0)), y0, draw(st.floats(y0 + 1.5 / H, 1.0)))
     return BlenderCameraParams(
+        crop_border=crop,
         lens_mm=draw(st.floats(1.0, 5000.0)),
         sensor_width_mm=draw(st.floats(1.0, 100.0)),
         sensor_height_mm=draw(st.floats(1.0, 100.0)),
@@ -172,6 +180,7 @@ def test_params_round_trip_through_camera(params):
     """Any Blender camera → K, R, C → (HORIZONTAL, 100 %) params → the same K, R, C."""
     cam = camera_from_blender(params)
     assert isinstance(cam, wc.OrthographicCamera if params.type == "ORTHO" else wc.Camera)
+    assume(min(cam.width, cam.height) >= 4)  # a crop can render fewer pixels than a resolution can say
     W, _ = render_size_from_blender(params)
     par = params.pixel_aspect_y / params.pixel_aspect_x
     assert cam.K[0, 0] / cam.K[1, 1] == pytest.approx(par, rel=1e-12)
@@ -187,7 +196,31 @@ def test_params_dict_round_trip(params):
     back = blender_params_from_dict(d)
     for f in dataclasses.fields(BlenderCameraParams):
         np.testing.assert_array_equal(getattr(back, f.name), getattr(params, f.name))
-    assert all(isinstance(v, (int, float, str, list)) for v in d.values())
+    assert all(isinstance(v, (int, float, str, list)) for k, v in d.items() if k != "crop_border")
+    assert d["crop_border"] is None or [type(v) for v in d["crop_border"]] == [float] * 4
+    assert json.loads(json.dumps(d)) == d
+    del d["crop_border"]  # files written before the field existed: the whole frame
+    assert blender_params_from_dict(d).crop_border is None
+
+
+@given(blender_params())
+def test_crop_is_the_frames_image_less_its_corner(params):
+    """A cropped render's camera sees every point where the whole frame's camera does, less the crop's corner
+    (in the frame's pixels, from its top-left corner); the corner and size are Blender's truncations."""
+    whole = camera_from_blender(dataclasses.replace(params, crop_border=None))
+    cam = camera_from_blender(params)
+    x0, y0, w, h = crop_rect_from_blender(params)
+    assert (cam.width, cam.height) == (w, h)
+    if params.crop_border is None:
+        assert (x0, y0, w, h) == (0, 0, whole.width, whole.height)
+    else:
+        bx0, bx1, by0, by1 = (np.float32(b) for b in params.crop_border)
+        W, H = np.float32(whole.width), np.float32(whole.height)
+        assert (x0, x0 + w) == (math.floor(bx0 * W), math.floor(bx1 * W))
+        assert (H - y0, H - y0 - h) == (math.floor(by1 * H), math.floor(by0 * H))
+    X = np.random.default_rng(0).normal(size=(20, 3)) + whole.C + 5 * whole.R[2]
+    np.testing.assert_allclose(wc.project_points(cam.P, X), wc.project_points(whole.P, X) - [x0, y0],
+                               rtol=1e-9, atol=1e-9 * max(whole.width, whole.height))
 
 
 # -- what Blender cannot hold -----------------------------------------------------------------------

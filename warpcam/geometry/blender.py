@@ -15,7 +15,9 @@ The formulas are Blender's own viewplane (``BKE_camera_params_compute_viewplane`
 with lens ℓ, resolution ``(r_x, r_y)``, percentage p, pixel aspect ``(a_x, a_y)``, shift
 ``(σ_x, σ_y)``. ``AUTO`` fit resolves to horizontal when ``a_x W ≥ a_y H``; the sensor size used is
 the height for a *declared* ``VERTICAL`` fit and the width otherwise (``AUTO`` always uses the width).
-An orthographic camera replaces ``ℓ / s_mm`` with ``1 / ortho_scale`` (pixels per world unit).
+An orthographic camera replaces ``ℓ / s_mm`` with ``1 / ortho_scale`` (pixels per world unit). A render
+region cropped to (``use_border`` and ``use_crop_to_border``) renders the image ``(x0, y0, w, h)`` of the frame
+(:func:`crop_rect_from_blender`): ``c_x − x0``, ``c_y − y0``, size ``w × h``.
 
 Extrinsics: Blender cameras look down their local −Z with +Y up, so
 ``R = diag(1, −1, −1) rotᵀ`` and ``C = location``; object scale is ignored (as the renderer does).
@@ -29,6 +31,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from .anatomy import project_points
 from .camera import Camera, OrthographicCamera
 from .checks import as_float_array, as_rotation
 
@@ -103,6 +106,11 @@ class BlenderCameraParams:
         ``Camera.clip_start`` / ``clip_end`` in world units, ≥ 1e-6.
     matrix_world : (4, 4) array_like
         ``Object.matrix_world`` (camera → world, column vectors); stored read-only float64.
+    crop_border : (4,) floats or None
+        ``RenderSettings.border_min_x, border_max_x, border_min_y, border_max_y`` (fractions of the frame, y
+        from the bottom) when ``use_border`` and ``use_crop_to_border`` are both on: the rendered image is
+        that region of the frame (:func:`crop_rect_from_blender`). None: the whole frame (a render region
+        without the crop leaves the image the frame's size).
     """
 
     lens_mm: float = 50.0
@@ -121,6 +129,7 @@ class BlenderCameraParams:
     clip_start: float = 0.1
     clip_end: float = 1000.0
     matrix_world: np.ndarray = field(default_factory=lambda: np.eye(4))
+    crop_border: tuple[float, float, float, float] | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -160,6 +169,18 @@ class BlenderCameraParams:
                 f"resolution {self.resolution_x}×{self.resolution_y} at {self.resolution_percentage} % "
                 f"rounds to an empty image ({width}×{height} px)"
             )
+        if self.crop_border is not None:
+            border = self.crop_border
+            if isinstance(border, (str, bytes)) or not hasattr(border, "__len__") or len(border) != 4:
+                raise ValueError(f"crop_border must be (min_x, max_x, min_y, max_y) or None, got {border!r}")
+            border = tuple(_real(f"crop_border[{i}]", b) for i, b in enumerate(border))
+            if not all(0.0 <= b <= 1.0 for b in border):
+                raise ValueError(f"crop_border must lie in Blender's range [0, 1], got {list(border)}")
+            set_(self, "crop_border", border)
+            _, _, w, h = crop_rect_from_blender(self)
+            if w <= 0 or h <= 0:
+                raise ValueError(f"crop_border {list(border)} of the {width}×{height} px frame crops to an empty "
+                                 f"image ({max(w, 0)}×{max(h, 0)} px)")
 
     def __repr__(self) -> str:
         return (f"BlenderCameraParams({self.type}, lens_mm={self.lens_mm:.6g}, sensor_fit={self.sensor_fit}, "
@@ -167,13 +188,30 @@ class BlenderCameraParams:
 
 
 def render_size_from_blender(params: BlenderCameraParams) -> tuple[int, int]:
-    """Rendered image size ``(W, H)`` in pixels.
+    """The frame's size ``(W, H)`` in pixels: the rendered image's, unless ``crop_border`` crops it
+    (:func:`crop_rect_from_blender`).
 
     Blender truncates: ``W = resolution_x · resolution_percentage // 100`` (``BKE_render_resolution``),
     likewise H.
     """
     pct = params.resolution_percentage
     return params.resolution_x * pct // 100, params.resolution_y * pct // 100
+
+
+def crop_rect_from_blender(params: BlenderCameraParams) -> tuple[int, int, int, int]:
+    """The rendered image within the frame, ``(x0, y0, w, h)``: its top-left corner in the frame's pixels (from
+    the frame's top-left corner) and its size.
+
+    The whole frame ``(0, 0, W, H)``, or with ``crop_border`` Blender's render region (``disprect`` in
+    ``render_init_from_main``): each edge ``border · W`` (``· H``) in float32, truncated, y counted from the
+    bottom, so ``w = ⌊b_{max,x} W⌋ − ⌊b_{min,x} W⌋`` and ``y0 = H − ⌊b_{max,y} H⌋``.
+    """
+    W, H = render_size_from_blender(params)
+    if params.crop_border is None:
+        return 0, 0, W, H
+    x_lo, x_hi, y_lo, y_hi = (int(np.float32(b) * np.float32(n)) for b, n in zip(params.crop_border,
+                                                                                  (W, W, H, H), strict=True))
+    return x_lo, H - y_hi, x_hi - x_lo, y_hi - y_lo
 
 
 def resolved_sensor_fit(params: BlenderCameraParams) -> str:
@@ -200,8 +238,9 @@ def K_from_blender(params: BlenderCameraParams) -> np.ndarray:
     else:
         sensor_mm = params.sensor_height_mm if params.sensor_fit == "VERTICAL" else params.sensor_width_mm
         fx = params.lens_mm / sensor_mm * view_fac
-    cx = W / 2 - params.shift_x * view_fac
-    cy = H / 2 + params.shift_y * view_fac / par
+    x0, y0, _, _ = crop_rect_from_blender(params)  # the rendered image's corner in the frame
+    cx = W / 2 - params.shift_x * view_fac - x0
+    cy = H / 2 + params.shift_y * view_fac / par - y0
     return np.array([[fx, 0.0, cx], [0.0, fx / par, cy], [0.0, 0.0, 1.0]])
 
 
@@ -269,8 +308,8 @@ def camera_from_blender(params: BlenderCameraParams, name: str | None = None) ->
     Returns
     -------
     Camera or OrthographicCamera
-        ``Camera`` for ``'PERSP'``, ``OrthographicCamera`` for ``'ORTHO'``, of the rendered size
-        ``render_size_from_blender(params)``.
+        ``Camera`` for ``'PERSP'``, ``OrthographicCamera`` for ``'ORTHO'``, of the rendered image's size
+        (the frame's, ``render_size_from_blender(params)``, or its crop, :func:`crop_rect_from_blender`).
 
     Examples
     --------
@@ -280,9 +319,27 @@ def camera_from_blender(params: BlenderCameraParams, name: str | None = None) ->
     """
     K = K_from_blender(params)
     R, C = RC_from_matrix_world(params.matrix_world)
-    W, H = render_size_from_blender(params)
+    _, _, W, H = crop_rect_from_blender(params)
     cls = OrthographicCamera if params.type == "ORTHO" else Camera
     return cls(K, R, C, W, H, name)
+
+
+def pixel_error_px(reference: Camera | OrthographicCamera, other: Camera | OrthographicCamera,
+                   depths=(1.0, 100.0)) -> float:
+    """Largest distance, pixels, between where ``reference`` and ``other`` image the points that ``reference``
+    sees at a 5 × 5 grid of pixels over its whole image (corners included), at each depth in ``depths``
+    (world units in front); inf for cameras of other kinds or image sizes."""
+    if type(reference) is not type(other) or (reference.width, reference.height) != (other.width, other.height):
+        return math.inf
+    u, v = np.meshgrid(np.linspace(0.0, reference.width, 5), np.linspace(0.0, reference.height, 5))
+    xc = np.linalg.solve(reference.K, np.column_stack([u.ravel(), v.ravel(), np.ones(u.size)]).T).T
+    worst = 0.0
+    for d in depths:
+        X_cam = np.column_stack([xc[:, :2], np.full(len(xc), d)]) if isinstance(reference, OrthographicCamera) \
+            else xc * d
+        X = X_cam @ reference.R + reference.C
+        worst = max(worst, float(np.abs(project_points(other.P, X) - project_points(reference.P, X)).max()))
+    return worst
 
 
 def skew_residual_px(K, height: int) -> float:
@@ -398,6 +455,7 @@ def blender_from_camera(
 
 
 _FIELDS = tuple(f.name for f in fields(BlenderCameraParams))
+_OPTIONAL_FIELDS = ("crop_border",)
 
 
 def dict_from_blender_params(params: BlenderCameraParams) -> dict:
@@ -406,14 +464,16 @@ def dict_from_blender_params(params: BlenderCameraParams) -> dict:
         raise TypeError(f"params must be BlenderCameraParams, got {type(params).__name__}")
     out = {name: getattr(params, name) for name in _FIELDS}
     out["matrix_world"] = params.matrix_world.tolist()
+    out["crop_border"] = None if params.crop_border is None else list(params.crop_border)
     return out
 
 
 def blender_params_from_dict(data: dict) -> BlenderCameraParams:
-    """Inverse of :func:`dict_from_blender_params`; every field is required and unknown keys are refused."""
+    """Inverse of :func:`dict_from_blender_params`; every field is required (``crop_border`` may be missing:
+    files written before it existed) and unknown keys are refused."""
     if not isinstance(data, dict):
         raise TypeError(f"blender parameters must be a dict, got {type(data).__name__}")
-    missing = [name for name in _FIELDS if name not in data]
+    missing = [name for name in _FIELDS if name not in data and name not in _OPTIONAL_FIELDS]
     if missing:
         raise ValueError(f"blender parameters are missing keys {missing}")
     unknown = sorted(set(data) - set(_FIELDS))
