@@ -201,7 +201,9 @@ def render_check_dir(context, cam_obj, directory, frame: int | None = None, *, m
         record = scene_io.whole_frame(record)  # the check renders the whole frame (use_border off)
         marker_doc = markers_in_scene(scene, context.evaluated_depsgraph_get()) if markers else None
         seconds = {"dense": render_exr(scene, view_layer, cam_obj, directory / DENSE_EXR)}
-        if marker_doc is not None:
+        if marker_doc is None:
+            (directory / MARKERS_EXR).unlink(missing_ok=True)  # an earlier run's: not this scene's render
+        else:
             seconds["markers"] = render_exr(scene, view_layer, cam_obj, directory / MARKERS_EXR,
                                             samples=MARKER_SAMPLES, filter_width=MARKER_FILTER_PX)
     finally:

@@ -321,3 +321,20 @@ def test_inputs_markers_key_spelled_centres_is_still_read(tmp_path):
         doc, record = read_inputs(d)
         assert doc["markers"]["centers"] == c and "centres" not in doc["markers"]
         assert record.camera.name == cam.name
+
+
+@pytest.mark.parametrize(("markers", "match"), [
+    ({"names": ["a", "b"], "centers": [[0.0, 0.0, 5.0]], "radii": [0.1]}, r"one name per center \(1\), got 2"),
+    ({"centers": [[0.0, 0.0, 5.0]], "radii": [-1.0]}, "radii finite and positive"),
+    ({"centers": [[0.0, 0.0, 5.0]], "radii": [0.1, 0.2]}, r"one radius per center \(1\)"),
+    ({"centers": [], "radii": []}, "non-empty list"),
+    ({"centers": [[0.0, "x", 5.0]], "radii": [0.1]}, "must be numbers"),
+    ({"centers": [[0.0, 0.0]], "radii": [0.1]}, r"\[x, y, z\]"),
+])
+def test_inputs_markers_are_checked_naming_the_file(tmp_path, markers, match):
+    cam = camera()
+    d = _render_dir(tmp_path / "m", cam, cam)
+    write_json(d / "inputs.json", inputs_document(CameraRecord(cam, 1), markers={"exr": "markers.exr", **markers}))
+    with pytest.raises(ValueError, match=match) as info:
+        read_inputs(d)
+    assert str(info.value).startswith(str(d / "inputs.json"))

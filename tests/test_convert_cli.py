@@ -69,7 +69,12 @@ def test_camera_selection_and_opencv_single(tmp_path, capfd):
     assert rc == 0, err
     assert read_cameras(tmp_path / "calib.yml")[0].camera.name == "cam1.png"
     rc, _, err = _run(capfd, "convert", src, tmp_path / "x.yml", "--camera", "nope")
-    assert rc == 2 and "no camera named ['nope']" in err
+    assert rc == 2 and "no camera named 'nope'" in err and "'cam1.png'" in err
+    rc, _, err = _run(capfd, "convert", src, tmp_path / "x.json", "--camera", "cam1.png", "--camera", "nope")
+    assert rc == 2 and "no camera named 'nope'" in err  # one unknown name among known ones is not dropped
+    assert not (tmp_path / "x.json").exists()
+    rc, _, err = _run(capfd, "convert", src, tmp_path / "t.json", "--to", "nerf", "--world-unit-mm", "5")
+    assert rc == 2 and "--world-unit-mm applies to BOP" in err and not (tmp_path / "t.json").exists()
 
 
 def test_bop_world_unit(tmp_path, capfd):

@@ -243,7 +243,7 @@ def test_projector_refuses_bad_input():
     with pytest.raises(ValueError, match=r"\(N, 3\) or \(N, 4\)"):
         proj(np.zeros((5, 2)))
     with pytest.raises(TypeError, match="float32 or float64"):
-        proj(np.zeros((5, 3), np.float16))
+        proj(np.zeros((5, 3), np.complex64))
     with pytest.raises(ValueError, match="threads"):
         wc.Projector(cam, device="cpu", threads=0)
     with pytest.raises(TypeError, match="reuse_outputs"):

@@ -382,7 +382,7 @@ def test_decompose_readme_form(capsys):
 
 
 @pytest.mark.parametrize(("name", "content", "match"), [
-    ("p.json", b'{"P": [[1, 0, 0, NaN], [0, 1, 0, 0], [0, 0, 1, 0]]}', "NaN is not a finite number"),
+    ("p.json", b'{"P": [[1, 0, 0, NaN], [0, 1, 0, 0], [0, 0, 1, 0]]}', "P[0][3] is NaN, not a finite number"),
     ("p.json", b"\xff\xfe", "not a UTF-8"),
     ("p.txt", b"1 2 3", r"shape (3, 4)"),
     ("p.npy", b"\x93NUMPY\x01\x00garbage", "cannot read a 3×4 P"),
@@ -494,3 +494,35 @@ def test_demo_hostile(capsys, tmp_path):
     assert code == 2 and "file" in err and (tmp_path / "file").read_text() == "x"
     code, out, _ = cli(capsys, "demo", "--quick", "--out", tmp_path / "unused")
     assert code == 0 and "Wilibus" in out and listing(tmp_path) == ["file"]
+
+
+def test_decompose_of_a_camera_at_the_world_origin(capsys):
+    """P = K R [I | 0]: the world origin is the camera centre, whose image does not exist — null in the JSON
+    (valid JSON, no NaN), said in words in the table; everything else as OpenCV decomposes it."""
+    import cv2
+
+    P = np.array([[800.0, 0, 320, 0], [0, 810, 240, 0], [0, 0, 1, 0]])
+    code, out, err = cli(capsys, "decompose", json.dumps(P.tolist()), "--json")
+    assert code == 0 and err == ""
+    d = json.loads(out, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    assert d["origin_image"] is None
+    K, _, C = cv2.decomposeProjectionMatrix(P)[:3]
+    np.testing.assert_allclose(d["K"], K / K[2, 2], atol=1e-9)
+    np.testing.assert_allclose(d["C"], (C[:3] / C[3]).ravel(), atol=1e-12)
+    code, out, _ = cli(capsys, "decompose", json.dumps(P.tolist()))
+    assert code == 0 and "none: the world origin is the camera centre" in out and "nan" not in out
+
+
+@pytest.mark.parametrize("width", [2**31, 2**64, 10**29])
+def test_image_sizes_beyond_int32_are_refused(capsys, tmp_path, width):
+    import warpcam as wc
+    from warpcam.io.cameras_json import CameraRecord, write_cameras_json
+
+    src = write_cameras_json(tmp_path / "c.json", [CameraRecord(wc.Camera(np.eye(3), np.eye(3), [0, 0, 0], 64, 48))])
+    doc = json.loads(src.read_text())
+    doc["cameras"][0]["width"] = width
+    src.write_text(json.dumps(doc))
+    for to in ("colmap-bin", "colmap", "warpcam"):
+        code, _, err = cli(capsys, "convert", src, tmp_path / f"out_{to}", "--to", to)
+        assert code == 2 and "width must be at most 2147483647 pixels" in err and "Traceback" not in err
+        assert not (tmp_path / f"out_{to}").exists()

@@ -271,13 +271,17 @@ def test_P_text_hostile_strings(text):
 
 
 @pytest.mark.parametrize(("text", "match"), [
-    ('{"P": [[1, 2, 3, NaN], [0, 1, 0, 0], [0, 0, 1, 0]]}', "NaN is not a finite number"),
-    ("[[1e400, 2, 3, 4], [0, 1, 0, 0], [0, 0, 1, 0]]", r"P\[0\]\[0\] is inf"),
+    ('{"P": [[1, 2, 3, NaN], [0, 1, 0, 0], [0, 0, 1, 0]]}', r"P\[0\]\[3\] is NaN, not a finite number"),
+    ("[[1e400, 2, 3, 4], [0, 1, 0, 0], [0, 0, 1, 0]]", r"\[0\]\[0\] is 1e400, not a finite number"),
+    ('{"P": [[1, 2, 3, 4], [0, 1, 0, 0], [0, 0, 1, 0]], "P": [1]}', r"duplicate key\(s\) \['P'\]"),
+    ("[[true, 2, 3, 4], [0, 1, 0, 0], [0, 0, 1, 0]]", "'True' is not a number"),
+    ('[["3", 2, 3, 4], [0, 1, 0, 0], [0, 0, 1, 0]]', "'3' is not a number"),
+    (" " * 99_990 + "1 0 0 0 0 1 0 0 0 0 1 123456789", "more than 100000 characters"),
     ("[[1/0, 2, 3, 4], [0, 1, 0, 0], [0, 0, 1, 0]]", "division by zero"),
     ('{"P": [1], "Q": 2}', "exactly the key 'P'"),
     ("__import__('os').system('true')", "not a number"),
     ("[__import__('os')]", "only numbers, lists"),
-    ("[" * 5000 + "]" * 5000, "neither JSON nor a Python list"),
+    ("[" * 5000 + "]" * 5000, "nested deeper than"),
     ("1 " * 13, r"got \(13,\)"),
 ])
 def test_P_text_refusals(text, match):
@@ -703,3 +707,26 @@ def test_check_memory_message():
     assert check_memory(100, "x", available=1000) == 100
     with pytest.raises(ValueError, match="non-negative"):
         check_memory(math.nan, "x")
+
+
+@pytest.mark.parametrize(("fmt", "name", "files"), [
+    ("warpcam", "cams.json", ["cams.json"]), ("nerf", "transforms.json", ["transforms.json"]),
+    ("bop", "scene_camera.json", ["scene_camera.json"]), ("opencv", "calib.yml", ["calib.yml"]),
+    ("opencv", "calib.json", ["calib.json"]), ("colmap", "model", ["model/cameras.txt", "model/images.txt"]),
+])
+def test_text_camera_files_with_a_byte_order_mark(tmp_path, fmt, name, files):
+    """Windows editors save UTF-8 with a BOM: every text camera format reads it as without (as the points CSV
+    and catalog readers do)."""
+    import warpcam as wc
+    from warpcam.io.camera_formats import read_cameras, write_cameras
+
+    K = wc.K_from_fov(55.0, 640, 480)
+    cam = wc.Camera.look_at([1.0, -7.0, 2.0], [0, 0, 0], [0, 0, 1], K, 640, 480, "cam")
+    write_cameras(tmp_path / name, [CameraRecord(cam)], fmt)
+    (want,) = read_cameras(tmp_path / name, fmt)
+    for f in files:
+        path = tmp_path / f
+        path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    (got,) = read_cameras(tmp_path / name, fmt)
+    np.testing.assert_array_equal(got.camera.P, want.camera.P)
+    assert (got.camera.width, got.camera.height) == (640, 480)

@@ -86,3 +86,14 @@ def test_missing_directory_and_bad_attributes(tmp_path):
     with pytest.raises(ValueError, match="attributes must map str"):
         write_image(tmp_path / "x.png", np.zeros((2, 2), np.uint8), attributes={"a": [1]})
     assert os.listdir(tmp_path) == []
+
+
+def test_a_name_that_is_not_utf8_is_refused_before_writing(tmp_path):
+    """A file name with bytes that are not UTF-8 (os.fsdecode's surrogates): OpenImageIO cannot open it, so it
+    is refused with the name, and nothing is written."""
+    name = os.fsdecode(b"s\xff.png")
+    with pytest.raises(ValueError, match="not valid UTF-8"):
+        write_image(tmp_path / name, np.zeros((4, 4), np.uint8))
+    assert list(tmp_path.iterdir()) == []
+    write_image(tmp_path / "süd.png", np.zeros((4, 4), np.uint8))  # UTF-8 beyond ASCII is fine
+    assert oiio.ImageInput.open(str(tmp_path / "süd.png")).spec().width == 4

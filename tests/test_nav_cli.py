@@ -46,6 +46,16 @@ def test_solve_attitude_lost_in_space_then_tracking(star_image):
     assert doc2["mode"] == "tracking"
     e = attitude_error_rad(np.array(doc2["R"]), R_from_radec_roll(250, -40, -35))
     assert np.hypot(e[0], e[1]) < 5 * ARCSEC
+    for prior in (("256", "-30", "-5"), ("70", "40", "145")):  # 11° off and rolled; the opposite sky
+        out3 = star_image / "r3.json"
+        r = run("solve-attitude", str(star_image / "s.png"), "--mag-limit", "5.5", "--database", str(db),
+                "--prior", *prior, "--out", str(out3))
+        assert r.returncode == 3, (prior, r.stdout, r.stderr)
+        doc3 = json.loads(out3.read_text())
+        assert doc3["status"] == "no match" and "R" not in doc3
+    r = run("solve-attitude", str(star_image / "s.png"), "--database", str(star_image / "s.png"), "--out",
+            str(star_image / "r4.json"))
+    assert r.returncode == 2 and "not an .npz (zip) archive" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_help():
@@ -66,6 +76,17 @@ def test_solve_attitude_too_few_stars_exits_2(tmp_path):
     assert r.returncode == 2 and "--fov" in r.stderr
     r = run("solve-attitude", str(img), "--fov", "20", "--out", str(tmp_path / "r.txt"))
     assert r.returncode == 2 and ".json" in r.stderr
+    (tmp_path / "dir.npz").mkdir()
+    for bad, match in ((["--prior-sigma-deg", "-1", "--prior", "1", "2", "3"], "must be positive"),
+                       (["--prior-sigma-deg", "2"], "applies to tracking"),
+                       (["--prior-sigma-deg", "500", "--prior", "1", "2", "3"], "at most 180"),
+                       (["--saturation", "0"], "must be positive"), (["--timeout-s", "-1"], "must be positive"),
+                       (["--database", str(tmp_path)], "must be an .npz"),
+                       (["--database", str(tmp_path / "dir.npz")], "is a directory"),
+                       (["--database", str(tmp_path / "db.txt")], "must be an .npz")):
+        r = run("solve-attitude", str(img), "--fov", "20", "--out", str(out), *bad)
+        assert r.returncode == 2 and match in r.stderr and "Traceback" not in r.stderr, (bad, r.stderr)
+        assert not out.exists()
 
 
 def test_solve_position_from_landmarks(tmp_path):
@@ -89,6 +110,15 @@ def test_solve_position_from_landmarks(tmp_path):
     bad.write_text("x_px,y_px,X,Y,Z\n1,2,3,4,5\n1,2,x,4,5\n")
     r = run("solve-position", "--camera", str(cams), "--landmarks", str(bad), "--out", str(tmp_path / "p2.json"))
     assert r.returncode == 2 and "line 3" in r.stderr and not (tmp_path / "p2.json").exists()
+    for extra, match in ((["--sun", "1", "0", "0"], "apply to --limb"), (["--body", "moon"], "apply to --limb"),
+                         (["--sigma-px", "-1"], "must be positive"), (["--sigma-px", "0"], "must be positive")):
+        r = run("solve-position", "--camera", str(cams), "--landmarks", str(lm), "--out", str(tmp_path / "p3.json"),
+                *extra)
+        assert r.returncode == 2 and match in r.stderr and "Traceback" not in r.stderr, (extra, r.stderr)
+        assert not (tmp_path / "p3.json").exists()
+    r = run("solve-position", "--camera", str(cams), "--limb", str(lm), "--sun", "0", "0", "0", "--out",
+            str(tmp_path / "p3.json"))
+    assert r.returncode == 2 and "--sun must be a direction" in r.stderr
 
 
 def test_solve_position_from_a_limb_image(tmp_path):

@@ -68,6 +68,25 @@ def test_tracking_from_a_1_degree_prior(hip, db, seed):
     assert np.hypot(e[0], e[1]) < 5 * ARCSEC and abs(e[2]) < 30 * ARCSEC
 
 
+@pytest.mark.parametrize(("seed", "offset_deg", "roll_deg"), [(0, 11.0, 30.0), (1, 6.0, 0.0), (2, 0.0, 180.0)])
+def test_tracking_from_a_wrong_prior_finds_no_attitude(hip, db, seed, offset_deg, roll_deg):
+    """A prior far beyond its σ (the sky elsewhere, or rolled over): coincidences near the prior are not
+    verified (their chance by accident is far above 1e-9, or the fit leaves the prior's 3σ) — "no match",
+    never a wrong attitude reported as solved; the true prior with the same image still solves."""
+    cam, st = _scene(hip, 200 + seed)
+    axis = np.cross(cam.R[2], [0.0, 0.0, 1.0])
+    wrong = (Rotation.from_rotvec(cam.R[2] * np.radians(roll_deg)).as_matrix()
+             @ Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(offset_deg)).as_matrix())
+    R_wrong = cam.R @ wrong.T
+    assert np.degrees(np.linalg.norm(Rotation.from_matrix(R_wrong @ cam.R.T).as_rotvec())) > 5
+    sol = track(st.xy, cam.K, 1024, 1024, db.star_vectors, R_wrong)
+    assert sol.status == "no match" and sol.R is None
+    good = track(st.xy, cam.K, 1024, 1024, db.star_vectors, cam.R)
+    assert good.status == "solved" and good.probability_false < 1e-9
+    e = attitude_error_rad(good.R, cam.R)
+    assert np.hypot(e[0], e[1]) < 5 * ARCSEC
+
+
 def test_random_points_give_no_solution(db):
     """Verification: 60 random 'stars' (no sky) must not produce a solution."""
     xy = np.random.default_rng(0).uniform(0, 1024, (60, 2))
@@ -83,6 +102,9 @@ def test_too_few_stars_and_bad_input(db):
         solve_lost_in_space(np.zeros((6, 2)), cam.K, 1024, 1024, db, centroid_sigma_px=[0.1, 0.2])
     with pytest.raises(ValueError, match="positive"):
         track(np.zeros((6, 2)), cam.K, 1024, 1024, db.star_vectors, cam.R, centroid_sigma_px=-1.0)
+    for bad in (0.0, -1.0, float("nan"), 200.0):
+        with pytest.raises(ValueError, match="prior_sigma_deg"):
+            track(np.zeros((6, 2)), cam.K, 1024, 1024, db.star_vectors, cam.R, prior_sigma_deg=bad)
     with pytest.raises(TypeError, match="PatternDatabase"):
         solve_lost_in_space(np.zeros((6, 2)), cam.K, 1024, 1024, "db.npz")
 

@@ -181,6 +181,11 @@ def test_marker_scene_centroids(tmp_path):
     assert report["dense"]["reprojection_px"]["max"] < TOL_PX and report["passed"]
     assert {p.name for p in tmp_path.iterdir()} >= {"report.json", "error_heatmap.png", "markers.png", "dense.exr",
                                                     "markers.exr", "inputs.json"}
+    # the same folder again, without markers: no file of the first run is left beside the second's
+    render_check.render_check_dir(bpy.context, obj, tmp_path, markers=False)
+    again = render_check.compare_module().compare_render_dir(tmp_path)
+    assert again["markers"] is None and "markers" not in again["files"]
+    assert {p.name for p in tmp_path.iterdir()} == {"report.json", "error_heatmap.png", "dense.exr", "inputs.json"}
     print("markers", json.dumps({k: markers[k] for k in ("error_px", "error_ellipse_px", "ellipse_offset_px")}),
           "render s", report["render_seconds"])
 

@@ -24,6 +24,14 @@ def finite_float(text: str) -> float:
     return v
 
 
+def positive_float(text: str) -> float:
+    """argparse type: a finite float > 0 (a σ, a gain, a saturation level, a time limit)."""
+    v = finite_float(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
+    return v
+
+
 def integer(text: str, low: int | None = None) -> int:
     """argparse type: an integer (not ``2.0``), at least ``low`` when given."""
     try:

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import __version__
 from . import geometry as g
-from .argtypes import count, finite_float, integer, positive_int
+from .argtypes import count, finite_float, integer, positive_float, positive_int
 from .demo import render_moon, render_stars
 from .demo import timed as _timed
 
@@ -45,7 +45,7 @@ def describe_P(P) -> dict:
         "principal_axis": g.principal_axis_from_P(P).tolist(),
         "principal_plane": g.principal_plane_from_P(P).tolist(),
         "vanishing_points": g.vanishing_points_from_P(P).tolist(),
-        "origin_image": g.origin_image_from_P(P).tolist(),
+        "origin_image": g.origin_image_from_P(P).tolist() if np.any(P[:, 3]) else None,  # None: C is the origin
         "euler_xyz_extrinsic_deg": g.euler_from_R(R, "xyz", degrees=True).tolist(),
     }
 
@@ -55,17 +55,22 @@ def _print_description(title: str, d: dict, out=None) -> None:
     print(title, file=out)
     for key in ("K", "R", "C", "center_homogeneous", "principal_point_px", "principal_axis",
                 "vanishing_points", "origin_image", "euler_xyz_extrinsic_deg"):
-        val = _fmt(d[key]).replace("\n", "\n" + " " * 26)
+        val = ("none: the world origin is the camera centre" if d[key] is None
+               else _fmt(d[key]).replace("\n", "\n" + " " * 26))
         print(f"  {key:<24}{val}", file=out)
 
 
 def cmd_demo(args) -> int:
+    out = Path(args.out)
+    if not args.quick:  # everything checked before anything is printed or made
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"--out {out} is a file; the demo writes its images into a directory")
+        device_name = _device_name(args.device)
     print_seed_examples()
     if args.quick:
         return 0
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    print(f"\nDemo images -> {out}/  (device: {_device_name(args.device)})")
+    print(f"\nDemo images -> {out}/  (device: {device_name})")
     device = ["--device", args.device] if args.device else []  # default: CUDA when present, else CPU
     stars = build_parser().parse_args(["stars", "--out", str(out / "stars.png"), *device])
     info = render_stars(stars, out / "stars.png", out / "stars_truth.csv")
@@ -100,10 +105,10 @@ def print_seed_examples() -> None:
 
 def cmd_decompose(args) -> int:
     from .io.cameras_json import P_from_file
-    from .io.points import P_from_text
+    from .io.points import P_TEXT_LIMIT, P_from_text
 
     if args.P == "-":
-        P = P_from_text(sys.stdin.read(1_000_001), "P on stdin")
+        P = P_from_text(sys.stdin.read(P_TEXT_LIMIT + 1), "P on stdin")
     elif args.P.lower().endswith((".txt", ".json", ".npy")):
         P = P_from_file(args.P)
     else:
@@ -202,10 +207,7 @@ def cmd_project(args) -> int:
     pts = read_points(Path(args.points))
     invalid = int(np.count_nonzero(~np.all(np.isfinite(pts), axis=1)))
     records = read_cameras(args.cameras)
-    if args.camera:
-        records = [r for r in records if r.camera.name in args.camera]
-        if not records:
-            raise ValueError(f"no camera named {args.camera} in {args.cameras}")
+    records = _select_cameras(records, args.camera, args.cameras)
     cams = [r.camera for r in records]
     if args.zbuffer:
         for cam in cams:
@@ -227,6 +229,19 @@ def cmd_project(args) -> int:
     return 0
 
 
+def _select_cameras(records, names, source):
+    """The records of the cameras ``--camera`` names (all without any); every name must be in ``source``."""
+    if not names:
+        return records
+    have = [r.camera.name for r in records]
+    unknown = [n for n in dict.fromkeys(names) if n not in have]
+    if unknown:
+        listed = ", ".join(repr(n) for n in dict.fromkeys(have) if n is not None)
+        raise ValueError(f"no camera named {', '.join(map(repr, unknown))} in {source} (its cameras: "
+                         f"{listed or 'none named'})")
+    return [r for r in records if r.camera.name in names]
+
+
 def cmd_convert(args) -> int:
     """Camera files between formats (warpcam.io.camera_formats); nothing is written unless all converts."""
     from .io.atomic import check_outputs
@@ -241,12 +256,11 @@ def cmd_convert(args) -> int:
     if not src.exists():
         raise FileNotFoundError(f"{src} does not exist")
     src_fmt = args.from_format or guess_format(src)
+    if args.world_unit_mm is not None and "bop" not in (src_fmt, fmt):
+        raise ValueError(f"--world-unit-mm applies to BOP files (millimetres), not {src_fmt} → {fmt}")
     unit = {} if args.world_unit_mm is None else {"world_unit_mm": args.world_unit_mm}
     records = read_cameras(src, src_fmt, **(unit if src_fmt == "bop" else {}))
-    if args.camera:
-        records = [r for r in records if r.camera.name in args.camera]
-        if not records:
-            raise ValueError(f"no camera named {args.camera} in {src}")
+    records = _select_cameras(records, args.camera, src)
     paths = write_cameras(dst, records, fmt, **(unit if fmt == "bop" else {}))
     _print_table("convert", {"cameras": len(records), "from": str(src), "to": f"{', '.join(map(str, paths))} ({fmt})"})
     return 0
@@ -338,7 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "a COLMAP directory needs --to colmap or colmap-bin)")
     s.add_argument("--from", dest="from_format", choices=formats, default=None, help="input format (default: guessed)")
     s.add_argument("--camera", action="append", help="only this camera (repeatable; an OpenCV file holds one)")
-    s.add_argument("--world-unit-mm", type=finite_float, default=None,
+    s.add_argument("--world-unit-mm", type=positive_float, default=None,
                    help="BOP: millimetres per world unit (default 1000, a world in metres)")
     s.set_defaults(func=cmd_convert)
 

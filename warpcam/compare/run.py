@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..geometry.camera import Camera, OrthographicCamera
 from ..io.atomic import AtomicFileSet
 from ..io.cameras_json import CameraRecord, cameras_from_dict, dict_from_cameras
@@ -71,7 +73,28 @@ def read_inputs(directory) -> tuple[dict, CameraRecord]:
         if missing:
             raise ValueError(f"{path}: markers is missing keys {missing}")
         _member(path, directory, "markers.exr", markers["exr"])
+        _check_markers(path, markers)
     return doc, records[0]
+
+
+def _check_markers(path: Path, markers: dict) -> None:
+    """The marker spheres of ``inputs.json``: (K, 3) finite centers, K positive finite radii, K names if any."""
+    try:
+        centers = np.asarray(markers["centers"], dtype=np.float64)
+        radii = np.asarray(markers["radii"], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{path}: markers.centers and markers.radii must be numbers") from None
+    if centers.ndim != 2 or centers.shape[1] != 3 or len(centers) == 0:
+        raise ValueError(f"{path}: markers.centers must be a non-empty list of [x, y, z], got shape {centers.shape}")
+    if radii.shape != (len(centers),):
+        raise ValueError(f"{path}: markers.radii must hold one radius per center ({len(centers)}), got shape "
+                         f"{radii.shape}")
+    if not (np.all(np.isfinite(centers)) and np.all(np.isfinite(radii)) and np.all(radii > 0)):
+        raise ValueError(f"{path}: markers.centers must be finite and markers.radii finite and positive")
+    names = markers.get("names")
+    if names is not None and (not isinstance(names, list) or len(names) != len(centers)):
+        raise ValueError(f"{path}: markers.names must list one name per center ({len(centers)}), got "
+                         f"{len(names) if isinstance(names, list) else type(names).__name__}")
 
 
 def _member(path: Path, directory, key: str, name) -> Path:
@@ -128,7 +151,8 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
     names = [REPORT_NAME, *([HEATMAP_NAME] if pictures else []),
              *([MARKERS_NAME] if pictures and doc["markers"] is not None else [])]
     # all report files are checked now and written together at the end (out_dir made only then)
-    outputs = AtomicFileSet([out_dir / n for n in names], inputs, make_parents=True)
+    outputs = AtomicFileSet([out_dir / n for n in names], inputs, make_parents=True,
+                            stale=[out_dir / n for n in (HEATMAP_NAME, MARKERS_NAME) if n not in names])
     cam = record.camera if camera is None else camera
     backend = resolve_backend(backend)
     passes = read_render_passes(directory / doc["dense_exr"], ("position", "depth"), reader=reader)

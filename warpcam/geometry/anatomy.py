@@ -76,8 +76,16 @@ def vanishing_points_from_P(P) -> np.ndarray:
 
 
 def origin_image_from_P(P) -> np.ndarray:
-    """Image of the world origin: P's fourth column, (3,), homogeneous, scaled as in vanishing points."""
+    """Image of the world origin: P's fourth column, (3,), homogeneous, scaled as in vanishing points.
+
+    Raises
+    ------
+    ValueError
+        P's fourth column is 0: the world origin is the camera centre, which has no image.
+    """
     P = as_P("P", unit_scale_P(P))  # any non-zero scale: no overflow in the products
+    if not np.any(P[:, 3]):
+        raise ValueError("the world origin is the camera centre (P's fourth column is 0): it has no image")
     return _normalise_homogeneous_2d(P[:, 3])[0]
 
 

@@ -87,12 +87,19 @@ def as_P(name: str, P) -> np.ndarray:
     return P
 
 
+#: Largest image side, pixels: the engine's pixel indices are int32 (and no sensor comes near).
+MAX_IMAGE_SIDE_PX = 2**31 - 1
+
+
 def as_size(name: str, value) -> int:
-    """Return ``value`` as a positive int (an image width or height in pixels)."""
+    """Return ``value`` as a positive int (an image width or height in pixels), at most
+    :data:`MAX_IMAGE_SIDE_PX`."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise TypeError(f"{name} must be a positive integer number of pixels, got {value!r}")
     if value <= 0:
         raise ValueError(f"{name} must be a positive number of pixels, got {value}")
+    if value > MAX_IMAGE_SIDE_PX:
+        raise ValueError(f"{name} must be at most {MAX_IMAGE_SIDE_PX} pixels, got {value}")
     return int(value)
 
 

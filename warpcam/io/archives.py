@@ -38,6 +38,12 @@ def read_archive(path, fmt: str, keys, *, what: str = "archive") -> dict[str, np
     path = Path(path)
     try:
         with open(path, "rb") as f:       # our handle: closed even when NumPy's zip reader fails half-way
+            magic = f.read(6)
+            if magic == b"\x93NUMPY":
+                raise ValueError(f"{path}: cannot read a {what}: a single array, not an .npz archive")
+            if magic[:4] not in (b"PK\x03\x04", b"PK\x05\x06"):
+                raise ValueError(f"{path}: cannot read a {what}: not an .npz (zip) archive")
+            f.seek(0)
             z = np.load(f, allow_pickle=False)
             if not hasattr(z, "files"):
                 raise ValueError(f"{path}: cannot read a {what}: a single array, not an .npz archive")
@@ -47,7 +53,11 @@ def read_archive(path, fmt: str, keys, *, what: str = "archive") -> dict[str, np
             missing = [k for k in keys if k not in z.files]
             if missing:
                 raise ValueError(f"{path}: {what} lacks {missing}")
-            return {k: z[k] for k in keys}
+            out = {k: z[k] for k in keys}
+            for k, a in out.items():
+                if a.dtype.kind in "fc" and not np.all(np.isfinite(a)):
+                    raise ValueError(f"{path}: {what}: {k!r} holds NaN or inf")
+            return out
     except ValueError as exc:
         if str(exc).startswith(str(path)):
             raise

@@ -315,6 +315,9 @@ class AtomicFileSet:
         Files the command reads; an output may not be one of them.
     make_parents : bool
         Create missing directories above the outputs when the set is committed (and only then).
+    stale : iterable of str or os.PathLike
+        Files of the same set that this run does not write (an earlier run's ``markers.png``): removed when
+        the set is committed, so the folder never mixes two runs.
 
     Examples
     --------
@@ -334,8 +337,9 @@ class AtomicFileSet:
     exception or a signal the temporary files are removed and nothing changes.
     """
 
-    def __init__(self, outputs, inputs=(), *, make_parents: bool = False):
+    def __init__(self, outputs, inputs=(), *, make_parents: bool = False, stale=()):
         self.targets = check_outputs(outputs, inputs, make_parents=make_parents)
+        self.stale = [Path(p) for p in stale if Path(p) not in self.targets]
         self._make_parents = make_parents
         self._tmp: dict[Path, Path] = {}
         self._signals: AbstractContextManager[None] | None = None
@@ -409,6 +413,9 @@ class AtomicFileSet:
                     os.replace(tmp, target)
                     _forget(tmp)
                     done.append(target)
+                for earlier in self.stale:
+                    if earlier.is_file() or earlier.is_symlink():
+                        earlier.unlink()
             except BaseException:
                 for target in done:
                     if target in backups:

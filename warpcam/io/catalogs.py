@@ -335,7 +335,11 @@ def catalog_from_tetra3(path=None) -> StarCatalog:
             raise ValueError(f"{path}: star_catalog_IDs must have shape ({n},) or ({n}, 3), got {ids.shape}")
     epoch = 2000.0
     if props is not None and props.dtype.names and "epoch_proper_motion" in props.dtype.names:
-        e = float(np.asarray(props["epoch_proper_motion"]).reshape(-1)[0])
+        raw = np.asarray(props["epoch_proper_motion"]).reshape(-1)
+        try:
+            e = float(raw[0]) if raw.size else math.nan
+        except (TypeError, ValueError):
+            raise ValueError(f"{path}: props_packed epoch_proper_motion must be a year, got {raw[0]!r}") from None
         epoch = e if math.isfinite(e) and e > 0 else epoch
     name = f"tetra3 {path.name}"
     if props is not None and props.dtype.names and "star_catalog" in props.dtype.names:

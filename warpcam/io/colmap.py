@@ -185,7 +185,7 @@ POINTS3D_TEXT = ("# 3D point list with one line of data per point:\n"
 def _data_lines(path: Path):
     """(line number, stripped line) of a text file; ``ValueError`` if it is not UTF-8."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ValueError(f"{path} is not a COLMAP text file (not UTF-8: {exc})") from exc
     return [(n, line.strip()) for n, line in enumerate(text.splitlines(), start=1)]

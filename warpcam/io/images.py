@@ -46,6 +46,11 @@ def check_image_path(path) -> Path:
     if path.suffix.lower() not in _FORMATS:
         raise ValueError(f"{path}: unsupported image extension {path.suffix!r}; use one of "
                          f"{', '.join(sorted(_FORMATS))}")
+    try:
+        str(path.resolve()).encode("utf-8")
+    except UnicodeEncodeError:  # bytes that are not UTF-8 in the name: OpenImageIO takes UTF-8 paths only
+        raise ValueError(f"{str(path)!r}: the image path is not valid UTF-8 (OpenImageIO opens UTF-8 names "
+                         "only); rename it") from None
     return path
 
 

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..geometry.camera import Camera, K_from_K_pixel_convention
+from ..geometry.checks import as_size
 from ..geometry.rotation_formats import C_from_Rt, R_from_rotvec, R_from_rounded
 from ._records import as_records, integer, number, parse_json, require_pinhole
 from .atomic import atomic_write
@@ -334,6 +335,7 @@ def record_from_calibration(doc: dict) -> CameraRecord:
             raise ValueError(f"missing key {key!r} (an OpenCV calibration file needs image_width, image_height, "
                              "camera_matrix)")
     w, h = integer("image_width", doc["image_width"]), integer("image_height", doc["image_height"])
+    w, h = as_size("image_width", w), as_size("image_height", h)
     K_cv = _matrix("camera_matrix", doc["camera_matrix"], (3, 3))
     if K_cv[0, 1] != 0.0:
         raise ValueError(f"camera_matrix has skew {float(K_cv[0, 1])!r} at [0, 1], which OpenCV's camera model ignores "
@@ -373,7 +375,7 @@ def read_opencv(path) -> list[CameraRecord]:
     """Read an OpenCV calibration file (YAML or JSON by content); ``ValueError`` names file and line or key."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ValueError(f"{path} is not UTF-8 text: {exc}") from exc
     if text.lstrip().startswith("{"):  # FileStorage.writeComment puts whole-line // comments in its JSON

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..resources import check_memory
+from .jsonfile import loads_strict
 
 _NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)\Z", re.IGNORECASE)
 _FLOAT_KINDS = {"f2", "f4", "f8"}
@@ -350,6 +351,10 @@ def _literal(node, source: str):
     raise ValueError(f"{source}: only numbers, lists and + - * / are allowed, got {ast.dump(node)[:60]}")
 
 
+#: Longest text :func:`P_from_text` reads (12 numbers, with room for comments and layout).
+P_TEXT_LIMIT = 100_000
+
+
 def P_from_text(text: str, source: str = "P") -> np.ndarray:
     """The 12 numbers of a (3, 4) P from text, unchecked beyond its shape (callers run ``as_P``).
 
@@ -364,16 +369,22 @@ def P_from_text(text: str, source: str = "P") -> np.ndarray:
     """
     if not isinstance(text, str):
         raise TypeError(f"{source}: expected text, got {type(text).__name__}")
-    s = text.strip()
+    if len(text) > P_TEXT_LIMIT:
+        raise ValueError(f"{source}: more than {P_TEXT_LIMIT} characters is not a 3x4 matrix")
+    s = text.strip().removeprefix("\ufeff").strip()
     if not s:
         raise ValueError(f"{source}: empty; expected 12 numbers")
-    if len(s) > 100_000:
-        raise ValueError(f"{source}: {len(s)} characters is not a 3x4 matrix")
     obj = None
     if s[0] in "[{(":
         try:
-            obj = json.loads(s, parse_constant=lambda c: _bad_constant(source, c))
-        except (json.JSONDecodeError, RecursionError):
+            obj = loads_strict(s)  # duplicate keys, NaN / Infinity and overflow refused
+        except ValueError as exc:
+            if not isinstance(exc, json.JSONDecodeError):
+                raise ValueError(f"{source}: {exc}") from None
+            obj = None
+        except RecursionError:
+            obj = None
+        if obj is None:
             try:
                 obj = _literal(ast.parse(s, mode="eval"), source)
             except (SyntaxError, RecursionError, MemoryError) as exc:
@@ -395,6 +406,13 @@ def P_from_text(text: str, source: str = "P") -> np.ndarray:
             raise ValueError(f"{source}: {bad[0][:40]!r} is not a number; expected 12 numbers")
         obj = ([float(f) for r in rows for f in r] if len({len(r) for r in rows}) > 1 or len(rows) == 1
                else [[float(f) for f in r] for r in rows])
+    stack = [obj]
+    while stack:  # numbers only: JSON's true/false and strings are not
+        item = stack.pop()
+        if isinstance(item, (list, tuple)):
+            stack.extend(item)
+        elif isinstance(item, bool) or not isinstance(item, (int, float)):
+            raise ValueError(f"{source}: {str(item)[:40]!r} is not a number; expected 12 numbers")
     try:
         P = np.array(obj, dtype=np.float64)
     except (TypeError, ValueError, OverflowError) as exc:
@@ -407,7 +425,3 @@ def P_from_text(text: str, source: str = "P") -> np.ndarray:
         i, j = np.argwhere(~np.isfinite(P))[0]
         raise ValueError(f"{source}: P[{i}][{j}] is {P[i, j]} (NaN, inf or overflowing); P must be finite")
     return P
-
-
-def _bad_constant(source: str, name: str):
-    raise ValueError(f"{source}: {name} is not a finite number (JSON has no {name})")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..argtypes import count, finite_float, positive_int
+from ..argtypes import count, finite_float, positive_float, positive_int
 from ..io.jsonfile import write_json
 
 #: Exit status when the image was read but no attitude was found.
@@ -72,6 +72,18 @@ def _database(args, fov: float):
     return db
 
 
+def _check_database_path(path: str | None) -> None:
+    """``--database``: an existing file is read; else it is where the database built is saved (an .npz, in a
+    writable folder) — checked before the work starts."""
+    from ..io.atomic import check_outputs
+
+    if path is None or Path(path).is_file():
+        return
+    if Path(path).suffix.lower() != ".npz":
+        raise ValueError(f"--database must be an .npz file (read if it exists, else written), got {path!r}")
+    check_outputs([Path(path)], inputs=[])
+
+
 def _check_out(path: str, inputs: list) -> Path:
     from ..io.atomic import check_outputs
 
@@ -90,6 +102,12 @@ def cmd_solve_attitude(args) -> int:
     from .starid import solve_lost_in_space, track
 
     out = _check_out(args.out, [args.image, args.database])
+    if args.prior is None and args.prior_sigma_deg is not None:
+        raise ValueError("--prior-sigma-deg applies to tracking: give --prior RA DEC ROLL")
+    prior_sigma_deg = 1.0 if args.prior_sigma_deg is None else args.prior_sigma_deg
+    if prior_sigma_deg > 180:
+        raise ValueError(f"--prior-sigma-deg must be at most 180, got {prior_sigma_deg}")
+    _check_database_path(args.database)
     t0 = time.perf_counter()
     img, info = read_star_image(args.image)
     H, W = img.shape
@@ -110,7 +128,7 @@ def cmd_solve_attitude(args) -> int:
     if args.prior is not None:
         ra, dec, roll = args.prior
         sol = track(stars.xy, K, W, H, db.star_vectors[db.star_mag <= db.mag_limit], R_from_radec_roll(ra, dec, roll),
-                    prior_sigma_deg=args.prior_sigma_deg, centroid_sigma_px=sigma)
+                    prior_sigma_deg=prior_sigma_deg, centroid_sigma_px=sigma)
         mode = "tracking"
     else:
         sol = solve_lost_in_space(stars.xy, K, W, H, db, timeout_s=args.timeout_s, centroid_sigma_px=sigma)
@@ -184,6 +202,8 @@ def cmd_solve_position(args) -> int:
     if (args.landmarks is None) == (args.limb is None):
         raise ValueError("give exactly one of --landmarks CSV and --limb IMAGE")
     if args.landmarks is not None:
+        if args.sun is not None or args.body != "wgs84":
+            raise ValueError("--sun and --body apply to --limb, not to --landmarks")
         x, X = read_landmarks_csv(args.landmarks)
         if len(x) < 2:
             raise ValueError(f"{args.landmarks}: {len(x)} landmark; position needs 2 or more (one landmark fixes only "
@@ -193,6 +213,8 @@ def cmd_solve_position(args) -> int:
     else:
         if args.sun is None:
             raise ValueError("--limb needs --sun X Y Z, the direction to the sun in world coordinates")
+        if not any(args.sun):
+            raise ValueError("--sun must be a direction, got 0 0 0")
         body = {"wgs84": WGS84, "moon": MOON}[args.body]
         img, _ = read_star_image(args.limb)
         if img.shape != (cam.height, cam.width):
@@ -226,14 +248,15 @@ def add_parsers(sub) -> None:
     s.add_argument("--database", default=None, help="pattern database .npz: loaded if it exists, else built and saved")
     s.add_argument("--prior", type=finite_float, nargs=3, metavar=("RA", "DEC", "ROLL"), default=None,
                    help="prior attitude, degrees: tracking mode")
-    s.add_argument("--prior-sigma-deg", type=finite_float, default=1.0)
-    s.add_argument("--gain-e-per-adu", type=finite_float, default=1.0)
-    s.add_argument("--saturation", type=finite_float, default=None, help="default: the integer type's top code")
-    s.add_argument("--psf-sigma-px", type=finite_float, default=1.1)
-    s.add_argument("--k-sigma", type=finite_float, default=5.0, help="detection threshold, background σ")
+    s.add_argument("--prior-sigma-deg", type=positive_float, default=None,
+                   help="prior uncertainty, degrees each axis (tracking; default 1), at most 180")
+    s.add_argument("--gain-e-per-adu", type=positive_float, default=1.0)
+    s.add_argument("--saturation", type=positive_float, default=None, help="default: the integer type's top code")
+    s.add_argument("--psf-sigma-px", type=positive_float, default=1.1)
+    s.add_argument("--k-sigma", type=positive_float, default=5.0, help="detection threshold, background σ")
     s.add_argument("--max-stars", type=positive_int, default=80)
     s.add_argument("--min-stars", type=positive_int, default=4)
-    s.add_argument("--timeout-s", type=finite_float, default=10.0)
+    s.add_argument("--timeout-s", type=positive_float, default=10.0)
     s.add_argument("--device", default="cpu")
     s.add_argument("--out", required=True, help="result .json")
     s.set_defaults(func=cmd_solve_attitude)
@@ -246,7 +269,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--body", choices=("wgs84", "moon"), default="wgs84")
     s.add_argument("--sun", type=finite_float, nargs=3, metavar=("X", "Y", "Z"), default=None,
                    help="direction to the sun, world coordinates (with --limb)")
-    s.add_argument("--sigma-px", type=finite_float, default=0.2, help="pixel noise σ of the points, for the covariance")
+    s.add_argument("--sigma-px", type=positive_float, default=0.2,
+                   help="pixel noise σ of the points, for the covariance")
     s.add_argument("--out", required=True, help="result .json")
     s.set_defaults(func=cmd_solve_position)
 

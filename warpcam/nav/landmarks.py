@@ -119,17 +119,26 @@ def C_from_landmarks(K, R, x_px, X, *, sigma_px: float | None = None, max_iterat
     array([0., 0., 0.])
     """
     K, R, x, X = _inputs(K, R, x_px, X, 2)
-    C = C_from_landmarks_linear(K, R, x, X)
-    r, J, z = _reprojection(K, R, C, x, X)
-    if np.any(z <= 0):
-        raise ValueError("the linear solution puts landmarks behind the camera: check the pixels and attitude")
-    for _ in range(max_iterations):
-        step = -np.linalg.lstsq(J, r, rcond=None)[0]
-        C = C + step
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is caught below, by name
+        C = C_from_landmarks_linear(K, R, x, X)
         r, J, z = _reprojection(K, R, C, x, X)
-        if np.linalg.norm(step) <= 1e-13 * max(1.0, np.linalg.norm(C)):
-            break
-    cov = None if sigma_px is None else float(sigma_px) ** 2 * np.linalg.inv(J.T @ J)
+        if np.all(np.isfinite(C)) and np.any(z <= 0):
+            raise ValueError("the linear solution puts landmarks behind the camera: check the pixels and attitude")
+        for _ in range(max_iterations):
+            if not (np.all(np.isfinite(J)) and np.all(np.isfinite(r))):
+                break
+            step = -np.linalg.lstsq(J, r, rcond=None)[0]
+            C = C + step
+            r, J, z = _reprojection(K, R, C, x, X)
+            if np.linalg.norm(step) <= 1e-13 * max(1.0, np.linalg.norm(C)):
+                break
+    if not (np.all(np.isfinite(C)) and np.all(np.isfinite(J)) and np.all(np.isfinite(r))):
+        raise ValueError("the landmarks' coordinates overflow float64 in the fit: give them in a smaller unit")
+    try:
+        cov = None if sigma_px is None else float(sigma_px) ** 2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        raise ValueError("the landmarks do not fix the position (the fit's JᵀJ is singular: all on one ray, or "
+                         "coordinates too large)") from None
     return PositionSolution(C=C, covariance=cov, rms_px=float(np.sqrt(r @ r / len(x))))
 
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import numbers
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -286,6 +287,15 @@ def _log_binom_tail(n: int, k: int, p: float) -> float:
     return m + math.log(sum(math.exp(t - m) for t in terms))
 
 
+def _log_false_match(predicted: int, image_stars: int, matched: int, used: int, radius_px: float, width: int,
+                     height: int) -> float:
+    """log of the chance that ``matched`` of ``image_stars`` land within ``radius_px`` of one of ``predicted``
+    catalog stars on a ``width × height`` image by accident, ``used`` of them having made the attitude
+    (binomial over the other stars, each hitting the match discs' share of the image)."""
+    p_hit = min(0.5, predicted * math.pi * radius_px**2 / (width * height))
+    return _log_binom_tail(image_stars - used, matched - used, p_hit)
+
+
 #: Centroid error not in a star's own fit σ (blends with faint neighbours, PSF mismatch), pixels: added in
 #: quadrature. 0.03 px makes the attitude covariance match the errors on the benchmark images.
 CENTROID_SYSTEMATIC_PX = 0.03
@@ -415,8 +425,7 @@ def solve_lost_in_space(xy_px, K, width: int, height: int, db: PatternDatabase, 
                 continue
             _, pred = _project(db.star_vectors, _camera(K, width, height, R), margin_px=0.0)
             rows, _ = _match_nearest(pred, xy_v, match_radius_px)
-            p_hit = min(0.5, len(pred) * math.pi * match_radius_px**2 / (width * height))
-            logp = _log_binom_tail(nver - 4, len(rows) - 4, p_hit)
+            logp = _log_false_match(len(pred), nver, len(rows), 4, match_radius_px, width, height)
             if logp > math.log(false_probability):
                 continue
             sol, mrows, mcols = _refine(db.star_vectors, K, width, height, R, xy, b, sigma_rad, match_radius_px)
@@ -473,7 +482,7 @@ def _vote_attitude(b, xy, pi, ii, s_pred, thr_rad: float, m: int, score_stars: i
 
 def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sigma_deg: float = 1.0,
           match_radius_px: float = 2.0, centroid_sigma_px=0.1, max_stars: int = 60,
-          min_matches: int = 4, hypothesis_stars: int = 8) -> StarSolution:
+          min_matches: int = 4, hypothesis_stars: int = 8, false_probability: float = 1e-9) -> StarSolution:
     """Attitude from a prior (tracking mode): predicted catalog stars, RANSAC over nearby pairs, refinement.
 
     Parameters
@@ -500,8 +509,17 @@ def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sig
         Fewer matched stars: status "no match".
     hypothesis_stars : int
         Brightest image stars whose candidate pairings make the attitude hypotheses.
+    false_probability : float
+        The solution is **verified** as in :func:`solve_lost_in_space`: accepted when the chance of its matches
+        by accident (beyond the two stars of its hypothesis) is below this, and when it lies within the prior's
+        3σ (each axis, √3 · 3σ in all); else "no match" (a wrong prior finds coincidences, not the sky).
     """
     t0 = time.perf_counter()
+    if not (isinstance(prior_sigma_deg, numbers.Real) and math.isfinite(prior_sigma_deg) and 0 < prior_sigma_deg
+            <= 180):
+        raise ValueError(f"prior_sigma_deg must be a number in (0, 180], got {prior_sigma_deg!r}")
+    if not 0 < false_probability < 1:
+        raise ValueError(f"false_probability must lie in (0, 1), got {false_probability!r}")
     xy, K, width, height, sig_px = _image_inputs(xy_px, K, width, height, centroid_sigma_px, max_stars)
     R0 = as_rotation("R_prior", R_prior, atol=1e-6)
     sv = as_float_array("star_vectors", star_vectors, (None, 3))
@@ -525,7 +543,13 @@ def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sig
     sol, rows, cols = _refine(sv, K, width, height, R_best, xy, b, sigma_rad, match_radius_px)
     if sol is None or len(rows) < min_matches:
         return StarSolution(None, None, empty, empty, 1.0, math.nan, time.perf_counter() - t0, 0, "no match")
-    return StarSolution(sol.R, sol.covariance_rad2, cols, rows, math.nan,
+    _, pred = _project(sv, _camera(K, width, height, sol.R), margin_px=0.0)
+    logp = _log_false_match(len(pred), len(xy), len(rows), 2, match_radius_px, width, height)
+    moved = math.acos(min(1.0, max(-1.0, (float(np.trace(sol.R @ R0.T)) - 1.0) / 2.0)))  # from the prior
+    if logp > math.log(false_probability) or moved > math.sqrt(3) * r3:
+        return StarSolution(None, None, empty, empty, math.exp(logp), math.nan, time.perf_counter() - t0, 0,
+                            "no match")
+    return StarSolution(sol.R, sol.covariance_rad2, cols, rows, math.exp(logp),
                         float(np.sqrt(np.mean(sol.residuals_rad**2))), time.perf_counter() - t0, 0, "solved")
 
 
