@@ -114,6 +114,15 @@ def test_original_nerf_camera_angle_x(tmp_path):
     np.testing.assert_allclose(rec.camera.fov_deg.horizontal, np.degrees(0.6911112070083618), rtol=1e-12)
 
 
+def test_focal_length_and_its_field_angle_both_given(tmp_path):
+    """Both keys, as instant-ngp's own writer and many converters emit: the focal length is used; the angle,
+    rounded as files round it, agrees with it to 1e-3 (else the file is refused, above)."""
+    a = 2 * np.arctan(32 / 500.0)
+    (tmp_path / "transforms.json").write_text(json.dumps(_doc(camera_angle_x=round(a, 4), camera_angle_y=a)))
+    (rec,) = read_nerf(tmp_path / "transforms.json")
+    np.testing.assert_allclose(rec.camera.K, [[500, 0, 32], [0, 500, 32], [0, 0, 1]], rtol=1e-15)
+
+
 @given(st.lists(pinhole_cameras(), min_size=1, max_size=4), st.lists(st.integers(-5, 500), min_size=4,
                                                                       max_size=4))
 def test_round_trip(tmp_path_factory, cams, frames):
@@ -160,6 +169,8 @@ def _frame(doc, **kw):
     ({**_doc(), "frames": []}, r"key 'frames' must be a non-empty list"),
     ({**_doc(), "frames": [{"file_path": "a.png"}]}, r"frames\[0\] is missing key 'transform_matrix'"),
     (_frame(_doc(), warpcam={"frame": "x"}), r"frames\[0\].warpcam.frame must be an integer"),
+    (_doc(camera_angle_x=1.0), r"fl_x = 500.0 px contradicts camera_angle_x = 1.0 rad, a focal length of 58.5"),
+    (_frame(_doc(), camera_angle_y=0.2), r"fl_y = 500.0 px contradicts frames\[0\].camera_angle_y = 0.2 rad"),
 ])
 def test_hostile(tmp_path, doc, match):
     path = tmp_path / "transforms.json"

@@ -13,8 +13,8 @@ Conversion (``docs/formats.md``, *NeRF*):
 Intrinsics are written once at the top level when every frame shares them, else per frame. Reading
 accepts them at either level (a frame value that contradicts the top-level one is refused: nerfstudio
 would use the top-level one, instant-ngp the frame's), and ``camera_angle_x`` / ``camera_angle_y`` (the
-original NeRF files) when ``fl_x`` / ``fl_y`` are absent, with ``cx, cy`` defaulting to the image center as
-instant-ngp does. Non-zero distortion (``k1 … p2``, ``distortion_params``), non-pinhole ``camera_model`` s
+original NeRF files) when ``fl_x`` / ``fl_y`` are absent (with both, they must agree to ``ANGLE_FOCAL_RTOL``),
+with ``cx, cy`` defaulting to the image center as instant-ngp does. Non-zero distortion (``k1 … p2``, ``distortion_params``), non-pinhole ``camera_model`` s
 and orthographic cameras are refused. Each frame may carry ``"warpcam": {"camera": name, "frame": n}``
 (written by warpcam, ignored by the trainers) so an animated camera reads back as one camera over frames,
 plus, for a camera exported from Blender, ``"blender"``: its Blender settings (the ``warpcam.cameras/1``
@@ -105,6 +105,10 @@ def _RC_from_transform_matrix(where: str, value) -> tuple[np.ndarray, np.ndarray
         raise ValueError(f"{where}: {exc}") from exc
 
 
+#: How far a focal length may differ from the one its field angle gives (both given: angles written rounded).
+ANGLE_FOCAL_RTOL = 1e-3
+
+
 def _intrinsics(where: str, doc: dict, frame: dict) -> tuple[np.ndarray, int, int]:
     """K, w, h of one frame from its keys and the top-level ones."""
     values = {}
@@ -121,13 +125,19 @@ def _intrinsics(where: str, doc: dict, frame: dict) -> tuple[np.ndarray, int, in
     w, h = (integer(values[k][1], values[k][0]) for k in ("w", "h"))
     f = {}
     for key, angle, side in (("fl_x", "camera_angle_x", w), ("fl_y", "camera_angle_y", h)):
-        if key in values:
-            f[key] = number(values[key][1], values[key][0])
-        elif angle in values:
+        from_angle = None
+        if angle in values:
             a = number(values[angle][1], values[angle][0])
             if not 0 < a < math.pi:
                 raise ValueError(f"{values[angle][1]} must lie in (0, π) radians, got {a}")
-            f[key] = 0.5 * side / math.tan(0.5 * a)
+            from_angle = 0.5 * side / math.tan(0.5 * a)
+        if key in values:
+            f[key] = number(values[key][1], values[key][0])
+            if from_angle is not None and abs(f[key] - from_angle) > ANGLE_FOCAL_RTOL * abs(f[key]):
+                raise ValueError(f"{values[key][1]} = {f[key]!r} px contradicts {values[angle][1]} = {a!r} rad, "
+                                 f"a focal length of {from_angle:.6g} px over {side} px")
+        elif from_angle is not None:
+            f[key] = from_angle
     if "fl_x" not in f:
         raise ValueError(f"{where} has no focal length: key 'fl_x' (or 'camera_angle_x') is missing")
     f.setdefault("fl_y", f["fl_x"])
