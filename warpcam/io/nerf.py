@@ -13,9 +13,10 @@ Conversion (``docs/formats.md``, *NeRF*):
 Intrinsics are written once at the top level when every frame shares them, else per frame. Reading
 accepts them at either level (a frame value that contradicts the top-level one is refused: nerfstudio
 would use the top-level one, instant-ngp the frame's), and ``camera_angle_x`` / ``camera_angle_y`` (the
-original NeRF files) when ``fl_x`` / ``fl_y`` are absent (with both, they must agree to ``ANGLE_FOCAL_RTOL``),
-with ``cx, cy`` defaulting to the image center as instant-ngp does. Non-zero distortion (``k1 … p2``, ``distortion_params``), non-pinhole ``camera_model`` s
-and orthographic cameras are refused. Each frame may carry ``"warpcam": {"camera": name, "frame": n}``
+original NeRF files) when ``fl_x`` / ``fl_y`` are absent (with both, they must agree to
+``ANGLE_FOCAL_RTOL``), with ``cx, cy`` defaulting to the image center as instant-ngp does. Non-zero
+distortion (``k1 … p2``, ``distortion_params``), non-pinhole ``camera_model`` s and orthographic cameras are
+refused. Each frame may carry ``"warpcam": {"camera": name, "frame": n}``
 (written by warpcam, ignored by the trainers) so an animated camera reads back as one camera over frames,
 plus, for a camera exported from Blender, ``"blender"``: its Blender settings (the ``warpcam.cameras/1``
 block, checked against the frame's K, R, C), so an import into Blender restores them exactly.
