@@ -82,3 +82,31 @@ def test_bad_input():
         wdask.project(da.zeros((4, 5)), CAMS)
     with pytest.raises(ValueError, match="one image size"):
         wdask.project(da.zeros((4, 3)), [CAMS[0], wc.star_tracker_camera(20, 10, 10, 5.5, 0, 0, 0)], star_images=True)
+
+
+def test_chunks_of_unknown_size_are_refused_not_misnumbered():
+    """A boolean selection leaves chunk sizes unknown (NaN): the rows' global indices cannot be known, so the
+    call is refused (it numbered every chunk after the first from −2⁶³); with the sizes computed it equals the
+    in-memory call on the same rows."""
+    rng = np.random.default_rng(5)
+    X = rng.normal(scale=4, size=(20_000, 3))
+    cam = wc.Camera.look_at([0, -20, 2], [0, 0, 0], [0, 0, 1], wc.K_from_fov(50, 320, 240), 320, 240)
+    a = da.from_array(X, chunks=3000)
+    picked = a[a[:, 2] > 0]
+    with pytest.raises(ValueError, match=r"unknown size.*compute_chunk_sizes"):
+        wdask.project(picked, cam)
+    picked.compute_chunk_sizes()
+    with dask.config.set(scheduler="synchronous"):
+        got = wdask.project(picked, cam).compute_compact()
+    ref = wc.project(X[X[:, 2] > 0], cam, compact=True)
+    np.testing.assert_array_equal(got.point_index, ref.point_index)
+    np.testing.assert_array_equal(got.uv, ref.uv)
+
+
+def test_without_dask_the_extra_is_named(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "dask", None)  # import dask raises ImportError, as without the extra
+    monkeypatch.setitem(sys.modules, "dask.array", None)
+    with pytest.raises(ModuleNotFoundError, match=r"pip install 'warpcam\[dask\]'"):
+        wdask.project(np.zeros((3, 3)), wc.Camera(np.eye(3), np.eye(3), [0, 0, 0], 4, 4))

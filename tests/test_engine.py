@@ -10,6 +10,7 @@ from strategies import intrinsics, rotations
 
 import warpcam as wc
 from warpcam.engine import zbands
+from warpcam.index import plain_engine
 
 
 def _random_camera(K, R, rng, inside_cloud: bool):
@@ -410,6 +411,27 @@ def test_nan_inf_points_are_flagged_never_propagated(device):
     culled = np.asarray(r.culled)[0]
     assert culled[:4].tolist() == [BITS["invalid"]] * 4 and culled[4] == 0
     assert np.all(np.isfinite(np.asarray(r.uv))) and np.all(np.isfinite(np.asarray(r.depth)))
+
+
+@pytest.mark.parametrize("w", [1e-50, 1e-310, -1e-45])
+def test_a_w_below_float32s_range_is_a_far_point_not_a_direction(device, w):
+    """float64 (x, y, z, w) with 0 < |w| < float32's smallest: a point |x / w| ≥ 1e38 away, beyond the float32
+    outputs, not a direction (w rounded to 0): never visible, with or without a far plane — as a float64
+    reference says (its depth overflows float32) and as PointTiles, which places it at x / w, culls it."""
+    cam = wc.Camera.look_at([0, -10, 0], [0, 0, 0], [0, 0, 1], wc.K_from_fov(40, 64, 48), 64, 48)
+    X = np.array([[0.01, 1.0, 0.005, w], [0.01, 1.0, 0.005, 0.0], [0.01, 1.0, 0.005, 1.0]])  # ahead (+y)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        depth = (cam.R @ (X[:, :3] / X[:, 3:] - cam.C).T)[2]  # rows 0, 1: beyond float32, or no point
+    assert abs(depth[0]) > np.finfo(np.float32).max
+    for kw in ({}, {"far": 100.0}):
+        r = wc.project(X, cam, device=device, **kw)
+        vis = np.asarray(r.visible)[0]
+        assert vis.tolist() == [False, True, True]  # the direction and the near point are seen
+        assert np.asarray(r.culled)[0, 0] & (BITS["outside"] | BITS["behind"])
+    with plain_engine():
+        dense = wc.project(X, cam, device=device, compact=True, far=100.0)
+    tiles = wc.PointTiles(X[[0, 2]], points_per_tile=1).project([cam], far=100.0, device=device)
+    assert tiles.point_index.tolist() == [1] and dense.point_index.tolist() == [1, 2]
 
 
 @pytest.mark.parametrize(("points", "exc", "match"), [

@@ -160,6 +160,25 @@ def test_representative_cameras_of_a_large_group(seed, roll_spread, fov):
     assert_same(SkyIndex(d, cell_deg=1.0).project(cams, group_deg=30.0), ref)
 
 
+@settings(max_examples=15)
+@given(seed=st.integers(0, 2**32 - 1), margins=st.lists(st.sampled_from([0.0, 7.5, 300.0]), min_size=16,
+                                                         max_size=16))
+def test_representatives_stand_only_for_cameras_of_their_margin(seed, margins):
+    """Congruent cameras with different margins: a wider margin is a wider field, so no camera stands for one of
+    another margin (a stand-in of margin 0 lost every star in a 300 px margin); equal to brute force, also through
+    the automatic choice of ``wc.project``."""
+    rng = np.random.default_rng(seed)
+    d = catalog(seed, 20000, np.float64)
+    ra, dec = rng.uniform(0, 360), rng.uniform(-90, 90)
+    cams = [wc.star_tracker_camera(10.0, 128, 96, 5.5, ra + rng.uniform(-1, 1), np.clip(dec + rng.uniform(-1, 1),
+                                   -90, 90), rng.uniform(-5, 5)) for _ in range(16)]
+    ref, _ = brute_force(d, cams, margin_px=np.array(margins))
+    assert_same(SkyIndex(d, cell_deg=1.0).project(cams, margin_px=np.array(margins)), ref)
+    auto = wc.project(np.concatenate([d] * 2), cams, compact=True, margin_px=np.array(margins))  # N ≥ 20,000
+    ref2, _ = brute_force(np.concatenate([d] * 2), cams, margin_px=np.array(margins))
+    assert_same(auto, ref2)
+
+
 @settings(max_examples=25)
 @given(seed=st.integers(0, 2**32 - 1), batch=st.sampled_from([1, 500, 1 << 25]), task_pairs=st.sampled_from(
        [1, 5000, 1 << 18]), threads=st.sampled_from([1, 2]), shuffle=st.booleans(), dtype=st.sampled_from(

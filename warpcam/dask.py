@@ -21,6 +21,7 @@ One worker per GPU: start workers with ``CUDA_VISIBLE_DEVICES=<i> dask worker ..
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,7 +64,7 @@ class DaskProjection:
         """Compute the visible sets and return them as one :class:`~warpcam.engine.results.CompactProjection`
         in the engine's order (camera-major, then point index), as ``wc.project(all_points, cameras,
         compact=True)`` would."""
-        import dask
+        dask, _ = _import_dask()
 
         cam, pidx, uv, depth = dask.compute(self.camera_index, self.point_index, self.uv, self.depth,
                                             **compute_kwargs)
@@ -74,6 +75,16 @@ class DaskProjection:
         np.cumsum(counts, out=offsets[1:])
         return CompactProjection(cam[order].astype(np.int32), pidx[order], uv[order], depth[order], counts, offsets,
                                  self.cameras)
+
+
+def _import_dask():
+    """``(dask, dask.array)``, or ModuleNotFoundError naming the extra that brings them."""
+    try:
+        import dask
+        import dask.array as da
+    except ImportError as exc:
+        raise ModuleNotFoundError(f"warpcam.dask needs Dask: pip install 'warpcam[dask]' ({exc})") from exc
+    return dask, da
 
 
 def chunk_points(block: np.ndarray, w: float | None) -> np.ndarray:
@@ -165,14 +176,16 @@ def project(points, cameras, *, image_size=None, w: float | None = None, near=No
     DaskProjection
         Lazy; nothing runs until it is computed.
     """
-    import dask
-    import dask.array as da
+    dask, da = _import_dask()
 
     if not isinstance(points, da.Array):
         raise TypeError(f"points must be a Dask array (dask.array.from_zarr, points_from_npy), got "
                         f"{type(points).__name__}; use warpcam.project for in-memory arrays")
     if points.ndim != 2 or points.shape[1] not in (3, 4):
         raise ValueError(f"points must have shape (N, 3) or (N, 4), got {points.shape}")
+    if any(math.isnan(c) for c in points.chunks[0]):  # a boolean selection's chunks: no row's index is known
+        raise ValueError("points has chunks of unknown size (a boolean selection such as x[x[:, 2] > 0]): the "
+                         "rows' indices are not known; call points.compute_chunk_sizes() first")
     want = points_dtype(points.dtype)
     if want is None:
         raise TypeError(f"points must be float32 or float64 (float16 and integers are converted), got "
@@ -240,8 +253,7 @@ def points_from_npy(path, chunk_rows: int = 1 << 22):
     """
     import os
 
-    import dask
-    import dask.array as da
+    dask, da = _import_dask()
 
     path = os.fspath(path)
     head = memmap_npy(path)

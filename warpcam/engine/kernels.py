@@ -109,7 +109,7 @@ def project_one(X: wp.vec4d, cam: CameraData):
     x = wp.vec3(float(xd[0]), float(xd[1]), float(xd[2]))
     Tf = float(T)
     persp = flag(cam.affine == 0)
-    is_dir = flag(Tf == 0.0)
+    is_dir = flag(T == wp.float64(0.0))  # in float64: a w below float32's range is a point beyond it, not a direction
     inv_T = wp.where(is_dir == 1, 1.0, 1.0 / Tf)  # Euclidean input (T = 1) folds this away
     z = x[2] * inv_T  # depth; for directions the component along the axis
     s_xy = wp.where(persp == 1, 1.0 / x[2], inv_T)  # 1/x3 (x3 = 0: inf, caught below) or 1/T

@@ -129,13 +129,15 @@ def _grid(name: str, n: int, cell_deg: float | None):
     raise ValueError(f"grid must be 'cube' or 'healpix', got {name!r}")
 
 
-def representatives(K: np.ndarray, size: np.ndarray, R: np.ndarray, n_reps: int = 8) -> tuple[np.ndarray, float]:
+def representatives(K: np.ndarray, size: np.ndarray, R: np.ndarray, margin_px: np.ndarray, n_reps: int = 8
+                    ) -> tuple[np.ndarray, float]:
     """A few of a group's cameras whose fields, widened by ``slack_rad``, hold all the others' fields.
 
-    Cameras with the same K and image size have congruent field pyramids, turned by ``R_jᵀ R_r`` from one to
-    another; a turn by θ moves every direction by at most θ, so a cell that meets camera j's pyramid is within θ
-    of camera r's. Every ⌈g / n_reps⌉-th camera stands for those after it, and the slack is the largest such θ.
-    Returns (indices into the group, slack in radians); all cameras and no slack when their K or sizes differ.
+    Cameras with the same K, image size and margin have congruent field pyramids, turned by ``R_jᵀ R_r`` from
+    one to another; a turn by θ moves every direction by at most θ, so a cell that meets camera j's pyramid is
+    within θ of camera r's. Every ⌈g / n_reps⌉-th camera stands for those after it, and the slack is the largest
+    such θ. Returns (indices into the group, slack in radians); all cameras and no slack when their K, sizes or
+    margins differ.
 
     Parameters
     ----------
@@ -145,11 +147,14 @@ def representatives(K: np.ndarray, size: np.ndarray, R: np.ndarray, n_reps: int 
         Their (width, height), pixels.
     R : (g, 3, 3) float64
         Their rotations (world → camera).
+    margin_px : (g,) float64
+        Their margins (a wider margin is a wider pyramid).
     n_reps : int
         About this many representatives.
     """
     g = len(K)
-    if g <= n_reps or not (bool((K == K[0]).all()) and bool((size == size[0]).all())):
+    if g <= n_reps or not (bool((K == K[0]).all()) and bool((size == size[0]).all())
+                           and bool((margin_px == margin_px[0]).all())):
         return np.arange(g), 0.0
     step = -(-g // n_reps)
     rep_of = (np.arange(g) // step) * step
@@ -280,9 +285,10 @@ class SkyIndex:
             0.2 * float(np.median(finite)) if len(finite) else 0.0, math.radians(0.5))
         axis = bounds.axis[persp]
         K, R, size = call.stacks.K[persp], call.stacks.R[persp], call.stacks.size[persp]
+        margin = np.asarray(call.margin_px, np.float64)[persp]
         for grp in camera_groups(axis, spread, max(1, max_group)):
             a0 = axis[grp[0]]
             cone = np.max(np.arccos(np.clip(axis[grp] @ a0, -1.0, 1.0)) + radius[grp]) + 1e-9
-            reps, slack = representatives(K[grp], size[grp], R[grp])
+            reps, slack = representatives(K[grp], size[grp], R[grp], margin[grp])
             cells = self.cells_for(a0, float(cone), bounds.planes[persp[grp][reps]], slack)
             yield persp[grp], self.candidates(cells), True

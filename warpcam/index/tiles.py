@@ -22,7 +22,8 @@ def _positions(block: np.ndarray) -> np.ndarray:
     """(n, 3) float64 Euclidean positions of (n, 3) points or (n, 4) homogeneous points (x, y, z) / w."""
     p = block[:, :3].astype(np.float64)
     if block.shape[1] == 4:
-        p /= block[:, 3:4].astype(np.float64)
+        with np.errstate(over="ignore", invalid="ignore"):  # a tiny w: ±inf, left out of every tile (not finite)
+            p /= block[:, 3:4].astype(np.float64)
     return p
 
 
