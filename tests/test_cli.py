@@ -62,6 +62,20 @@ def test_stars_writes_image_and_truth(tmp_path):
     assert bright.sum() > 3 and np.all(img[y[bright], x[bright]] > 0)
 
 
+def test_stars_truth_keeps_ids_beyond_2_to_the_53(tmp_path):
+    """Gaia DR3 source_ids are int64 above 2⁵³: the truth CSV writes them exactly (they went through float64)."""
+    ids = [5853498713190525696, 4472832130942575872, 9007199254740993, 12345]
+    cat = tmp_path / "gaia.csv"
+    cat.write_text("ra_deg,dec_deg,mag,id\n" + "".join(f"{83.8 + 0.2 * i},{-1.2},5.0,{n}\n"
+                                                      for i, n in enumerate(ids)))
+    truth = tmp_path / "t.csv"
+    r = run("stars", "--catalog", str(cat), "--out", str(tmp_path / "s.png"), "--truth", str(truth), "--device",
+            "cpu", "--width", "256", "--height", "256")
+    assert r.returncode == 0, r.stderr
+    rows = [line.split(",") for line in truth.read_text().splitlines()[1:]]
+    assert sorted(int(row[3]) for row in rows) == sorted(ids)
+
+
 def test_stars_bad_catalog_path_writes_nothing(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("ra_deg,dec_deg\n1,2\n")  # no mag column

@@ -137,6 +137,18 @@ def test_noise_statistics(device):
     assert abs(bright.mean() / 4e7 - 1) < 1e-5 and abs(bright.std() / math.sqrt(4e7) - 1) < 0.05
 
 
+@pytest.mark.parametrize("lam", [3e3, 2e4, 1e5, 5e5, 1e6, 5e6, 9.99e6, 1.5e7])
+def test_shot_noise_is_poisson_at_every_level(lam):
+    """Mean and variance λ (Poisson) at every signal level; Warp's own sampler drifts above ~1e4 electrons
+    (var/λ 1.006 at 1e5, 1.29 at 1e7). 10⁶ pixels: the standard error of var/λ is 0.0014."""
+    flat = np.full((1000, 1000), lam, np.float32)
+    shot, _ = apply_sensor(flat, Sensor(), exposure_s=1.0, seed=11)
+    ref = np.random.default_rng(11).poisson(lam, flat.shape)  # NumPy's exact sampler, the same statistic
+    assert abs(shot.mean(dtype=np.float64) / lam - 1) < 6 / np.sqrt(lam * shot.size)  # 6 standard errors
+    assert abs(shot.var(dtype=np.float64) / lam - 1) < 0.007 and abs(ref.var() / lam - 1) < 0.007
+    assert np.all(shot == np.round(shot))
+
+
 def test_noise_is_reproducible_and_thread_independent():
     img = np.random.default_rng(0).uniform(0, 50, (300, 200)).astype(np.float32)
     s = Sensor(read_noise_e=3.0, dark_current_e_s=5.0, bit_depth=12, full_well_e=80.0)

@@ -136,3 +136,43 @@ def test_terrain_on_a_rotated_moved_body():
         [np.cos(np.radians(2)), 0.0, np.sin(np.radians(2))]), atol=1e-6)  # lat 2°, lon 0° in the body frame
     with pytest.raises(ValueError, match="revolution"):
         terrain_on_body(np.zeros((3, 3)), wc.Ellipsoid([0, 0, 0], [1, 2, 3]))
+
+
+@pytest.mark.parametrize("size", [300, 1400])
+def test_hole_filling_stays_inside_the_limb(size):
+    """A flat patch on the Moon's sphere from 100 km, the demo's camera: every rendered pixel has a corner ray
+    meeting the sphere (an analytic ray–sphere test), with ``fill_holes=3`` as without (it bled the patch
+    2–3 px into the sky past the limb); and where points are sparser than pixels (size 300) the filling covers
+    the patch's interior: no empty pixel whose four corner rays all meet the patch, away from its edges."""
+    from warpcam import geometry as g
+    from warpcam.demo import moon_scene
+
+    R = float(g.MOON.radii[0])
+    _, cam, body = moon_scene(64, 1, 100e3, 320, 180, 60.0)
+    terrain = terrain_on_sphere(np.zeros((size, size)), R, lat_deg=(0.5, 22.5), lon_deg=(-11.0, 11.0))
+    H, W = cam.height, cam.width
+    Kinv = np.linalg.inv(cam.K)
+
+    def ray_hits(du, dv, patch=True):  # (H, W): does the ray through (i + du, j + dv) meet the sphere (patch)?
+        jj, ii = np.mgrid[0:H, 0:W]
+        d = (np.stack([ii + du, jj + dv, np.ones_like(ii, float)], -1) @ Kinv.T) @ cam.R
+        b, a, c = d @ cam.C, np.sum(d * d, -1), cam.C @ cam.C - R * R
+        disc = b * b - a * c
+        t = np.where(disc >= 0, (-b - np.sqrt(np.maximum(disc, 0))) / a, np.nan)
+        X = cam.C + t[..., None] * d
+        lat = np.degrees(np.arcsin(np.clip(X[..., 2] / R, -1, 1)))
+        lon = np.degrees(np.arctan2(X[..., 1], X[..., 0]))
+        in_patch = (lat > 0.5) & (lat < 22.5) & (lon > -11) & (lon < 11)
+        return (disc >= 0) & in_patch if patch else disc >= 0
+
+    some_corner = np.logical_or.reduce([ray_hits(du, dv, False) for du in (0, 1) for dv in (0, 1)])
+    inside = np.logical_and.reduce([ray_hits(du, dv) for du in (-2, 0, 1, 3) for dv in (-2, 0, 1, 3)])
+    for fill in (0, 3):
+        img = render_terrain(terrain, cam, [0.25, -1.0, 0.1], body=body, device="cpu", fill_holes=fill)
+        hit = np.isfinite(img.depth)
+        assert hit.any() and not np.any(hit & ~some_corner)
+        if fill:
+            assert np.count_nonzero(inside & ~hit) == 0
+    if size == 300:  # the sparse patch has holes to fill: the exact z-buffer leaves them
+        exact = render_terrain(terrain, cam, [0.25, -1.0, 0.1], body=body, device="cpu")
+        assert np.count_nonzero(inside & ~np.isfinite(exact.depth)) > 100

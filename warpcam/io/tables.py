@@ -53,7 +53,8 @@ def write_visible_npz(path, visible, camera_names) -> Path:
 def write_star_truth_csv(path, x_px, y_px, mag, ids, flux_e) -> Path:
     """The true centroids of a star field, one row per star on the image: ``x_px, y_px, mag, id, flux_e``."""
     path = Path(path)
-    rows = np.column_stack([x_px, y_px, mag, ids, flux_e])
+    rows = np.rec.fromarrays([np.asarray(x_px, np.float64), np.asarray(y_px, np.float64), np.asarray(mag, np.float64),
+                              np.asarray(ids, np.int64), np.asarray(flux_e, np.float64)])  # ids stay int64 (Gaia)
     np.savetxt(path, rows, delimiter=",", header=STAR_TRUTH_CSV_HEADER, comments="",
                fmt=["%.6f", "%.6f", "%.4f", "%d", "%.3f"])
     return path

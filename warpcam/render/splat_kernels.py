@@ -24,6 +24,9 @@ wp.set_module_options({"enable_backward": False})
 MAX_WINDOW = 32  # pixels per axis of one PSF window: radius_sigma · σ ≤ 15
 WindowWeights = wp.types.vector(length=MAX_WINDOW, dtype=wp.float32)
 INV_SQRT2 = wp.constant(0.70710678118654752)
+#: Mean electrons up to which shot noise is drawn by wp.poisson (measured: variance/λ within 0.1 % there; 0.6 %
+#: off at 1e5 and 14 % at 1e7), above which by the rounded normal approximation.
+POISSON_EXACT_MAX_E = wp.constant(1.0e4)
 
 
 @wp.func
@@ -134,10 +137,11 @@ def sensor_kernel(
         state = wp.rand_init(seed, j * width + i)
         e = lam
         if shot_noise != 0 and lam > 0.0:
-            if lam < 1.0e7:
+            if lam < POISSON_EXACT_MAX_E:
                 e = float(wp.poisson(state, lam))
-            else:  # uint32 Poisson overflows; relative error of the normal approximation < 1e-10
-                e = lam + wp.sqrt(lam) * wp.randn(state)
+            else:  # Warp's sampler loses the variance above ~1e4 (float32 acceptance test: +14 % near 1e7); the
+                # normal approximation, rounded to whole electrons: variance λ + 1/12, skewness 1/√λ ≤ 0.01
+                e = wp.max(wp.floor(lam + wp.sqrt(lam) * wp.randn(state) + 0.5), 0.0)
         if read_noise_e > 0.0:
             e = e + read_noise_e * wp.randn(state)
         e = wp.clamp(e, 0.0, full_well_e)
