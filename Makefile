@@ -5,18 +5,29 @@
 PYTHON ?= $(shell bash tools/find_python.sh 3.13 3.11)
 VENV := .venv
 PY := $(VENV)/bin/python
-STAMP := $(VENV)/.installed
+VERSION_OF = $(shell '$(1)' -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)
+ifeq ($(origin PYTHON),command line)
+# PYTHON=python3.13 where only pyenv has it (its shim answers only when PYENV_VERSION selects it): found there
+ifeq ($(call VERSION_OF,$(PYTHON)),)
+override PYTHON := $(or $(shell bash tools/find_python.sh $(patsubst python%,%,$(notdir $(PYTHON)))),$(PYTHON))
+endif
+PYVER := $(call VERSION_OF,$(PYTHON))
+else
+# no PYTHON given: an existing .venv keeps its Python
+PYVER := $(or $(call VERSION_OF,$(PY)),$(call VERSION_OF,$(PYTHON)))
+endif
+# the stamp names the venv's Python: another one (PYTHON=...) makes the venv again
+STAMP := $(VENV)/.installed-$(PYVER)
 
 .PHONY: demo test lint install clean bench addon blender-matrix docs
 
 $(STAMP): pyproject.toml setup.py
-	@test -n "$(PYTHON)" || { echo "need Python 3.13 or 3.11 (the Pythons bpy has wheels for); none found: pass PYTHON=/path/to/python"; exit 1; }
-ifeq ($(origin PYTHON),command line)
-	@if [ -x $(PY) ] && [ "$$($(PY) -c 'import sys; print(sys.version_info[:2])')" != "$$($(PYTHON) -c 'import sys; print(sys.version_info[:2])')" ]; then echo "$(VENV) is another Python than $(PYTHON): recreating it"; rm -rf $(VENV); fi
-endif
+	@test -n "$(PYVER)" || { echo "need Python 3.13 or 3.11 (the Pythons bpy has wheels for); none found (or $(PYTHON) does not run): pass PYTHON=/path/to/python"; exit 1; }
+	@if [ -x $(PY) ] && [ "$$($(PY) -c 'import sys; print("%d.%d" % sys.version_info[:2])')" != "$(PYVER)" ]; then echo "$(VENV) is another Python than $(PYTHON) ($(PYVER)): recreating it"; rm -rf $(VENV); fi
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[all]"
+	rm -f $(VENV)/.installed*
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -134,10 +134,11 @@ class WARPCAM_OT_import_cameras(bpy.types.Operator, ImportHelper):  # noqa: N801
 
 
 def compare_directory(cam_name: str, directory: str = "") -> Path:
-    """``directory``, or a per-camera folder in Blender's (else the system's) temporary directory."""
+    """``directory``, or a per-camera folder in the system's temporary directory (not Blender's session one,
+    which Blender deletes when it quits, report included)."""
     if directory:
         return Path(bpy.path.abspath(directory))
-    return Path(bpy.app.tempdir or tempfile.gettempdir()) / "warpcam_compare" / bpy.path.clean_name(cam_name)
+    return Path(tempfile.gettempdir()) / "warpcam_compare" / bpy.path.clean_name(cam_name)
 
 
 class WARPCAM_OT_compare_render(bpy.types.Operator):  # noqa: N801  (Blender requires PREFIX_OT_name)
