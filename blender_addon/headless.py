@@ -138,8 +138,10 @@ def _compare(bpy, operators, args) -> tuple[str, int]:
             raise ValueError(f"scene {scene.name!r} has no camera; pass --camera NAME")
     else:
         obj = scene.objects.get(args.camera)
-        if obj is None or obj.type != "CAMERA":
+        if obj is None:
             raise ValueError(f"no camera object named {args.camera!r} in scene {scene.name!r}")
+        if obj.type != "CAMERA":
+            raise ValueError(f"{args.camera!r} in scene {scene.name!r} is a {obj.type.lower()} object, not a camera")
     if args.render_only:
         render_check.render_check_dir(bpy.context, obj, args.out, args.frame, markers=not args.no_markers)
         return f"wrote the renders of {obj.name!r} and inputs.json to {args.out}", 0

@@ -129,9 +129,12 @@ def check_render_settings(scene, view_layer, cam_obj, filepath, *, samples: int 
                             ("max_bounces", 0)):
             s.put(cyc, attr, value)
         for attr, value in (("use_motion_blur", False), ("use_border", False), ("use_compositing", False),
-                            ("use_sequencer", False), ("use_file_extension", False),
+                            ("use_sequencer", False), ("use_file_extension", False), ("use_multiview", False),
                             ("filepath", str(filepath))):
             s.put(render, attr, value)
+        for other in scene.view_layers:  # one layer in the EXR (Blender writes every layer in use)
+            if other != view_layer:
+                s.put(other, "use", False)
         s.put(cam_obj.data.dof, "use_dof", False)
         for attr in ("use_pass_combined", "use_pass_position", "use_pass_z"):
             s.put(view_layer, attr, True)
@@ -162,11 +165,16 @@ def render_exr(scene, view_layer, cam_obj, filepath, **settings) -> float:
 def markers_in_scene(scene, depsgraph) -> dict | None:
     """Names, world centers (K, 3) and radii (K,) of the rendered marker objects, or None without markers.
 
-    A marker's radius is its :data:`MARKER_RADIUS_PROP` times the largest scale of its evaluated matrix.
+    Rendered: not hidden from renders itself or by its collection, and in the view layer (not in an excluded
+    collection); a marker hidden another way (behind geometry, a parent collection) is told apart by the
+    Depth pass in the comparison (:func:`warpcam.compare.markers.marker_check`'s ``depth``). A marker's radius
+    is its :data:`MARKER_RADIUS_PROP` times the largest scale of its evaluated matrix.
     """
     names, centers, radii = [], [], []
+    layer_objects = {o.name for o in depsgraph.view_layer.objects}  # not in an excluded collection
     for obj in sorted(scene.objects, key=lambda o: o.name):
-        if MARKER_RADIUS_PROP not in obj.keys() or obj.hide_render:
+        if (MARKER_RADIUS_PROP not in obj.keys() or obj.hide_render or obj.name not in layer_objects
+                or any(c.hide_render for c in obj.users_collection)):
             continue
         mw = np.array(obj.evaluated_get(depsgraph).matrix_world, dtype=np.float64)
         names.append(obj.name)

@@ -258,6 +258,27 @@ def test_marker_check_matches_and_counts(tmp_path):
     assert oiio.ImageInput.open(str(path)).spec().width > W
 
 
+def test_markers_the_render_does_not_show_are_not_checked():
+    """The Depth pass at a marker's center shows what the render saw there: a marker behind geometry, or not
+    rendered at all (background), is hidden, not an unmatched (failing) marker; one that the pass shows is
+    checked as before."""
+    cam = camera()
+    X = np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 0.5], [-1.5, 1.0, 0.0]])
+    r = np.full(3, 0.3)
+    uv = wc.project_points(cam.P, X)
+    z = (X - cam.C) @ cam.R[2]
+    depth = np.full((H, W), BACKGROUND_DEPTH)
+    for (u, v), shown in zip(uv, (z[0] - 0.25, None, z[2] - 2.0), strict=True):  # sphere, nothing, occluder
+        if shown is not None:
+            depth[int(v) - 2:int(v) + 3, int(u) - 2:int(u) + 3] = shown
+    img = disc_image(uv[:1], 2.0)  # only the first marker is in the picture
+    rep = marker_check(img, cam, X, r, depth=depth)
+    assert rep.index.tolist() == [0] and rep.hidden.tolist() == [1, 2] and rep.n_matched == 1
+    doc = rep.to_dict()
+    assert (doc["n_markers_in_view"], doc["n_hidden"], doc["n_unmatched"]) == (1, 2, 0)
+    assert marker_check(img, cam, X, r).to_dict()["n_unmatched"] == 2  # without the pass: both fail
+
+
 def test_report_files_are_atomic(tmp_path):
     err = np.full((H, W), np.nan)
     err[10:20, 5:50] = np.linspace(0, 0.004, 45)

@@ -268,3 +268,33 @@ def test_blender_binary_export_and_compare(tmp_path):
     report50 = render_check.compare_camera(bpy.context, bpy.data.objects["Camera"], tmp_path / "r50")
     assert report50["passed"]
     assert report34["dense"]["coverage"] == pytest.approx(report50["dense"]["coverage"], abs=0.01)
+
+
+def test_layers_stereo_and_markers_not_rendered(tmp_path):
+    """A second view layer (Blender writes every layer in use into the EXR), stereo (it writes dense_L/_R.exr) and
+    markers that the render does not show — one in a collection hidden from renders, one behind a wall: the
+    check renders the one layer, mono, passes with the hidden markers reported as hidden, and restores the
+    scene's settings."""
+    scene, obj = SCENE.build(markers=True)
+    second = scene.view_layers.new("Second")
+    second.use_pass_position = second.use_pass_z = True
+    scene.render.use_multiview = True
+    markers = sorted((o for o in scene.objects if render_check.MARKER_RADIUS_PROP in o.keys()), key=lambda o: o.name)
+    hidden = bpy.data.collections.new("Hidden")
+    scene.collection.children.link(hidden)
+    for coll in list(markers[0].users_collection):
+        coll.objects.unlink(markers[0])
+    hidden.objects.link(markers[0])
+    hidden.hide_render = True
+    cam = scene_io.camera_from_bpy(scene, obj)
+    target = np.array(markers[1].matrix_world.translation)
+    wall = bpy.data.objects.new("Wall", SCENE.uv_sphere_mesh("Wall", 1.0, 16, 8))
+    scene.collection.objects.link(wall)
+    wall.location = (cam.C + 0.6 * (target - cam.C)).tolist()  # between the camera and marker 1
+    wall.scale = (0.4, 0.4, 0.4)
+    report = render_check.compare_camera(bpy.context, obj, tmp_path)
+    m = report["markers"]
+    assert report["passed"], report["dense"]
+    assert m["n_unmatched"] == 0 and m["n_hidden"] == 1 and m["n_matched"] == m["n_markers_in_view"] >= 3
+    assert m["n_markers_in_view"] + m["n_hidden"] == len(markers) - 1  # the render-hidden one is not a marker
+    assert scene.render.use_multiview and second.use and scene.view_layers[0].use  # put back

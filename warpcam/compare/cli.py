@@ -55,7 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="warpcam compare", description="Render a .blend camera with Cycles and "
                                      "check warpcam's camera model against it, pixel by pixel.")
     parser.add_argument("blend", nargs="?", help="the .blend to render")
-    parser.add_argument("--out", help="report directory (created; default with --from-render: that directory)")
+    parser.add_argument("--out", help="report directory (created, in an existing folder; default with "
+                                      "--from-render: that directory)")
     parser.add_argument("--camera", default=None, help="camera object name (default: the scene camera)")
     parser.add_argument("--frame", type=_frame, default=None,
                         help="frame to render (default: the file's current frame)")

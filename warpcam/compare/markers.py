@@ -17,7 +17,7 @@ the report separates that (known, geometric) offset from the centroid's own erro
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -195,6 +195,9 @@ class MarkerReport:
         ``|detected − ellipse center|``: the centroid's own error.
     n_blobs : int
         Blobs detected.
+    hidden : (J,) int64 ndarray
+        Markers imaged inside the frame that the render does not show at their center (the Depth pass there is
+        something else: hidden behind geometry, not rendered, beyond the clip range); not checked.
     """
 
     index: np.ndarray
@@ -204,6 +207,7 @@ class MarkerReport:
     ellipse_offset_px: np.ndarray | None
     error_ellipse_px: np.ndarray | None
     n_blobs: int
+    hidden: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def n_matched(self) -> int:
@@ -222,7 +226,8 @@ class MarkerReport:
             a = a[np.isfinite(a)]
             return {"mean": float(a.mean()), "max": float(a.max())}
 
-        return {"n_markers_in_view": len(self.index), "n_blobs": self.n_blobs, "n_matched": self.n_matched,
+        return {"n_markers_in_view": len(self.index), "n_hidden": len(self.hidden), "hidden": self.hidden.tolist(),
+                "n_blobs": self.n_blobs, "n_matched": self.n_matched,
                 "n_unmatched": len(self.index) - self.n_matched, "n_spurious": self.n_blobs - self.n_matched,
                 "error_px": stats(self.error_px), "error_ellipse_px": stats(self.error_ellipse_px),
                 "ellipse_offset_px": stats(self.ellipse_offset_px),
@@ -235,7 +240,7 @@ class MarkerReport:
 
 
 def marker_check(image, camera: Camera | OrthographicCamera, centers, radii=None, *, threshold: float = 0.5,
-                 grow_px: int = 1, max_match_px: float = 3.0) -> MarkerReport:
+                 grow_px: int = 1, max_match_px: float = 3.0, depth=None) -> MarkerReport:
     """Match blob centroids of a render to the analytic images of marker centers.
 
     Parameters
@@ -252,6 +257,9 @@ def marker_check(image, camera: Camera | OrthographicCamera, centers, radii=None
         See :func:`detect_blobs`.
     max_match_px : float
         Largest centroid-to-expected distance accepted as a match (one blob per marker, nearest first).
+    depth : (H, W) array_like, optional
+        The render's planar depth (Depth pass). A marker is checked only where the pixel of its center shows the
+        sphere: depth within ``1.5 r`` (else ``1e-3`` of the depth) of the center's; the others are ``hidden``.
 
     Returns
     -------
@@ -265,6 +273,17 @@ def marker_check(image, camera: Camera | OrthographicCamera, centers, radii=None
     expected = project_points(camera.P, c)
     in_front = (c - camera.C) @ camera.R[2] > 0
     inside = in_front & np.all(np.isfinite(expected), axis=1) & np.all((expected >= 0) & (expected <= [W, H]), axis=1)
+    hidden = np.zeros(0, np.int64)
+    if depth is not None:
+        d_img = as_float_array("depth", depth, (H, W))
+        k = np.flatnonzero(inside)
+        px = np.minimum(np.floor(expected[k]).astype(np.int64), [W - 1, H - 1])
+        seen_z = d_img[px[:, 1], px[:, 0]]
+        z = (c[k] - camera.C) @ camera.R[2]
+        tol = 1.5 * np.asarray(radii, float)[k] if radii is not None else 1e-3 * np.abs(z)
+        shown = np.isfinite(seen_z) & (np.abs(seen_z - z) <= tol + 1e-6 * np.abs(z))
+        hidden = k[~shown]
+        inside[hidden] = False
     index = np.flatnonzero(inside)
     expected = expected[index]
     ellipse = None if radii is None else sphere_image_center(camera, c[index], np.asarray(radii, float)[index])
@@ -283,4 +302,4 @@ def marker_check(image, camera: Camera | OrthographicCamera, centers, radii=None
     return MarkerReport(index, expected, detected, error,
                         None if ellipse is None else np.linalg.norm(ellipse - expected, axis=1),
                         None if ellipse is None else np.linalg.norm(detected - ellipse, axis=1),
-                        len(blobs.centroids))
+                        len(blobs.centroids), hidden)

@@ -168,7 +168,7 @@ def compare_render_dir(directory, out_dir=None, *, camera: Camera | Orthographic
         threshold = marker_threshold
         if threshold is None:
             threshold = 0.25 * float(intensity_from_rgba(combined).max()) or 1.0
-        markers = marker_check(combined, cam, m["centers"], m["radii"], threshold=threshold)
+        markers = marker_check(combined, cam, m["centers"], m["radii"], threshold=threshold, depth=passes.depth)
         if pictures:
             files["markers"] = MARKERS_NAME
     marker_doc = None if markers is None else {**markers.to_dict(), "threshold": threshold}
