@@ -610,3 +610,39 @@ def test_native_launchers_are_taken_only_with_the_signature_they_are_written_for
     for h in range(1, 70):
         launch._stream_args(cache, h, build)
     assert len(cache) <= 64 and launch._stream_args(cache, 69, build)[0].value == 69
+
+
+def test_first_calls_from_many_threads_at_once():
+    """Eight threads making their process's first engine calls together (Dask's threaded workers do): Warp
+    defines modules on import and builds their hashes lazily, and a module defined or loaded in one thread while
+    another loads failed inside Warp (KeyError in Module.load, about one process in five here). Each process
+    checks that every kernel module was defined at the first use of Warp and that Module.load is serialised,
+    and that all threads got the single-threaded result."""
+    import subprocess
+    import sys
+
+    script = """
+import sys, threading, numpy as np
+import warpcam as wc
+from warpcam.engine.device import WARP_MODULES
+X = np.random.default_rng(0).normal(size=(100_000, 4)); X[:, 3] = 0
+cams = [wc.star_tracker_camera(20, 128, 128, 5.5, ra, 10, 0) for ra in (0, 40)]
+barrier, res, errs = threading.Barrier(8), [None] * 8, []
+def go(i):
+    barrier.wait()
+    try:
+        res[i] = wc.project(X, cams, compact=True, threads=2, device="cpu").point_index
+    except Exception as exc:
+        errs.append(repr(exc))
+threads = [threading.Thread(target=go, args=(i,)) for i in range(8)]
+[t.start() for t in threads]; [t.join() for t in threads]
+from warp._src.context import Module
+assert all(name in sys.modules for name in WARP_MODULES), [n for n in WARP_MODULES if n not in sys.modules]
+assert getattr(Module.load, "_warpcam_serialised", False)
+ref = wc.project(X, cams, compact=True, threads=1, device="cpu").point_index
+assert not errs and all(np.array_equal(r, ref) for r in res), errs
+print("ok")
+"""
+    for _ in range(3):
+        r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0 and r.stdout.strip().endswith("ok"), r.stderr[-2000:]

@@ -526,3 +526,14 @@ def test_image_sizes_beyond_int32_are_refused(capsys, tmp_path, width):
         code, _, err = cli(capsys, "convert", src, tmp_path / f"out_{to}", "--to", to)
         assert code == 2 and "width must be at most 2147483647 pixels" in err and "Traceback" not in err
         assert not (tmp_path / f"out_{to}").exists()
+
+
+def test_decompose_takes_twelve_arguments(capsys):
+    """``warpcam decompose 3 2 4 -2 …`` (twelve arguments, negative ones included) is the quoted form."""
+    nums = ["3", "2", "4", "-2", "3", "4", "-1", "3", "-0.5", "0.25", "0.75", "1"]
+    code, out, _ = cli(capsys, "decompose", *nums, "--json")
+    code2, out2, _ = cli(capsys, "decompose", " ".join(nums), "--json")
+    assert code == code2 == 0 and json.loads(out) == json.loads(out2)
+    np.testing.assert_allclose(json.loads(out)["C"], wc.center_from_P(np.array(nums, float).reshape(3, 4))[:3])
+    code, _, err = cli(capsys, "decompose", "p.json", "1")
+    assert code == 2 and "give one file" in err

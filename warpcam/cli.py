@@ -113,12 +113,15 @@ def cmd_decompose(args) -> int:
     from .io.cameras_json import P_from_file
     from .io.points import P_TEXT_LIMIT, P_from_text
 
-    if args.P == "-":
+    text = " ".join(args.P)  # twelve arguments are the twelve numbers, row by row
+    if len(args.P) > 1 and any(a == "-" or a.lower().endswith((".txt", ".json", ".npy")) for a in args.P):
+        raise ValueError(f"P: give one file, '-', or the 12 numbers, got {len(args.P)} arguments")
+    if text == "-":
         P = P_from_text(sys.stdin.read(P_TEXT_LIMIT + 1), "P on stdin")
-    elif args.P.lower().endswith((".txt", ".json", ".npy")):
-        P = P_from_file(args.P)
+    elif text.lower().endswith((".txt", ".json", ".npy")):
+        P = P_from_file(text)
     else:
-        P = P_from_text(args.P, "P")
+        P = P_from_text(text, "P")
     d = describe_P(P)
     if args.json:
         print(json.dumps(d, indent=2))
@@ -301,7 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("decompose", help="P (12 numbers, JSON, or a .json/.txt file; '-' for stdin) -> K, R, C, ...")
-    s.add_argument("P")
+    s.add_argument("P", nargs="+", help="the 12 numbers (one quoted argument or twelve), a 3×4 JSON or Python list, "
+                                        "a .json/.txt/.npy file, or - for stdin")
     s.add_argument("--json", action="store_true", help="print JSON instead of a table")
     s.set_defaults(func=cmd_decompose)
 

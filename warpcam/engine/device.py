@@ -3,10 +3,37 @@
 from __future__ import annotations
 
 import platform
+import threading
 
 import warp as wp
 
 _initialised = False
+_MODULE_LOAD_LOCK = threading.RLock()
+
+
+def serialise_module_loads() -> bool:
+    """Make Warp's ``Module.load`` (which every ``wp.launch`` calls) hold one process-wide lock.
+
+    Warp builds a module's hashes and options lazily, and two threads loading one module at once can fail
+    inside Warp (``KeyError`` in ``Module.load``, NVIDIA/warp#1532 and #1705): seen here with Dask's threads
+    making their first calls together, about one run in twenty. The lock costs a few hundred ns a launch (the
+    engine's replays launch recorded commands, which do not load). Returns whether the hook is in place (False
+    where Warp's internals have moved: then nothing is changed)."""
+    try:
+        from warp._src.context import Module
+    except ImportError:
+        return False
+    load = Module.load
+    if getattr(load, "_warpcam_serialised", False):
+        return True
+
+    def locked_load(self, *args, **kwargs):
+        with _MODULE_LOAD_LOCK:
+            return load(self, *args, **kwargs)
+
+    locked_load._warpcam_serialised = True  # type: ignore[attr-defined]
+    Module.load = locked_load  # type: ignore[method-assign]
+    return True
 
 
 def cpu_module_options() -> dict:
@@ -20,12 +47,29 @@ def cpu_module_options() -> dict:
     return options
 
 
+#: The package's modules that define Warp kernels, functions, structs or module options: all imported at the
+#: first use of Warp (a module defined while another thread loads a kernel changes the hashes that load reads).
+WARP_MODULES = ("warpcam.engine.cameras", "warpcam.engine.kernels", "warpcam.engine.blocks", "warpcam.engine.chain",
+                "warpcam.engine.compact", "warpcam.engine.zbands", "warpcam.engine.zbuffer",
+                "warpcam.render.splat_kernels", "warpcam.nav.centroid_kernels")
+
+
 def _init() -> None:
+    """Warp initialised once per process, thread-safe: its module loads serialised
+    (:func:`serialise_module_loads`) and every module of :data:`WARP_MODULES` defined before any kernel runs."""
     global _initialised
-    if not _initialised:
-        wp.config.quiet = True
-        wp.init()
-        _initialised = True
+    if _initialised:
+        return
+    with _MODULE_LOAD_LOCK:
+        if not _initialised:
+            import importlib
+
+            wp.config.quiet = True
+            wp.init()
+            serialise_module_loads()
+            for name in WARP_MODULES:
+                importlib.import_module(name)
+            _initialised = True
 
 
 def resolve_device(device: str | None, points_device: str | None = None) -> str:

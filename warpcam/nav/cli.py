@@ -257,7 +257,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--max-stars", type=positive_int, default=80)
     s.add_argument("--min-stars", type=positive_int, default=4)
     s.add_argument("--timeout-s", type=positive_float, default=10.0)
-    s.add_argument("--device", default="cpu")
+    s.add_argument("--device", default="cpu", help="star detection's Warp device: cpu (default), cuda, cuda:N")
     s.add_argument("--out", required=True, help="result .json")
     s.set_defaults(func=cmd_solve_attitude)
 
