@@ -44,6 +44,19 @@ def test_cameras_far_from_the_origin_are_rank_3(R, fov_deg, distance_m, directio
     np.testing.assert_allclose(np.asarray(r.uv)[0, 0], x[:2] / x[2], atol=1e-3 * fov_deg + 1e-2)
 
 
+@given(rotations(), st.floats(1e3, 1e8), st.floats(1e-3, 1e4), st.floats(0.02, 50.0))
+def test_orthographic_cameras_of_high_magnification_are_rank_3(R, px_per_unit, distance, aspect):
+    """An affine P: rows of f px per unit beside the row (0, 0, 0, 1), and a centre |C| away: rank 3 (its own
+    singular values span f · |C|; found by hypothesis in a Blender camera of ortho_scale 0.001)."""
+    K = wc.K_from_params(px_per_unit, px_per_unit * aspect, 320.0, 240.0)
+    C = R.T @ np.array([0.3, -0.2, -1.0]) * distance
+    cam = wc.OrthographicCamera(K, R, C, 640, 480)
+    x_cam = np.array([[1e-4, 2e-4, 1.0], [-3e-4, 1e-4, 2.0]])
+    X = C + x_cam @ R  # world points: X = C + Rᵀ x_cam
+    want = x_cam[:, :2] @ K[:2, :2].T + K[:2, 2]
+    np.testing.assert_allclose(wc.project_points(cam.P, X), want, rtol=0, atol=1e-9 * px_per_unit * (1 + distance))
+
+
 @given(intrinsics(), rotations(), centers, scales)
 def test_center_is_right_null_space(K, R, C, scale):
     P = wc.P_from_KRC(K, R, C) * scale

@@ -71,13 +71,18 @@ def as_rotation(name: str, R, atol: float = 1e-9) -> np.ndarray:
 def as_P(name: str, P) -> np.ndarray:
     """Return ``P`` as a (3, 4) float64 camera matrix of rank 3.
 
-    The rank is read off the singular values of P with each column scaled to unit length (zero columns left
-    as they are): scaling columns keeps the rank, and takes out the size of the centre's column
-    ``p4 = −M C``, so a camera far from the world origin (ECEF metres, a telephoto lens) is not mistaken for a
-    singular one (its P's own singular values span |C| times more)."""
+    The rank is read off the singular values of P with its rows and columns scaled to unit length, twice over
+    (zero rows and columns left as they are): scaling rows and columns keeps the rank, and takes out the size
+    of the centre's column ``p4 = −M C`` and of an affine camera's row ``(0, 0, 0, 1)`` beside rows of f px, so a
+    camera far from the world origin (ECEF metres, a telephoto lens) or an orthographic one of high
+    magnification is not mistaken for a singular one (their P's own singular values span |C| · f times more)."""
     P = as_float_array(name, P, (3, 4))
-    norms = np.linalg.norm(P, axis=0)
-    s = np.linalg.svd(P / np.where(norms > 0.0, norms, 1.0), compute_uv=False)
+    E = P.copy()
+    for _ in range(2):
+        for axis in (1, 0):  # rows, then columns
+            norms = np.linalg.norm(E, axis=axis, keepdims=True)
+            E = E / np.where(norms > 0.0, norms, 1.0)
+    s = np.linalg.svd(E, compute_uv=False)
     if s[0] == 0.0 or s[2] <= 1e-12 * s[0]:
         values = np.array2string(np.linalg.svd(P, compute_uv=False), precision=3)
         raise ValueError(
