@@ -90,8 +90,11 @@ def run_tests(python: Path, version: str) -> dict:
     junit = CACHE / f"bpy-{version}" / "junit.xml"
     files = [f for f in TEST_FILES if (REPO / f).is_file()]
     start = time.perf_counter()
+    # without the interpreter folders `pyenv exec` puts first on PATH: a Blender binary built against the system
+    # Python (Debian's) takes its prefix from the first python3.X there, and would miss the system's NumPy
+    path = os.pathsep.join(p for p in os.environ.get("PATH", "").split(os.pathsep) if "/.pyenv/versions/" not in p)
     run = subprocess.run([str(python), "-m", "pytest", "-q", "-p", "no:cacheprovider", f"--junitxml={junit}", *files],
-                         capture_output=True, text=True, cwd=REPO, check=False)
+                         capture_output=True, text=True, cwd=REPO, check=False, env={**os.environ, "PATH": path})
     tail = run.stdout.strip().splitlines()[-1] if run.stdout.strip() else run.stderr[-300:]
     return {"exit": run.returncode, "summary": tail, "seconds": round(time.perf_counter() - start, 1)}
 
