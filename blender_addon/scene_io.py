@@ -264,6 +264,8 @@ def _check_applied(context, scene, applied) -> list[str]:
             want = blender.camera_from_blender(params)
             got = blender.camera_from_blender(
                 evaluated_params(context, scene, obj, context.evaluated_depsgraph_get()))
+            if (got.width, got.height) != (want.width, want.height):
+                continue  # the scene's one render size is another camera's: said by apply_import's note
             err = blender.pixel_error_px(want, got)
             if err > IMPORT_CHECK_PX:
                 at = "" if frame is None else f" at frame {frame}"

@@ -576,3 +576,16 @@ def oracle_any(scene, obj, X, width, height):
         ndc = world_to_camera_view(scene, obj, Vector(x.tolist()))
         out.append((ndc.x * width, (1.0 - ndc.y) * height))
     return np.array(out)
+
+
+def test_import_of_cameras_of_two_sizes_says_so_once(scene):
+    """Blender has one render size a scene: the last camera's is set, one note says so, and the check of the
+    evaluated cameras does not report the other camera as off by an infinite number of pixels."""
+    K1, K2 = wc.K_from_fov(50, 640, 480), wc.K_from_fov(40, 800, 600)
+    cams = [wc.Camera.look_at([3.0, -9.0, 2.0], [0, 0, 0], [0, 0, 1], K1, 640, 480, "A"),
+            wc.Camera.look_at([-6.0, 4.0, 5.0], [0, 0, 0], [0, 0, 1], K2, 800, 600, "B")]
+    plan, _ = scene_io.plan_import([CameraRecord(c) for c in cams])
+    (_, b), notes = scene_io.apply_import(scene, plan)
+    assert len(notes) == 1 and "2 different render resolutions" in notes[0]
+    assert (scene.render.resolution_x, scene.render.resolution_y) == (800, 600)
+    assert max_error(scene, b, cams[1]) < TOL_PX
