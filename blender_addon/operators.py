@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import getpass
+import os
 import tempfile
 from pathlib import Path
 
@@ -134,11 +136,16 @@ class WARPCAM_OT_import_cameras(bpy.types.Operator, ImportHelper):  # noqa: N801
 
 
 def compare_directory(cam_name: str, directory: str = "") -> Path:
-    """``directory``, or a per-camera folder in the system's temporary directory (not Blender's session one,
-    which Blender deletes when it quits, report included)."""
+    """``directory``, or a per-camera folder in the user's own folder of the system's temporary directory (not
+    Blender's session one, which Blender deletes when it quits, report included)."""
     if directory:
         return Path(bpy.path.abspath(directory))
-    return Path(tempfile.gettempdir()) / "warpcam_compare" / bpy.path.clean_name(cam_name)
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError, ImportError):  # no login name (a container's uid without a passwd entry)
+        user = str(os.getuid()) if hasattr(os, "getuid") else "user"
+    user = bpy.path.clean_name(user)
+    return Path(tempfile.gettempdir()) / f"warpcam_compare-{user}" / bpy.path.clean_name(cam_name)
 
 
 class WARPCAM_OT_compare_render(bpy.types.Operator):  # noqa: N801  (Blender requires PREFIX_OT_name)

@@ -174,7 +174,7 @@ def markers_in_scene(scene, depsgraph) -> dict | None:
     layer_objects = {o.name for o in depsgraph.view_layer.objects}  # not in an excluded collection
     for obj in sorted(scene.objects, key=lambda o: o.name):
         if (MARKER_RADIUS_PROP not in obj.keys() or obj.hide_render or obj.name not in layer_objects
-                or any(c.hide_render for c in obj.users_collection)):
+                or all(c.hide_render for c in obj.users_collection)):  # shown through any visible collection
             continue
         mw = np.array(obj.evaluated_get(depsgraph).matrix_world, dtype=np.float64)
         names.append(obj.name)

@@ -206,8 +206,10 @@ def plan_import(records) -> tuple[list, float]:
 def apply_import(scene, plan) -> tuple[list, list[str]]:
     """Create or update camera objects from :func:`plan_import`'s plan.
 
-    A name with several frames is keyframed at each; a single entry is set without keys. Objects are
-    matched by name (a non-camera object of that name is left alone and a new camera made).
+    A name with several frames is keyframed at each; a single entry is set without keys, unless the camera is
+    already animated (then keyed, at the current frame for an entry without one). Objects are matched by name
+    (a non-camera object of that name is left alone and a new camera made). Each camera is then evaluated as
+    Blender does and compared with the file's (notes where they differ).
 
     Returns
     -------
@@ -219,8 +221,7 @@ def apply_import(scene, plan) -> tuple[list, list[str]]:
     groups: dict[str, list] = {}
     for name, frame, params in plan:
         groups.setdefault(name, []).append((frame, params))
-    render_keys = {(p.resolution_x, p.resolution_y, p.resolution_percentage, p.pixel_aspect_x, p.pixel_aspect_y,
-                    p.crop_border) for _, _, p in plan}
+    render_keys = {_render_key(p) for _, _, p in plan}
     notes = []
     if len(render_keys) > 1:
         notes.append(f"cameras need {len(render_keys)} different render resolutions / pixel aspects / crops; "
@@ -231,10 +232,14 @@ def apply_import(scene, plan) -> tuple[list, list[str]]:
         if obj is None or obj.type != "CAMERA":
             obj = bpy.data.objects.new(name, bpy.data.cameras.new(name))
             scene.collection.objects.link(obj)
-        # several frames are keyed; so is one into a camera already animated (else its keys would undo it)
-        keyed = len(items) > 1 or _animated(obj)
+        # several frames are keyed at theirs; a camera already animated is keyed (at the current frame for a
+        # record without one), else its keys would undo the import when the frame is evaluated
+        animated = _animated(obj)
         for frame, params in items:
-            at = (scene.frame_current if frame is None else frame) if keyed else None
+            if frame is not None and (len(items) > 1 or animated):
+                at = frame
+            else:
+                at = scene.frame_current if animated else None
             params_to_bpy(params, scene, obj, at)
             applied.append((obj, at, params))
         objects.append(obj)
@@ -243,6 +248,12 @@ def apply_import(scene, plan) -> tuple[list, list[str]]:
     scene.frame_set(scene.frame_current)
     notes += _check_applied(bpy.context, scene, applied)
     return objects, notes
+
+
+def _render_key(p) -> tuple:
+    """The render settings a scene holds once, whatever its cameras."""
+    return (p.resolution_x, p.resolution_y, p.resolution_percentage, p.pixel_aspect_x, p.pixel_aspect_y,
+            p.crop_border)
 
 
 def _animated(obj) -> bool:
@@ -257,15 +268,17 @@ def _check_applied(context, scene, applied) -> list[str]:
     between the evaluated camera and the file's (more than :data:`IMPORT_CHECK_PX`)."""
     notes = []
     start = (scene.frame_current, scene.frame_subframe)
+    last_unkeyed = {obj.name: (obj, frame, params) for obj, frame, params in applied if frame is None}
+    checks = [a for a in applied if a[1] is not None] + list(last_unkeyed.values())  # what the scene holds
     try:
-        for obj, frame, params in applied:
-            if frame is not None and frame != scene.frame_current:
-                scene.frame_set(frame)
-            want = blender.camera_from_blender(params)
-            got = blender.camera_from_blender(
-                evaluated_params(context, scene, obj, context.evaluated_depsgraph_get()))
-            if (got.width, got.height) != (want.width, want.height):
-                continue  # the scene's one render size is another camera's: said by apply_import's note
+        for obj, frame, params in checks:
+            at = start[0] if frame is None else frame  # an unkeyed camera: as the scene's current frame shows it
+            if at != scene.frame_current:
+                scene.frame_set(at)
+            held = evaluated_params(context, scene, obj, context.evaluated_depsgraph_get())
+            if _render_key(held) != _render_key(params):
+                continue  # the scene's one render setting is another camera's: said by apply_import's note
+            want, got = blender.camera_from_blender(params), blender.camera_from_blender(held)
             err = blender.pixel_error_px(want, got)
             if err > IMPORT_CHECK_PX:
                 at = "" if frame is None else f" at frame {frame}"

@@ -589,3 +589,21 @@ def test_import_of_cameras_of_two_sizes_says_so_once(scene):
     assert len(notes) == 1 and "2 different render resolutions" in notes[0]
     assert (scene.render.resolution_x, scene.render.resolution_y) == (800, 600)
     assert max_error(scene, b, cams[1]) < TOL_PX
+
+
+def test_import_notes_only_what_blender_changed(scene):
+    """Two cameras of one size but other pixel aspects: one note (the scene's one pixel aspect), none saying the
+    first is overridden; several unnamed records without frames: one camera, no keys, no notes — the last one
+    as Blender's world_to_camera_view shows it."""
+    K1, K2 = wc.K_from_params(800, 800, 320, 240), wc.K_from_params(800, 400, 320, 240)
+    a = wc.Camera.look_at([3.0, -9.0, 2.0], [0, 0, 0], [0, 0, 1], K1, 640, 480, "A")
+    b = wc.Camera.look_at([-6.0, 4.0, 5.0], [0, 0, 0], [0, 0, 1], K2, 640, 480, "B")
+    plan, _ = scene_io.plan_import([CameraRecord(a), CameraRecord(b)])
+    _, notes = scene_io.apply_import(scene, plan)
+    assert len(notes) == 1 and "different render resolutions / pixel aspects" in notes[0]
+    unnamed = [wc.Camera.look_at(eye, [0, 0, 0], [0, 0, 1], K1, 640, 480) for eye in ([4.0, -8.0, 1.0],
+                                                                                       [-5.0, -7.0, 3.0])]
+    plan, _ = scene_io.plan_import([CameraRecord(c) for c in unnamed])
+    (obj,), notes = scene_io.apply_import(scene, plan)
+    assert notes == [] and obj.animation_data is None
+    assert max_error(scene, obj, unnamed[-1]) < TOL_PX

@@ -196,11 +196,11 @@ def test_params_dict_round_trip(params):
     back = blender_params_from_dict(d)
     for f in dataclasses.fields(BlenderCameraParams):
         np.testing.assert_array_equal(getattr(back, f.name), getattr(params, f.name))
-    assert all(isinstance(v, (int, float, str, list)) for k, v in d.items() if k != "crop_border")
-    assert d["crop_border"] is None or [type(v) for v in d["crop_border"]] == [float] * 4
+    assert all(isinstance(v, (int, float, str, list)) for v in d.values())
+    # the whole frame writes no crop_border: the files of before the field, which earlier readers take
+    assert ("crop_border" in d) == (params.crop_border is not None)
+    assert "crop_border" not in d or [type(v) for v in d["crop_border"]] == [float] * 4
     assert json.loads(json.dumps(d)) == d
-    del d["crop_border"]  # files written before the field existed: the whole frame
-    assert blender_params_from_dict(d).crop_border is None
 
 
 @given(blender_params())

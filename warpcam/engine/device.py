@@ -15,24 +15,29 @@ def serialise_module_loads() -> bool:
     """Make Warp's ``Module.load`` (which every ``wp.launch`` calls) hold one process-wide lock.
 
     Warp builds a module's hashes and options lazily, and two threads loading one module at once can fail
-    inside Warp (``KeyError`` in ``Module.load``, NVIDIA/warp#1532 and #1705): seen here with Dask's threads
-    making their first calls together, about one run in twenty. The lock costs a few hundred ns a launch (the
+    inside Warp (``KeyError`` in ``Module.load``, NVIDIA/warp#1532 and #1705): seen here with eight threads
+    making their first calls together, about one process in five. A generic kernel's first launch for a new
+    dtype adds an overload (clearing the module's hashes) before it loads, so
+    ``Kernel._add_normalized_overload`` holds the lock too. The lock costs a few hundred ns a launch (the
     engine's replays launch recorded commands, which do not load). Returns whether the hook is in place (False
     where Warp's internals have moved: then nothing is changed)."""
     try:
-        from warp._src.context import Module
+        from warp._src.context import Kernel, Module
     except ImportError:
         return False
-    load = Module.load
-    if getattr(load, "_warpcam_serialised", False):
-        return True
+    # a generic kernel's first launch for a new dtype adds an overload (which marks the module modified, clearing
+    # the hashes) before it loads: both under the lock
+    for cls, name in ((Module, "load"), (Kernel, "_add_normalized_overload")):
+        method = getattr(cls, name, None)
+        if method is None or getattr(method, "_warpcam_serialised", False):
+            continue
 
-    def locked_load(self, *args, **kwargs):
-        with _MODULE_LOAD_LOCK:
-            return load(self, *args, **kwargs)
+        def locked(self, *args, _method=method, **kwargs):
+            with _MODULE_LOAD_LOCK:
+                return _method(self, *args, **kwargs)
 
-    locked_load._warpcam_serialised = True  # type: ignore[attr-defined]
-    Module.load = locked_load  # type: ignore[method-assign]
+        locked._warpcam_serialised = True  # type: ignore[attr-defined]
+        setattr(cls, name, locked)
     return True
 
 

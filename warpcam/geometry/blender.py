@@ -464,7 +464,10 @@ def dict_from_blender_params(params: BlenderCameraParams) -> dict:
         raise TypeError(f"params must be BlenderCameraParams, got {type(params).__name__}")
     out = {name: getattr(params, name) for name in _FIELDS}
     out["matrix_world"] = params.matrix_world.tolist()
-    out["crop_border"] = None if params.crop_border is None else list(params.crop_border)
+    if params.crop_border is None:
+        del out["crop_border"]  # the whole frame: files as before the field existed, which earlier readers take
+    else:
+        out["crop_border"] = list(params.crop_border)
     return out
 
 

@@ -77,7 +77,8 @@ def as_P(name: str, P) -> np.ndarray:
     camera far from the world origin (ECEF metres, a telephoto lens) or an orthographic one of high
     magnification is not mistaken for a singular one (their P's own singular values span |C| · f times more)."""
     P = as_float_array(name, P, (3, 4))
-    E = P.copy()
+    top = np.abs(P).max()
+    E = P / top if top > 0 else P.copy()  # no overflow in the norms below, for P at any scale
     for _ in range(2):
         for axis in (1, 0):  # rows, then columns
             norms = np.linalg.norm(E, axis=axis, keepdims=True)

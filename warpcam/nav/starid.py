@@ -506,7 +506,8 @@ def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sig
     max_stars : int
         Brightest image stars used.
     min_matches : int
-        Fewer matched stars: status "no match".
+        Fewer matched stars: status "no match" (the verification below asks for more where stars are dense:
+        7 of 60 image stars against 60 predicted on a 1024² image).
     hypothesis_stars : int
         Brightest image stars whose candidate pairings make the attitude hypotheses.
     false_probability : float
