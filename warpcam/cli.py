@@ -37,6 +37,10 @@ def describe_P(P) -> dict:
 
     P = unit_scale_P(P)  # the same camera; keeps the anatomy's products clear of overflow
     K, R, C = g.KRC_from_P(P)
+    try:
+        origin = g.origin_image_from_P(P).tolist()
+    except ValueError:  # the world origin is the camera centre: no image
+        origin = None
     return {
         "K": K.tolist(),
         "R": R.tolist(),
@@ -46,7 +50,7 @@ def describe_P(P) -> dict:
         "principal_axis": g.principal_axis_from_P(P).tolist(),
         "principal_plane": g.principal_plane_from_P(P).tolist(),
         "vanishing_points": g.vanishing_points_from_P(P).tolist(),
-        "origin_image": g.origin_image_from_P(P).tolist() if np.any(P[:, 3]) else None,  # None: C is the origin
+        "origin_image": origin,
         "euler_xyz_extrinsic_deg": g.euler_from_R(R, "xyz", degrees=True).tolist(),
     }
 

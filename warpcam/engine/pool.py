@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import threading
 from collections.abc import Callable, Hashable, Iterable
 from concurrent.futures import ThreadPoolExecutor
 
@@ -20,7 +19,6 @@ import numpy as np
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 _WARMED: set = set()  # keys whose first task has run alone
-_WARM_LOCK = threading.Lock()  # one warm-up at a time: Warp's first load of a module is not thread-safe
 
 
 def cpu_threads(threads) -> int:
@@ -67,15 +65,11 @@ def cpu_pool(threads: int) -> ThreadPoolExecutor:
 
 def run_tasks(key: Hashable, tasks: list[Callable[[], object]], threads: int) -> None:
     """Run every task (each writing only its own part of the outputs): on the pool with ``threads`` ≥ 2, else
-    here in order. The first time ``key`` is seen its first task runs alone here first (the warm-up: it loads
-    the kernels' Warp modules), one warm-up at a time across the process's threads (callers' own threads
-    included, e.g. Dask's: two first loads of one Warp module at once fail inside Warp)."""
+    here in order. The first time ``key`` is seen its first task runs alone here first (the warm-up)."""
     if key not in _WARMED and tasks:
-        with _WARM_LOCK:
-            if key not in _WARMED:
-                tasks[0]()
-                _WARMED.add(key)
-                tasks = tasks[1:]
+        tasks[0]()
+        _WARMED.add(key)
+        tasks = tasks[1:]
     if threads > 1 and len(tasks) > 1:
         list(cpu_pool(threads).map(lambda task: task(), tasks))
     else:

@@ -44,9 +44,7 @@ def read_archive(path, fmt: str, keys, *, what: str = "archive") -> dict[str, np
             if magic[:4] not in (b"PK\x03\x04", b"PK\x05\x06"):
                 raise ValueError(f"{path}: cannot read a {what}: not an .npz (zip) archive")
             f.seek(0)
-            z = np.load(f, allow_pickle=False)
-            if not hasattr(z, "files"):
-                raise ValueError(f"{path}: cannot read a {what}: a single array, not an .npz archive")
+            z = np.load(f, allow_pickle=False)  # a zip: an NpzFile
             tag = str(z["format"]) if "format" in z.files else None
             if tag != fmt:
                 raise ValueError(f"{path}: not a {what} (format {tag!r}, expected {fmt!r})")

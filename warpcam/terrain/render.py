@@ -51,8 +51,8 @@ def render_terrain(terrain: TerrainPoints, camera, sun_direction, *, albedo=0.12
     alb = np.broadcast_to(np.asarray(albedo, dtype=np.float64), (len(terrain.points),))
     k = int(fill_holes)
     # with filling, the points up to k px beyond the frame too: the holes at its edge are enclosed by real samples
-    r = project(terrain.points, camera, device=device, zbuffer=True, return_depth_image=True, compact=True,
-                body=body, near=near, far=far, margin_px=float(k))
+    r = project(terrain.points, camera, device=device, zbuffer=True, compact=True, body=body, near=near, far=far,
+                margin_px=float(k))
     H, W = camera.height, camera.width
     idx = np.full((H + 2 * k) * (W + 2 * k), -1, np.int64)
     depth = np.full((H + 2 * k) * (W + 2 * k), np.inf, np.float32)
@@ -67,8 +67,6 @@ def render_terrain(terrain: TerrainPoints, camera, sun_direction, *, albedo=0.12
     for _ in range(k):  # the samples so far enclose the next ring of holes
         idx, depth = _fill_once(idx, depth, _enclosed(idx >= 0, k))
     idx, depth = idx[k:k + H, k:k + W], depth[k:k + H, k:k + W]
-    if k == 0:
-        depth = r.depth_images[0]  # +inf where no point, as the engine writes it
     shaded = np.zeros((H, W), np.float32)
     hit = idx >= 0
     shaded[hit] = (alb[idx[hit]] * np.clip(terrain.normals[idx[hit]] @ s, 0.0, None)).astype(np.float32)
