@@ -537,3 +537,8 @@ def test_decompose_takes_twelve_arguments(capsys):
     np.testing.assert_allclose(json.loads(out)["C"], wc.center_from_P(np.array(nums, float).reshape(3, 4))[:3])
     code, _, err = cli(capsys, "decompose", "p.json", "1")
     assert code == 2 and "give one file" in err
+    exp = ["3", "2", "4", "-2e0", "3", "4", "-1E0", "3", "-5e-1", "0.25", "0.75", "1"]  # exponents, minus signs
+    code3, out3, err3 = cli(capsys, "decompose", *exp, "--json")
+    assert code3 == 0 and json.loads(out3) == json.loads(out), err3
+    code, _, err = cli(capsys, "decompose", *nums[:11], "-inf")
+    assert code == 2 and "Traceback" not in err and "finite" in err

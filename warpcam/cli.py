@@ -409,6 +409,18 @@ def missing_extra_message(exc: ImportError) -> str:
     return f"{text} (a dependency of warpcam is missing or broken: pip install --force-reinstall warpcam)"
 
 
+def _not_an_option(arg: str) -> str:
+    """A negative number as argparse takes it for a positional: ``-1e3`` and ``-inf`` look like options to it
+    (its own test knows only ``-12`` and ``-1.5``); a leading space keeps the number and hides the dash."""
+    if arg.startswith("-") and arg != "-":
+        try:
+            float(arg)
+        except ValueError:
+            return arg
+        return " " + arg
+    return arg
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns its exit status (0 done, 2 bad input, 3 a failed compare, 128 + N on signal N)."""
     from .io.atomic import received_signal, signals_interrupt
@@ -423,6 +435,8 @@ def main(argv: list[str] | None = None) -> int:
                 _init_warp_quietly()
                 code = main_compare(argv[1:])
                 return _interrupted(command, received_signal()) if received_signal() is not None else code
+            if argv[:1] == ["decompose"]:
+                argv = ["decompose", *map(_not_an_option, argv[1:])]
             args = build_parser().parse_args(argv)
             if args.command not in ("decompose",):  # every other command may start Warp
                 _init_warp_quietly()
