@@ -103,6 +103,9 @@ def _without(key):
     ({"0": {**GOOD, "cam_model": {}}}, r"BOP24 'cam_model'"),
     ({}, r"non-empty JSON object keyed by image id"),
     ({"0": {**GOOD, "cam_K": [0.0, 0, 320, 0, 600, 240, 0, 0, 1]}}, r"\['0'\]: K must have positive focal"),
+    ({"0": {**GOOD, "cam_K": [[600, 0], [0, 600], [320, 240, 0, 0, 1]]}},
+     r"\['0'\].cam_K must be rows of 3 numbers each, got rows of \[2, 2, 5\]"),
+    ({"0": {**GOOD, "cam_K": [[600, 0, 320], 0, 600, 240, 0, 0, 1]}}, r"cam_K must be a list of numbers or of rows"),
 ])
 def test_hostile(tmp_path, doc, match):
     path = tmp_path / "scene_camera.json"
@@ -137,3 +140,25 @@ def test_fuzzed_files_raise_only_value_error(tmp_path_factory, data):
         assert str(path) in str(exc)
     else:
         assert all(np.all(np.isfinite(r.camera.P)) for r in records)
+
+
+def test_depth_scale_per_image_kept_bop_to_bop(tmp_path):
+    """Each image's depth_scale describes its depth image: BOP → BOP (API and `warpcam convert`) keeps it per
+    image id, other sources write 1."""
+    from warpcam.cli import main
+    from warpcam.io.bop import depth_scales
+
+    rng = np.random.default_rng(8)
+    records = [CameraRecord(random_camera(rng, f"{k:06d}"), k) for k in (3, 7, 9)]
+    write_bop(tmp_path / "scene_camera.json", records, depth_scale=[0.1, 1.0, 0.25])
+    doc = json.loads((tmp_path / "scene_camera.json").read_text())
+    assert [doc[k]["depth_scale"] for k in ("3", "7", "9")] == [0.1, 1.0, 0.25]
+    (tmp_path / "out").mkdir()
+    assert main(["convert", str(tmp_path / "scene_camera.json"), str(tmp_path / "out" / "scene_camera.json"),
+                 "--camera", "000009", "--camera", "000003"]) == 0
+    out = json.loads((tmp_path / "out" / "scene_camera.json").read_text())
+    assert {k: v["depth_scale"] for k, v in out.items()} == {"3": 0.1, "9": 0.25}
+    assert depth_scales(tmp_path / "out" / "scene_camera.json", read_bop(tmp_path / "out" / "scene_camera.json")) \
+        == [0.1, 0.25]
+    with pytest.raises(ValueError, match=r"depth_scale must be one number or 3 \(one per camera\), got 2"):
+        write_bop(tmp_path / "x.json", records, depth_scale=[1.0, 2.0])

@@ -143,6 +143,13 @@ def test_repeated_names_get_the_frame(tmp_path):
             for i in (1, 2)]
     write_colmap(tmp_path, recs)
     assert [r.camera.name for r in read_colmap(tmp_path)] == ["Cam_0001", "Cam_0002"]
+    recs = [wc.io.CameraRecord(wc.Camera(cam.K, cam.R, cam.C + i, cam.width, cam.height, n), frame=i)
+            for i, n in ((1, "a.png"), (2, "a.png"), (3, "Camera.001"), (4, "Camera.001"))]
+    write_colmap(tmp_path, recs)  # the frame goes before an image's suffix: the names stay image files
+    assert [r.camera.name for r in read_colmap(tmp_path)] == ["a_0001.png", "a_0002.png", "Camera.001_0003",
+                                                              "Camera.001_0004"]
+    assert {im.name for im in pycolmap.Reconstruction(str(tmp_path)).images.values()} == {
+        "a_0001.png", "a_0002.png", "Camera.001_0003", "Camera.001_0004"}
 
 
 # -- what COLMAP's pinhole models cannot hold -------------------------------------------------------------------
@@ -202,6 +209,9 @@ GOOD_IMG = "1 1 0 0 0 0 0 5 1 a.png\n\n"
     (GOOD_CAM, "1 1 0 0 0 0 0 5 1 a.png\n1.0 2.0\n", r"images.txt:2: the POINTS2D line of image 1"),
     (GOOD_CAM, GOOD_IMG + GOOD_IMG, r"images.txt:3: image id 1 appears twice"),
     (GOOD_CAM, "# nothing\n", r"images.txt has no images"),
+    ("1 PINHOLE 6_40 480 900 910 320 240\n", GOOD_IMG, r"cameras.txt:1: WIDTH must be an integer, got '6_40'"),
+    ("1 PINHOLE 640 480 9_00 910 320 240\n", GOOD_IMG, r"parameter 0 of camera 1 must be a number, got '9_00'"),
+    ("1 PINHOLE \u0666\u0664\u0660 480 900 910 320 240\n", GOOD_IMG, r"WIDTH must be an integer"),
 ])
 def test_hostile_text(tmp_path, cams, imgs, match):
     _text_model(tmp_path, cams, imgs)

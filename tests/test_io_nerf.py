@@ -156,7 +156,8 @@ def _frame(doc, **kw):
 
 @pytest.mark.parametrize(("doc", "match"), [
     ({k: v for k, v in _doc().items() if k != "w"}, r"frames\[0\] has no image size: key 'w' is missing"),
-    ({k: v for k, v in _doc().items() if k not in ("fl_x",)}, r"key 'fl_x' \(or 'camera_angle_x'\) is missing"),
+    ({k: v for k, v in _doc().items() if k not in ("fl_x",)},
+     r"key 'fl_x' \(or 'camera_angle_x', 'x_fov'\) is missing"),
     (_doc(fl_x="500"), r"fl_x must be a number, got '500'"),
     (_doc(h=64.5), r"h must be an integer, got 64.5"),
     (_doc(k1=0.01), r"k1 = 0.01: warpcam cameras have no distortion"),
@@ -169,8 +170,19 @@ def _frame(doc, **kw):
     ({**_doc(), "frames": []}, r"key 'frames' must be a non-empty list"),
     ({**_doc(), "frames": [{"file_path": "a.png"}]}, r"frames\[0\] is missing key 'transform_matrix'"),
     (_frame(_doc(), warpcam={"frame": "x"}), r"frames\[0\].warpcam.frame must be an integer"),
-    (_doc(camera_angle_x=1.0), r"fl_x = 500.0 px contradicts camera_angle_x = 1.0 rad, a focal length of 58.5"),
+    (_doc(camera_angle_x=1.0), r"fl_x = 500.0 px contradicts camera_angle_x = 1.0 rad: focal lengths 500 and 58.5"),
     (_frame(_doc(), camera_angle_y=0.2), r"fl_y = 500.0 px contradicts frames\[0\].camera_angle_y = 0.2 rad"),
+    (_doc(x_fov=90.0), r"fl_x = 500.0 px contradicts x_fov = 90.0°: focal lengths 500 and 32 px"),
+    (_doc(y_fov=180.0), r"y_fov must lie in \(0, 180\)°"),
+    (_doc(is_fisheye=True), r"is_fisheye = True: a fisheye / f-theta lens is not a pinhole"),
+    (_frame(_doc(), ftheta_p1=0.002), r"frames\[0\].ftheta_p1 = 0.002: a fisheye / f-theta lens"),
+    (_doc(rolling_shutter=[0.0, 0.0, 1e-3, 0.0]), r"rolling_shutter .* moves during the exposure"),
+    (_frame(_doc(), transform_matrix_end=np.diag([1.0, -1, -1, 1]).tolist()),
+     r"frames\[0\].transform_matrix_end differs from its transform_matrix"),
+    (_frame(_doc(), transform_matrix=[[1, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0, 0], [0, 0, 0, 1]]),
+     r"transform_matrix must be rows of 4 numbers each, got rows of \[3, 4, 5, 4\]"),
+    (_frame(_doc(), transform_matrix=[[[1], 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]),
+     r"transform_matrix must be a list of numbers or of rows of numbers, not nested deeper"),
 ])
 def test_hostile(tmp_path, doc, match):
     path = tmp_path / "transforms.json"
@@ -215,3 +227,43 @@ def test_fuzzed_files_raise_only_value_error(tmp_path_factory, data):
         assert str(path) in str(exc)
     else:
         assert all(np.all(np.isfinite(r.camera.P)) for r in records)
+
+
+def test_instant_ngp_field_angles_in_degrees(tmp_path):
+    """instant-ngp's x_fov / y_fov are degrees: fl = side / (2 tan(fov / 2)) (its fov_to_focal_length); alone
+    they give the focal lengths, beside fl_x / fl_y they must agree; zero-valued lens keys are a pinhole."""
+    doc = _doc(x_fov=70.0, y_fov=50.0, is_fisheye=False, ftheta_p0=0.0, rolling_shutter=[0, 0, 0, 0])
+    for key in ("fl_x", "fl_y"):
+        del doc[key]
+    (tmp_path / "transforms.json").write_text(json.dumps(doc))
+    (rec,) = read_nerf(tmp_path / "transforms.json")
+    fx, fy = 32 / np.tan(np.radians(35.0)), 32 / np.tan(np.radians(25.0))
+    np.testing.assert_allclose(rec.camera.K, [[fx, 0, 32], [0, fy, 32], [0, 0, 1]], rtol=1e-14)
+    doc = _doc(x_fov=float(np.degrees(2 * np.arctan(32 / 500.0))))
+    doc["frames"][0]["transform_matrix_start"] = doc["frames"][0]["transform_matrix"]  # no motion: one pose
+    (tmp_path / "transforms.json").write_text(json.dumps(doc))
+    (rec,) = read_nerf(tmp_path / "transforms.json")
+    np.testing.assert_allclose(rec.camera.K, [[500, 0, 32], [0, 500, 32], [0, 0, 1]], rtol=1e-15)
+
+
+def test_file_paths_written_back_unchanged(tmp_path):
+    """A frame's file_path is the image the trainer loads: NeRF → NeRF and NeRF → COLMAP → NeRF keep it (the
+    original NeRF's extension-less ./train/r_1 too); a bare camera name gets images/<name>.png."""
+    from warpcam.io.colmap import read_colmap, write_colmap
+
+    doc = _doc()
+    doc["frames"] = [{"file_path": p, "transform_matrix": np.eye(4).tolist()}
+                     for p in ("images/frame_00001.jpg", "./train/r_1", "sub\\win.png")]
+    (tmp_path / "transforms.json").write_text(json.dumps(doc))
+    records = read_nerf(tmp_path / "transforms.json")
+    want = ["images/frame_00001.jpg", "./train/r_1", "sub\\win.png"]
+    out = json.loads(write_nerf(tmp_path / "again.json", records).read_text())
+    assert [f["file_path"] for f in out["frames"]] == want
+    write_colmap(tmp_path / "model", records)
+    out = json.loads(write_nerf(tmp_path / "third.json", read_colmap(tmp_path / "model")).read_text())
+    assert [f["file_path"] for f in out["frames"]] == want
+    cams = [wc.Camera(wc.K_from_params(500.0, 500.0, 32, 32), np.eye(3), [0, 0, k], 64, 64, n)
+            for k, n in enumerate(("Camera.001", "left", "left"))]
+    out = json.loads(write_nerf(tmp_path / "named.json", cams).read_text())
+    assert [f["file_path"] for f in out["frames"]] == ["images/Camera.001.png", "images/left_0001.png",
+                                                       "images/left_0002.png"]

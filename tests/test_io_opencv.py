@@ -188,6 +188,13 @@ distortion_coefficients: !!opencv-matrix
     (GOOD.replace("%YAML:1.0", "%YAML 1.2"), None),
     ("image_width: 3\n", r"missing key 'image_height'"),  # no %YAML header (ROS camera_info): the same keys
     (GOOD + 'camera_name: "a\\qb"\n', r":16: bad string .*Invalid \\escape"),
+    (GOOD.replace("0., 0., 1. ]", "0., 0., 2. ]"), r"camera_matrix must have the rows .*\[0, 0, 1\]"),
+    (GOOD.replace("0., 0., 1. ]", "0., 1e-3, 1. ]"), r"camera_matrix must have the rows"),
+    (GOOD + "distortion_model: equidistant\n", r"distortion_model 'equidistant' is not a pinhole lens"),
+    (GOOD + "fisheye_model: 1\n", r"fisheye_model = 1: a fisheye lens is not a pinhole camera"),
+    (GOOD + "D: [ -0.2, 0.05, 0, 0, 0 ]\n", r"D \[-0.2, 0.05, 0.0, 0.0, 0.0\] are not zero"),
+    (GOOD + "key: " + "[" * 200 + "]" * 200 + "\n", r":16: values nested deeper than 64 levels"),
+    (GOOD + "".join(f"{' ' * k}k{k}:\n" for k in range(100)) + " " * 100 + "x: 1\n", r"nested deeper than 64"),
 ])
 def test_hostile_yaml(tmp_path, text, match):
     path = tmp_path / "calib.yml"
@@ -320,3 +327,57 @@ def test_source_of_the_fuzz_reads(tmp_path):
     (rec,) = read_opencv(path)
     assert rec.camera.name == "left"
     np.testing.assert_array_equal(rec.camera.C, [-0.5, 0.0, -2.0])
+
+
+@pytest.mark.parametrize("key", ["dist_coeffs", "distCoeffs", "D", "distortion"])
+def test_distortion_under_other_keys(tmp_path, key):
+    """Calibration scripts store the coefficients under other names than OpenCV's sample: non-zero ones are
+    refused there too, zero ones read as the pinhole that cv2.projectPoints (+0.5 px) agrees with."""
+    K = np.array([[600.0, 0, 319.5], [0, 610.0, 239.5], [0, 0, 1]])
+    for dist, ok in ((np.array([[-0.3, 0.1, 1e-3, -2e-3, 0.0]]), False), (np.zeros((1, 5)), True)):
+        fs = cv2.FileStorage(str(tmp_path / "c.yml"), cv2.FILE_STORAGE_WRITE)
+        fs.write("image_width", 640)
+        fs.write("image_height", 480)
+        fs.write("camera_matrix", K)
+        fs.write(key, dist)
+        fs.release()
+        if not ok:
+            with pytest.raises(ValueError, match=rf"{key} \[-0.3, 0.1, .* are not zero"):
+                read_opencv(tmp_path / "c.yml")
+            continue
+        (rec,) = read_opencv(tmp_path / "c.yml")
+        X = np.random.default_rng(5).uniform([-1, -1, 2], [1, 1, 5], (20, 3))
+        ref = cv2.projectPoints(X, np.zeros(3), np.zeros(3), K, dist)[0].reshape(-1, 2) + 0.5
+        np.testing.assert_allclose(wc.project_points(rec.camera.P, X), ref, atol=1e-9)
+
+
+def test_ros_camera_info_written_by_pyyaml(tmp_path):
+    """PyYAML's block style puts a map's "- " items at the key's own indentation (yaml.safe_dump of a ROS
+    CameraInfo dict): read as the same camera as the flow style."""
+    yaml = pytest.importorskip("yaml")
+    doc = {"image_width": 640, "image_height": 480, "camera_name": "cam",
+           "camera_matrix": {"rows": 3, "cols": 3, "data": [430.15, 0.0, 311.71, 0.0, 430.5, 221.84, 0.0, 0.0, 1.0]},
+           "distortion_model": "plumb_bob", "distortion_coefficients": {"rows": 1, "cols": 5, "data": [0.0] * 5}}
+    path = tmp_path / "camera_info.yaml"
+    path.write_text(yaml.safe_dump(doc, default_flow_style=False))
+    assert "\n  - 430.15\n" in path.read_text()
+    (rec,) = read_opencv(path)
+    K_ros = np.array(doc["camera_matrix"]["data"]).reshape(3, 3)
+    X = np.random.default_rng(4).uniform([-1, -1, 2], [1, 1, 5], (20, 3))
+    ref = cv2.projectPoints(X, np.zeros(3), np.zeros(3), K_ros, np.zeros(5))[0].reshape(-1, 2) + 0.5
+    np.testing.assert_allclose(wc.project_points(rec.camera.P, X), ref, atol=1e-9)
+
+
+def test_filestorage_escaped_quote_in_a_name(tmp_path):
+    """cv2.FileStorage writes ' as \\' inside a double-quoted YAML string; read back as written."""
+    name = "Bob's camera \\ 'left'"
+    fs = cv2.FileStorage(str(tmp_path / "c.yml"), cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", 64)
+    fs.write("image_height", 48)
+    fs.write("camera_matrix", np.array([[50.0, 0, 31.5], [0, 50.0, 23.5], [0, 0, 1]]))
+    fs.write("camera_name", name)
+    fs.release()
+    fs = cv2.FileStorage(str(tmp_path / "c.yml"), cv2.FILE_STORAGE_READ)
+    assert fs.getNode("camera_name").string() == name
+    fs.release()
+    assert read_opencv(tmp_path / "c.yml")[0].camera.name == name

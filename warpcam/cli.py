@@ -274,6 +274,10 @@ def cmd_convert(args) -> int:
     unit = {} if args.world_unit_mm is None else {"world_unit_mm": args.world_unit_mm}
     records = read_cameras(src, src_fmt, **(unit if src_fmt == "bop" else {}))
     records = _select_cameras(records, args.camera, src)
+    if src_fmt == fmt == "bop":  # each image's depth_scale goes with it (its depth image is unchanged)
+        from .io.bop import depth_scales
+
+        unit["depth_scale"] = depth_scales(src, records)
     paths = write_cameras(dst, records, fmt, **(unit if fmt == "bop" else {}))
     _print_table("convert", {"cameras": len(records), "from": str(src), "to": f"{', '.join(map(str, paths))} ({fmt})"})
     return 0

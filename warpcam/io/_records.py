@@ -59,25 +59,36 @@ def require_pinhole(records, fmt: str, skew: bool = False) -> None:
                                  f"by up to {residual:.3g} px if dropped")
 
 
+#: File suffixes taken for an image's (a camera named ``Camera.001`` has none: ``.001`` is Blender's counter).
+IMAGE_SUFFIXES = frozenset((".png", ".jpg", ".jpeg", ".exr", ".tif", ".tiff", ".bmp", ".webp", ".hdr", ".ppm",
+                            ".pgm", ".pfm", ".jp2", ".tga", ".dpx", ".heic", ".avif", ".gif"))
+
+
+def _split_image_suffix(name: str) -> tuple[str, str]:
+    """``("images/a", ".png")`` of ``"images/a.png"``; ``(name, "")`` where the suffix is not an image's."""
+    stem, ext = os.path.splitext(name)
+    return (stem, ext) if ext.lower() in IMAGE_SUFFIXES else (name, "")
+
+
 def image_names(records, suffix: str = "") -> list[str]:
     """One distinct image name per record: the camera name, with ``_<frame>`` where names repeat.
 
-    Unnamed cameras are ``camera``; ``suffix`` (``".png"``) is appended to names without one. Names that
-    still collide get ``_<index>``.
+    Unnamed cameras are ``camera``; ``suffix`` (``".png"``) is appended to names without an image suffix
+    (:data:`IMAGE_SUFFIXES`). The ``_<frame>`` (or ``_<index>`` for names that still collide) goes before
+    the image suffix: ``a_0003.png``.
     """
     base = [rec.camera.name or "camera" for rec in records]
     repeated = {n for n, k in Counter(base).items() if k > 1}
     names = []
     for i, (rec, name) in enumerate(zip(records, base, strict=True)):
+        stem, ext = _split_image_suffix(name)
         if name in repeated:
-            name = f"{name}_{rec.frame:04d}" if rec.frame is not None else f"{name}_{i:04d}"
-        if suffix and not Path(name).suffix:
-            name += suffix
-        names.append(name)
+            stem = f"{stem}_{rec.frame:04d}" if rec.frame is not None else f"{stem}_{i:04d}"
+        names.append(stem + (ext or suffix))
     seen: set[str] = set()
     for i, name in enumerate(names):
         if name in seen:
-            stem, ext = os.path.splitext(name)
+            stem, ext = _split_image_suffix(name)
             names[i] = f"{stem}_{i:04d}{ext}"
         seen.add(names[i])
     return names
@@ -131,20 +142,23 @@ def integer(where: str, value, lo: int = 1) -> int:
     return value
 
 
-def numbers(where: str, value, count: int) -> list[float]:
-    """A flat list of ``count`` finite reals (nested lists are flattened row by row)."""
-    flat = []
-
-    def walk(v):
-        if isinstance(v, list):
-            for item in v:
-                walk(item)
-        else:
-            flat.append(v)
-
+def numbers(where: str, value, count: int, row: int | None = None) -> list[float]:
+    """A flat list of ``count`` finite reals: a flat list, or a list of rows of equal length (row by row;
+    of ``row`` numbers each where given). Deeper nesting and ragged rows are refused."""
     if not isinstance(value, list):
-        raise ValueError(f"{where} must be a list of {count} numbers, got {value!r}")
-    walk(value)
+        raise ValueError(f"{where} must be a list of {count} numbers, got {value!r:.80}")
+    if value and all(isinstance(r, list) for r in value):
+        lengths = {len(r) for r in value}
+        if len(lengths) != 1 or (row is not None and lengths != {row}):
+            want = f"{row} numbers each" if row is not None else "the same length"
+            raise ValueError(f"{where} must be rows of {want}, got rows of {[len(r) for r in value]}")
+        flat = [v for r in value for v in r]
+        if any(isinstance(v, list) for v in flat):
+            raise ValueError(f"{where} must be a list of numbers or of rows of numbers, not nested deeper")
+    elif any(isinstance(v, list) for v in value):
+        raise ValueError(f"{where} must be a list of numbers or of rows of numbers, got a mix: {value!r:.80}")
+    else:
+        flat = value
     if len(flat) != count:
         raise ValueError(f"{where} must hold {count} numbers, got {len(flat)}")
     return [number(f"{where}[{i}]", v) for i, v in enumerate(flat)]

@@ -41,25 +41,36 @@ WORLD_UNIT_MM = 1000.0
 ROTATION_ATOL = 1e-6
 
 
-def scene_camera_from_records(records, world_unit_mm: float = WORLD_UNIT_MM, depth_scale: float = 1.0) -> dict:
-    """The ``scene_camera.json`` document; keys are the records' frames when all are distinct, else 0, 1, …"""
+def scene_camera_from_records(records, world_unit_mm: float = WORLD_UNIT_MM, depth_scale=1.0) -> dict:
+    """The ``scene_camera.json`` document; keys are the records' frames when all are distinct, else 0, 1, …
+
+    ``depth_scale`` is one number for every image or a sequence of one per record (:func:`depth_scales`
+    of a BOP file being converted)."""
     records = as_records(records)
     require_pinhole(records, "BOP scene_camera.json", skew=True)
     world_unit_mm = number("world_unit_mm", world_unit_mm)
-    depth_scale = number("depth_scale", depth_scale)
-    if world_unit_mm <= 0 or depth_scale <= 0:
-        raise ValueError(f"world_unit_mm and depth_scale must be positive, got {world_unit_mm}, {depth_scale}")
+    if world_unit_mm <= 0:
+        raise ValueError(f"world_unit_mm must be positive, got {world_unit_mm}")
+    if isinstance(depth_scale, (list, tuple, np.ndarray)):
+        if len(depth_scale) != len(records):
+            raise ValueError(f"depth_scale must be one number or {len(records)} (one per camera), "
+                             f"got {len(depth_scale)}")
+        scales = [number(f"depth_scale[{i}]", float(d)) for i, d in enumerate(depth_scale)]
+    else:
+        scales = [number("depth_scale", depth_scale)] * len(records)
+    if min(scales) <= 0:
+        raise ValueError(f"depth_scale must be positive, got {min(scales)}")
     frames = [r.frame for r in records]
     use_frames = None not in frames and len(set(frames)) == len(frames) and min(frames) >= 0
     doc = {}
-    for i, rec in enumerate(records):
+    for i, (rec, scale) in enumerate(zip(records, scales, strict=True)):
         cam = rec.camera
         K_bop = K_from_K_pixel_convention(cam.K, "corner", "opencv")
         doc[str(rec.frame if use_frames else i)] = {
             "cam_K": K_bop.ravel().tolist(),
             "cam_R_w2c": cam.R.ravel().tolist(),
             "cam_t_w2c": (world_unit_mm * cam.t).tolist(),
-            "depth_scale": depth_scale,
+            "depth_scale": scale,
             "width": cam.width,
             "height": cam.height,
         }
@@ -114,8 +125,8 @@ def records_from_scene_camera(doc, world_unit_mm: float = WORLD_UNIT_MM, size=No
         else:
             raise ValueError(f"{where} has no image size: keys 'width', 'height' are missing and no camera.json "
                              "was found (give the size explicitly)")
-        K_bop = np.array(numbers(f"{where}.cam_K", entry["cam_K"], 9)).reshape(3, 3)
-        R = R_from_rounded(f"{where}.cam_R_w2c", np.array(numbers(f"{where}.cam_R_w2c", entry["cam_R_w2c"], 9))
+        K_bop = np.array(numbers(f"{where}.cam_K", entry["cam_K"], 9, row=3)).reshape(3, 3)
+        R = R_from_rounded(f"{where}.cam_R_w2c", np.array(numbers(f"{where}.cam_R_w2c", entry["cam_R_w2c"], 9, row=3))
                            .reshape(3, 3), ROTATION_ATOL)
         t = np.array(numbers(f"{where}.cam_t_w2c", entry["cam_t_w2c"], 3)) / world_unit_mm
         try:
@@ -130,7 +141,19 @@ def records_from_scene_camera(doc, world_unit_mm: float = WORLD_UNIT_MM, size=No
     return [rec for _, rec in sorted(records, key=lambda item: item[0])]
 
 
-def write_bop(path, records, world_unit_mm: float = WORLD_UNIT_MM, depth_scale: float = 1.0) -> Path:
+def depth_scales(path, records) -> list[float]:
+    """The ``depth_scale`` of each of ``records`` (read from the BOP file ``path``, matched by image id,
+    the records' ``frame``) in the file ``path``; 1 where an entry has none. For converting BOP to BOP."""
+    doc = load_json(path)
+    out = []
+    for rec in records:
+        entry = doc.get(str(rec.frame)) if isinstance(doc, dict) and rec.frame is not None else None
+        value = entry.get("depth_scale", 1.0) if isinstance(entry, dict) else 1.0
+        out.append(number(f"{path}: [{str(rec.frame)!r}].depth_scale", value))
+    return out
+
+
+def write_bop(path, records, world_unit_mm: float = WORLD_UNIT_MM, depth_scale=1.0) -> Path:
     """Write ``scene_camera.json`` atomically (see :func:`scene_camera_from_records`)."""
     data = dump_json(scene_camera_from_records(records, world_unit_mm, depth_scale))
     return atomic_write(path, lambda f: f.write(data))

@@ -122,7 +122,7 @@ def read_cameras(path, fmt: str | None = None, **options) -> list[CameraRecord]:
 
 
 def write_cameras(path, cameras, fmt: str | None = None, *, file_paths=None, world_unit_mm: float | None = None,
-                  depth_scale: float | None = None) -> list[Path]:
+                  depth_scale=None) -> list[Path]:
     """Write cameras in any supported format, atomically (a COLMAP model all-or-nothing).
 
     Parameters
@@ -136,7 +136,8 @@ def write_cameras(path, cameras, fmt: str | None = None, *, file_paths=None, wor
         ``nerf``: each frame's ``file_path``; ``colmap`` / ``colmap-bin``: each image's NAME (the rendered
         images; default: from the camera names).
     world_unit_mm, depth_scale : float, optional
-        ``bop`` only (defaults 1000 mm per world unit and 1).
+        ``bop`` only (defaults 1000 mm per world unit and 1); ``depth_scale`` may also be a sequence of one
+        per camera.
 
     Returns
     -------

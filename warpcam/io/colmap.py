@@ -24,6 +24,7 @@ name NUL-terminated, u64 n_points2D, (f64 x, f64 y, u64 point3D_id)[n_points2D]`
 
 from __future__ import annotations
 
+import re
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -191,21 +192,24 @@ def _data_lines(path: Path):
     return [(n, line.strip()) for n, line in enumerate(text.splitlines(), start=1)]
 
 
+#: Numbers as COLMAP's text reader takes them (Python's int() and float() also take ``6_40`` and non-ASCII digits).
+_INT = re.compile(r"[-+]?[0-9]+")
+_FLOAT = re.compile(r"[-+]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?|[-+]?(inf|infinity|nan)", re.IGNORECASE)
+
+
 def _parse_int(path, n, token, what, lo=0, hi=2**64 - 1) -> int:
-    try:
-        value = int(token)
-    except ValueError:
-        raise ValueError(f"{path}:{n}: {what} must be an integer, got {token!r}") from None
+    if not _INT.fullmatch(token):
+        raise ValueError(f"{path}:{n}: {what} must be an integer, got {token!r}")
+    value = int(token)
     if not lo <= value <= hi:
         raise ValueError(f"{path}:{n}: {what} must lie in [{lo}, {hi}], got {value}")
     return value
 
 
 def _parse_float(path, n, token, what) -> float:
-    try:
-        value = float(token)
-    except ValueError:
-        raise ValueError(f"{path}:{n}: {what} must be a number, got {token!r}") from None
+    if not _FLOAT.fullmatch(token):
+        raise ValueError(f"{path}:{n}: {what} must be a number, got {token!r}")
+    value = float(token)
     if not np.isfinite(value):
         raise ValueError(f"{path}:{n}: {what} must be finite, got {token!r}")
     return value

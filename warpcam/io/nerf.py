@@ -13,10 +13,14 @@ Conversion (``docs/formats.md``, *NeRF*):
 Intrinsics are written once at the top level when every frame shares them, else per frame. Reading
 accepts them at either level (a frame value that contradicts the top-level one is refused: nerfstudio
 would use the top-level one, instant-ngp the frame's), and ``camera_angle_x`` / ``camera_angle_y`` (the
-original NeRF files) when ``fl_x`` / ``fl_y`` are absent (with both, they must agree to
-``ANGLE_FOCAL_RTOL``), with ``cx, cy`` defaulting to the image center as instant-ngp does. Non-zero
-distortion (``k1 … p2``, ``distortion_params``), non-pinhole ``camera_model`` s and orthographic cameras are
-refused. Each frame may carry ``"warpcam": {"camera": name, "frame": n}``
+original NeRF files, radians) and instant-ngp's ``x_fov`` / ``y_fov`` (degrees) when ``fl_x`` / ``fl_y``
+are absent (with both, they must agree to ``ANGLE_FOCAL_RTOL``: trainers differ in which one they use), with
+``cx, cy`` defaulting to the image center as instant-ngp does. Non-zero distortion (``k1 … p2``,
+``distortion_params``), fisheye and f-theta lenses (``is_fisheye``, ``ftheta_p0 …``, even with zero
+coefficients), a rolling shutter, a ``transform_matrix_start`` / ``_end`` other than the frame's
+``transform_matrix`` (motion blur), non-pinhole ``camera_model`` s and orthographic cameras are refused.
+A frame's ``file_path`` becomes its camera's name (unless tagged, below), and is written back unchanged.
+Each frame may carry ``"warpcam": {"camera": name, "frame": n}``
 (written by warpcam, ignored by the trainers) so an animated camera reads back as one camera over frames,
 plus, for a camera exported from Blender, ``"blender"``: its Blender settings (the ``warpcam.cameras/1``
 block, checked against the frame's K, R, C), so an import into Blender restores them exactly.
@@ -25,6 +29,7 @@ block, checked against the frame's K, R, C), so an import into Blender restores 
 from __future__ import annotations
 
 import math
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +60,16 @@ def nerf_intrinsics_from_camera(cam: Camera) -> dict:
             "w": cam.width, "h": cam.height}
 
 
+def _default_file_paths(records) -> list[str]:
+    """``file_path`` per record: a name that is a path (``images/frame_00001.png``, ``./train/r_1``) kept as it
+    is where no other record has it, else ``images/<distinct image name>``."""
+    names = image_names(records, ".png")
+    raw = [rec.camera.name for rec in records]
+    counts = Counter(raw)
+    return [r if r and ("/" in r or "\\" in r) and counts[r] == 1 and r.strip() == r else f"images/{n}"
+            for r, n in zip(raw, names, strict=True)]
+
+
 def transforms_from_records(records, file_paths=None) -> dict:
     """The ``transforms.json`` document of perspective cameras.
 
@@ -62,13 +77,15 @@ def transforms_from_records(records, file_paths=None) -> dict:
     ----------
     records : sequence of CameraRecord or Camera
     file_paths : sequence of str, optional
-        ``file_path`` per frame (the rendered image, relative to the file); default
-        ``images/<name>.png`` from :func:`~warpcam.io._records.image_names`.
+        ``file_path`` per frame (the rendered image, relative to the file); default: a name with a folder
+        in it (a ``file_path`` read from a transforms.json or COLMAP's ``images/frame_00001.png``) as it is,
+        else ``images/<name>`` from :func:`~warpcam.io._records.image_names` (``.png`` added where the name
+        has no image suffix).
     """
     records = as_records(records)
     require_pinhole(records, "NeRF transforms.json")
     if file_paths is None:
-        file_paths = [f"images/{n}" for n in image_names(records, ".png")]
+        file_paths = _default_file_paths(records)
     file_paths = list(file_paths)
     if len(file_paths) != len(records) or not all(isinstance(p, str) and p for p in file_paths):
         raise ValueError(f"file_paths must be {len(records)} non-empty strings, got {file_paths!r}")
@@ -93,7 +110,7 @@ def _RC_from_transform_matrix(where: str, value) -> tuple[np.ndarray, np.ndarray
     """R (world → camera) and C of a 4×4 or 3×4 OpenGL camera → world matrix."""
     if not isinstance(value, list) or len(value) not in (3, 4) or not all(isinstance(r, list) for r in value):
         raise ValueError(f"{where} must be a 4×4 (or 3×4) list of rows, got {value!r:.80}")
-    T = np.array(numbers(where, value, 4 * len(value))).reshape(len(value), 4)
+    T = np.array(numbers(where, value, 4 * len(value), row=4)).reshape(len(value), 4)
     if len(T) == 4 and np.abs(T[3] - [0, 0, 0, 1]).max() > 1e-9:
         raise ValueError(f"{where} must have the last row [0, 0, 0, 1], got {T[3].tolist()}")
     norms = np.linalg.norm(T[:3, :3], axis=0)
@@ -108,12 +125,16 @@ def _RC_from_transform_matrix(where: str, value) -> tuple[np.ndarray, np.ndarray
 
 #: How far a focal length may differ from the one its field angle gives (both given: angles written rounded).
 ANGLE_FOCAL_RTOL = 1e-3
+#: Field angles read with the focal lengths: the original NeRF's (radians) and instant-ngp's (degrees).
+ANGLE_KEYS = ("camera_angle_x", "camera_angle_y", "x_fov", "y_fov")
+#: Keys of lenses that are not pinholes even with zero coefficients (instant-ngp's fisheye and f-theta lenses).
+FISHEYE_KEYS = ("is_fisheye", "ftheta_p0", "ftheta_p1", "ftheta_p2", "ftheta_p3", "ftheta_p4")
 
 
 def _intrinsics(where: str, doc: dict, frame: dict) -> tuple[np.ndarray, int, int]:
     """K, w, h of one frame from its keys and the top-level ones."""
     values = {}
-    for key in (*INTRINSIC_KEYS, "camera_angle_x", "camera_angle_y"):
+    for key in (*INTRINSIC_KEYS, *ANGLE_KEYS):
         top, own = doc.get(key), frame.get(key)
         if top is not None and own is not None and top != own:
             raise ValueError(f"{where}.{key} = {own!r} contradicts the top-level {key} = {top!r} (nerfstudio uses "
@@ -125,22 +146,25 @@ def _intrinsics(where: str, doc: dict, frame: dict) -> tuple[np.ndarray, int, in
             raise ValueError(f"{where} has no image size: key {key!r} is missing (top level or per frame)")
     w, h = (integer(values[k][1], values[k][0]) for k in ("w", "h"))
     f = {}
-    for key, angle, side in (("fl_x", "camera_angle_x", w), ("fl_y", "camera_angle_y", h)):
-        from_angle = None
-        if angle in values:
-            a = number(values[angle][1], values[angle][0])
-            if not 0 < a < math.pi:
-                raise ValueError(f"{values[angle][1]} must lie in (0, π) radians, got {a}")
-            from_angle = 0.5 * side / math.tan(0.5 * a)
-        if key in values:
-            f[key] = number(values[key][1], values[key][0])
-            if from_angle is not None and abs(f[key] - from_angle) > ANGLE_FOCAL_RTOL * abs(f[key]):
-                raise ValueError(f"{values[key][1]} = {f[key]!r} px contradicts {values[angle][1]} = {a!r} rad, "
-                                 f"a focal length of {from_angle:.6g} px over {side} px")
-        elif from_angle is not None:
-            f[key] = from_angle
+    for key, side, angles in (("fl_x", w, ("camera_angle_x", "x_fov")), ("fl_y", h, ("camera_angle_y", "y_fov"))):
+        focals = [(number(values[key][1], values[key][0]), f"{values[key][1]} = {values[key][0]!r} px")] \
+            if key in values else []
+        for angle in angles:  # radians (the original NeRF files), degrees (instant-ngp's x_fov / y_fov)
+            if angle in values:
+                a = number(values[angle][1], values[angle][0])
+                unit, half_turn = ("°", 180.0) if angle.endswith("_fov") else (" rad", math.pi)
+                if not 0 < a < half_turn:
+                    raise ValueError(f"{values[angle][1]} must lie in (0, {half_turn:g}){unit}, got {a}")
+                focals.append((0.5 * side / math.tan(0.5 * a * math.pi / half_turn),
+                               f"{values[angle][1]} = {a!r}{unit}"))
+        for value, said in focals[1:]:
+            if abs(value - focals[0][0]) > ANGLE_FOCAL_RTOL * abs(focals[0][0]):
+                raise ValueError(f"{focals[0][1]} contradicts {said}: focal lengths {focals[0][0]:.6g} and "
+                                 f"{value:.6g} px over {side} px (trainers differ in which they use)")
+        if focals:
+            f[key] = focals[0][0]
     if "fl_x" not in f:
-        raise ValueError(f"{where} has no focal length: key 'fl_x' (or 'camera_angle_x') is missing")
+        raise ValueError(f"{where} has no focal length: key 'fl_x' (or 'camera_angle_x', 'x_fov') is missing")
     f.setdefault("fl_y", f["fl_x"])
     cx = number(values["cx"][1], values["cx"][0]) if "cx" in values else w / 2
     cy = number(values["cy"][1], values["cy"][0]) if "cy" in values else h / 2
@@ -151,6 +175,15 @@ def _intrinsics(where: str, doc: dict, frame: dict) -> tuple[np.ndarray, int, in
 
 
 def _check_no_distortion(where: str, d: dict) -> None:
+    for key in FISHEYE_KEYS:
+        if key in d and d[key] not in (False, 0, 0.0, None):
+            raise ValueError(f"{where}{key} = {d[key]!r}: a fisheye / f-theta lens is not a pinhole camera "
+                             "(warpcam has no such lens model; undistort first)")
+    if "rolling_shutter" in d:
+        rs = d["rolling_shutter"]
+        if not isinstance(rs, list) or any(number(f"{where}rolling_shutter", v) != 0.0 for v in rs):
+            raise ValueError(f"{where}rolling_shutter = {rs!r:.80}: a rolling-shutter camera moves during the "
+                             "exposure; warpcam reads one pose a frame")
     for key in DISTORTION_KEYS:
         if key in d and number(f"{where}{key}", d[key]) != 0.0:
             raise ValueError(f"{where}{key} = {d[key]!r}: warpcam cameras have no distortion (undistort first)")
@@ -186,6 +219,12 @@ def records_from_transforms(doc) -> list[CameraRecord]:
         _check_no_distortion(f"{where}.", frame)
         K, w, h = _intrinsics(where, doc, frame)
         R, C = _RC_from_transform_matrix(f"{where}.transform_matrix", frame["transform_matrix"])
+        for key in ("transform_matrix_start", "transform_matrix_end"):  # instant-ngp's motion blur
+            if key in frame:
+                R2, C2 = _RC_from_transform_matrix(f"{where}.{key}", frame[key])
+                if np.abs(R2 - R).max() > 1e-9 or np.abs(C2 - C).max() > 1e-9 * max(1.0, np.abs(C).max()):
+                    raise ValueError(f"{where}.{key} differs from its transform_matrix: a camera that moves "
+                                     "during the exposure; warpcam reads one pose a frame")
         name, frame_no = frame["file_path"], None
         tag = frame.get("warpcam")
         if tag is not None:

@@ -1,11 +1,13 @@
 """OpenCV calibration files in ``cv2.FileStorage``'s YAML and JSON (read and written without OpenCV).
 
 Keys (those of OpenCV's ``calibration.cpp`` sample and ROS ``camera_info`` files): ``image_width``,
-``image_height``, ``camera_matrix`` (3×3), ``distortion_coefficients`` (1×N, all zero: warpcam has no
-distortion) and the pose, world → camera, as ``R`` (3×3) and ``t`` (3×1) or ``rvec`` / ``tvec``
-(``x_cam = R X + t``). Matrices are ``!!opencv-matrix`` (YAML) / ``"type_id": "opencv-matrix"`` (JSON)
-maps of ``rows, cols, dt, data`` (row-major); a plain ``{rows, cols, data}`` map or a nested list is read too,
-and in JSON the whole-line ``//`` comments that ``FileStorage.writeComment`` writes.
+``image_height``, ``camera_matrix`` (3×3, last row 0 0 1), ``distortion_coefficients`` (1×N, all zero:
+warpcam has no distortion; the other names of :data:`DISTORTION_KEYS` are checked too, and a fisheye model
+is refused even with zero coefficients) and the pose, world → camera, as ``R`` (3×3) and ``t`` (3×1) or
+``rvec`` / ``tvec`` (``x_cam = R X + t``). Matrices are ``!!opencv-matrix`` (YAML) /
+``"type_id": "opencv-matrix"`` (JSON) maps of ``rows, cols, dt, data`` (row-major); a plain
+``{rows, cols, data}`` map or a nested list is read too, and in JSON the whole-line ``//`` comments that
+``FileStorage.writeComment`` writes.
 
 Conversion (``docs/formats.md``, *OpenCV*): OpenCV puts integer coordinates at pixel centers, so
 ``cx_opencv = cx − 0.5``, ``cy_opencv = cy − 0.5`` (:func:`~warpcam.geometry.camera.K_from_K_pixel_convention`);
@@ -140,6 +142,8 @@ class _Lines:
         return ValueError(f"{self.path}:{n}: {msg}")
 
 
+#: Deepest nesting of maps and sequences read (FileStorage writes three levels; deeper is not a calibration file).
+MAX_NESTING = 64
 _NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
@@ -150,8 +154,8 @@ def _scalar(text: str, lines: _Lines, n: int):
             raise lines.error(n, f"unterminated string {text!r}")
         if text[0] == "'":
             return text[1:-1]
-        try:
-            return json.loads(text)
+        try:  # cv2.FileStorage escapes ' as \' inside double quotes, which JSON has not
+            return json.loads(re.sub(r"(?<!\\)((?:\\\\)*)\\'", r"\1'", text))
         except json.JSONDecodeError as exc:
             raise lines.error(n, f"bad string {text!r}: {exc.msg}") from None
     if re.fullmatch(r"[-+]?\d+", text):
@@ -172,13 +176,15 @@ def _flow(text: str, lines: _Lines, n: int):
         while pos < len(text) and text[pos] in " \t\n":
             pos += 1
 
-    def value():
+    def value(depth=1):
         nonlocal pos
         skip()
         if pos >= len(text):
             raise lines.error(n, "unexpected end of a [ ] / { } value")
         ch = text[pos]
         if ch in "[{":
+            if depth > MAX_NESTING:
+                raise lines.error(n, f"values nested deeper than {MAX_NESTING} levels")
             close = "]" if ch == "[" else "}"
             pos += 1
             out = [] if ch == "[" else {}
@@ -188,7 +194,7 @@ def _flow(text: str, lines: _Lines, n: int):
                 return out
             while True:
                 if ch == "[":
-                    out.append(value())
+                    out.append(value(depth + 1))
                 else:
                     skip()
                     colon = text.find(":", pos)
@@ -196,7 +202,7 @@ def _flow(text: str, lines: _Lines, n: int):
                         raise lines.error(n, f"expected 'key: value' in {{...}} at {text[pos:pos + 20]!r}")
                     key = text[pos:colon].strip()
                     pos = colon + 1
-                    out[key] = value()
+                    out[key] = value(depth + 1)
                 skip()
                 if pos < len(text) and text[pos] == ",":
                     pos += 1
@@ -230,7 +236,7 @@ def _join_flow(first: str, lines: _Lines, n: int) -> str:
     return text
 
 
-def _value(rest: str, lines: _Lines, n: int, indent: int):
+def _value(rest: str, lines: _Lines, n: int, indent: int, depth: int, in_map: bool = False):
     tag = None
     if rest.startswith("!!"):
         tag, _, rest = rest.partition(" ")
@@ -241,20 +247,24 @@ def _value(rest: str, lines: _Lines, n: int, indent: int):
         value = _scalar(rest, lines, n)
     else:
         nxt = lines.peek()
-        value = _block(lines, nxt[1]) if nxt is not None and nxt[1] > indent else None
+        # a block below, or (a map's key only) a "- " sequence at the key's own indentation, as PyYAML writes
+        nested = nxt is not None and (nxt[1] > indent or (in_map and nxt[1] == indent and nxt[2].startswith("-")))
+        if nested and depth >= MAX_NESTING:
+            raise lines.error(nxt[0], f"values nested deeper than {MAX_NESTING} levels")
+        value = _block(lines, nxt[1], depth + 1) if nested else None
     if tag == "!!opencv-matrix" and isinstance(value, dict):
         value = {"type_id": "opencv-matrix", **value}
     return value
 
 
-def _block(lines: _Lines, indent: int):
+def _block(lines: _Lines, indent: int, depth: int = 1):
     first = lines.peek()
     if first[2].startswith("-"):
         seq = []
         while (item := lines.peek()) is not None and item[1] == indent and item[2].startswith("-"):
             n, _, text = item
             lines.i += 1
-            seq.append(_value(text[1:].strip(), lines, n, indent))
+            seq.append(_value(text[1:].strip(), lines, n, indent, depth))
         return seq
     out = {}
     while (item := lines.peek()) is not None and item[1] >= indent:
@@ -268,7 +278,7 @@ def _block(lines: _Lines, indent: int):
         key = key.strip().strip("\"'")
         if key in out:
             raise lines.error(n, f"key {key!r} appears twice")
-        out[key] = _value(rest.strip(), lines, n, indent)
+        out[key] = _value(rest.strip(), lines, n, indent, depth, in_map=True)
     return out
 
 
@@ -328,6 +338,33 @@ def _matrix(key: str, value, shape: tuple[int, int]) -> np.ndarray:
     return arr.reshape(shape)
 
 
+#: Keys that hold distortion coefficients in calibration files (OpenCV's samples, ROS, common scripts).
+DISTORTION_KEYS = ("distortion_coefficients", "dist_coeffs", "distCoeffs", "dist_coeff", "distortion_coeffs",
+                   "distortion", "dist", "D")
+#: ROS ``distortion_model`` values whose coefficients, when all zero, leave a pinhole camera.
+PINHOLE_DISTORTION_MODELS = ("plumb_bob", "rational_polynomial", "none", "")
+
+
+def _check_pinhole_lens(doc: dict) -> None:
+    """Refuse a lens warpcam cannot hold: non-zero distortion under any of :data:`DISTORTION_KEYS`, and a
+    fisheye model (ROS ``distortion_model: equidistant``, OpenCV's ``fisheye_model: 1``) even with zero
+    coefficients (a fisheye maps angles, not tangents, to pixels)."""
+    model = doc.get("distortion_model")
+    if model is not None and (not isinstance(model, str) or model.lower() not in PINHOLE_DISTORTION_MODELS):
+        raise ValueError(f"distortion_model {model!r} is not a pinhole lens (warpcam reads "
+                         f"{list(PINHOLE_DISTORTION_MODELS[:2])} with zero coefficients)")
+    fisheye = doc.get("fisheye_model")
+    if fisheye is not None and fisheye not in (0, 0.0, False, "0", "false"):
+        raise ValueError(f"fisheye_model = {fisheye!r}: a fisheye lens is not a pinhole camera (warpcam has no "
+                         "fisheye model; undistort first, cv2.fisheye.undistortImage)")
+    for key in DISTORTION_KEYS:
+        if key in doc:
+            d, _ = _flat(key, doc[key])
+            if np.any(d != 0.0):
+                raise ValueError(f"{key} {d.ravel().tolist()} are not zero: warpcam cameras have no "
+                                 "distortion (undistort first, cv2.undistort / getOptimalNewCameraMatrix)")
+
+
 def record_from_calibration(doc: dict) -> CameraRecord:
     """The camera of a parsed calibration file (see the module docstring for keys and conventions)."""
     for key in ("image_width", "image_height", "camera_matrix"):
@@ -340,11 +377,10 @@ def record_from_calibration(doc: dict) -> CameraRecord:
     if K_cv[0, 1] != 0.0:
         raise ValueError(f"camera_matrix has skew {float(K_cv[0, 1])!r} at [0, 1], which OpenCV's camera model ignores "
                          "(cv2.projectPoints uses fx, fy, cx, cy only)")
-    if "distortion_coefficients" in doc:
-        d, _ = _flat("distortion_coefficients", doc["distortion_coefficients"])
-        if np.any(d != 0.0):
-            raise ValueError(f"distortion_coefficients {d.ravel().tolist()} are not zero: warpcam cameras have no "
-                             "distortion (undistort first, cv2.undistort / getOptimalNewCameraMatrix)")
+    if K_cv[1, 0] != 0.0 or K_cv[2, 0] != 0.0 or K_cv[2, 1] != 0.0 or K_cv[2, 2] != 1.0:
+        raise ValueError(f"camera_matrix must have the rows [fx, 0, cx], [0, fy, cy], [0, 0, 1] (OpenCV reads fx, fy, "
+                         f"cx, cy and ignores the rest), got {K_cv.tolist()}")
+    _check_pinhole_lens(doc)
     have_R, have_rvec = "R" in doc, "rvec" in doc
     if have_R and have_rvec:
         raise ValueError("give the pose as R, t or as rvec, tvec, not both")
