@@ -646,3 +646,41 @@ print("ok")
     for _ in range(3):
         r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
         assert r.returncode == 0 and r.stdout.strip().endswith("ok"), r.stderr[-2000:]
+
+
+@pytest.mark.parametrize("size", [(639.9, 480), (640.0, 480), (True, True), ("640", "480"), (np.nan, 480)])
+def test_image_size_of_a_stack_of_P_must_be_integers(size):
+    """A non-integer size was cut to an integer (639.9 → 639, a point at u = 639.2 culled; True → 1 px)."""
+    cam = wc.Camera.look_at([0, -5, 0], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60.0, 640, 480), 640, 480)
+    with pytest.raises(TypeError, match="width must be a positive integer number of pixels"):
+        wc.project(np.zeros((1, 3)), cam.P, image_size=size, device="cpu")
+    X = np.random.default_rng(1).normal(size=(200, 3))
+    a = wc.project(X, cam.P, image_size=np.array([640, 480], np.uint16), device="cpu")
+    b = wc.project(X, cam, device="cpu")
+    np.testing.assert_array_equal(a.culled, b.culled)
+    np.testing.assert_array_equal(a.uv, b.uv)
+
+
+def test_cpu_zbuffer_of_large_images_needs_no_pixel_memory():
+    """64 cameras of 8000 × 6000 px: the CPU z-buffer keeps no pixel buffer (refused before as needing 34 GiB);
+    the points it keeps are the nearest per pixel, ties to the lower index (a lexsort per camera)."""
+    W, H = 8000, 6000
+    K = wc.K_from_fov(60.0, W, H)
+    cams = [wc.Camera.look_at([0.1 * k, -10 - k, 0], [0, 0, 0], [0, 0, 1], K, W, H) for k in range(64)]
+    X = np.random.default_rng(0).normal(size=(1000, 3))
+    X = np.vstack([X, X[:200]])  # exact duplicates: equal depth in one pixel, the lower index wins
+    z = wc.project(X, cams, zbuffer=True, device="cpu")
+    plain = wc.project(X, cams, device="cpu")
+    for m in range(len(cams)):
+        idx = np.nonzero(np.asarray(plain.culled)[m] == 0)[0]
+        pix = np.floor(np.asarray(plain.uv)[m][idx]).astype(np.int64)
+        on = (pix[:, 0] >= 0) & (pix[:, 0] < W) & (pix[:, 1] >= 0) & (pix[:, 1] < H)
+        flat = pix[on, 1] * W + pix[on, 0]
+        ids = idx[on]
+        order = np.lexsort((ids, np.asarray(plain.depth)[m][ids], flat))
+        first = np.r_[True, flat[order][1:] != flat[order][:-1]]
+        keep = np.zeros(len(X), bool)
+        keep[ids[order][first]] = True
+        keep[idx[~on]] = True
+        np.testing.assert_array_equal(np.asarray(z.visible)[m], keep)
+    assert not np.asarray(z.visible)[:, 1000:].any()  # every duplicate hidden by its original

@@ -112,3 +112,35 @@ def test_arbitrary_point_arrays(X):
         return
     assert uv.shape == (X.shape[0], 2)
     assert X.shape[1] in (3, 4) and np.all(np.isfinite(X))
+
+
+def test_affine_P_has_no_principal_point_and_an_axis_without_image():
+    """A camera at infinity: no principal point (m³ = 0; NaN before); the world axis along its direction of
+    projection has no vanishing point, the others have the image directions of P's columns."""
+    P = np.array([[2.0, 0, 0, 5], [0, 2, 0, 7], [0, 0, 0, 1]])
+    with pytest.raises(ValueError, match="camera at infinity"):
+        wc.principal_point_from_P(P)
+    with pytest.raises(ValueError, match=r"world axis Z is the direction of projection .* column 2 is 0"):
+        wc.vanishing_points_from_P(P)
+    P = np.array([[2.0, 0, 1, 5], [0, 2, 1, 7], [0, 0, 0, 1]])  # oblique projection: every axis has an image
+    np.testing.assert_allclose(wc.vanishing_points_from_P(P), [[1, 0, 0], [0, 1, 0], [2**-0.5, 2**-0.5, 0]],
+                               atol=1e-15)
+
+
+@pytest.mark.parametrize("angle", [1e-7, 1e-9, 1e-10, 1e-11])
+def test_look_at_with_up_nearly_along_the_view(angle):
+    """up within 1e-7 … 1e-11 rad of the viewing direction still gives a rotation (it raised "R must be a
+    rotation matrix" before), looking at the target, its x axis perpendicular to up (to rounding)."""
+    rng = np.random.default_rng(int(-np.log10(angle)))
+    for _ in range(50):
+        z = rng.normal(size=3)
+        z /= np.linalg.norm(z)
+        perp = np.cross(z, rng.normal(size=3))
+        up = 3.0 * (z + angle * perp / np.linalg.norm(perp))
+        eye = rng.normal(size=3) * 10
+        cam = wc.Camera.look_at(eye, eye + 7 * z, up, wc.K_from_params(100.0), 64, 64)
+        np.testing.assert_allclose(cam.R @ cam.R.T, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(cam.R[2], z, atol=1e-14)
+        assert abs(cam.R[0] @ up) < 1e-6 * np.linalg.norm(up)
+    with pytest.raises(ValueError, match="must not be parallel"):
+        wc.Camera.look_at([0, 0, 0], [0, 0, 1], [0, 0, 2], wc.K_from_params(100.0), 64, 64)

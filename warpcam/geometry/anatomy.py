@@ -35,6 +35,7 @@ def _normalise_homogeneous_2d(x) -> np.ndarray:
 def principal_point_from_P(P) -> np.ndarray:
     """Principal point ``x0 = M m³`` in pixels, (2,) (HZ eq. 6.6; the seed's eq. 23)."""
     P = as_P("P", unit_scale_P(P))  # any non-zero scale: no overflow in the products
+    _sign_det_M(P)  # a camera at infinity (affine P: m³ = 0) has no principal point
     M = P[:, :3]
     x0 = M @ M[2]
     return x0[:2] / x0[2]
@@ -72,6 +73,10 @@ def vanishing_points_from_P(P) -> np.ndarray:
     the axis is parallel to the image plane ``w = 0`` and (x, y) is the unit image direction.
     """
     P = as_P("P", unit_scale_P(P))  # any non-zero scale: no overflow in the products
+    for axis, column in zip("XYZ", P[:, :3].T, strict=True):
+        if not np.any(column):
+            raise ValueError(f"world axis {axis} is the direction of projection of this camera at infinity (P's "
+                             f"column {'XYZ'.index(axis)} is 0): its point at infinity has no image")
     return _normalise_homogeneous_2d(P[:, :3].T)
 
 

@@ -251,6 +251,8 @@ class Camera(_CameraFields):
         if np.linalg.norm(x) < 1e-12 * max(float(np.linalg.norm(up)), 1e-300):
             raise ValueError(f"up {up} must not be parallel to the viewing direction {z}")
         x = x / np.linalg.norm(x)
+        x = x - (x @ z) * z  # z × up nearly 0 (up close to z) leaves rounding of x along z: remove it
+        x = x / np.linalg.norm(x)
         y = np.cross(z, x)
         return cls(K, np.vstack([x, y, z]), eye, width, height, name)
 
