@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from . import operators, scene_io
@@ -66,15 +66,17 @@ def export_camera_format(context, filepath, fmt: str, which="ACTIVE", frames=Non
     return records, camera_formats.write_cameras(filepath, records, fmt, file_paths=file_paths)
 
 
-def import_camera_format(context, filepath, fmt: str | None = None) -> tuple[list, float, list[str]]:
+def import_camera_format(context, filepath, fmt: str | None = None,
+                         max_skew_px: float = scene_io.IMPORT_SKEW_PX) -> tuple[list, float, list[str]]:
     """Read any camera file (``fmt`` None: guessed), check and plan everything, then create/update cameras.
 
+    ``max_skew_px``: the largest pixel error accepted from dropping a K's skew (Blender has none).
     Returns the camera objects, the largest residual in pixels and notes for the user.
     """
     records = camera_formats.read_cameras(filepath, fmt)
-    plan, residual = scene_io.plan_import(records)
-    objects, notes = scene_io.apply_import(context.scene, plan)
-    return objects, residual, notes
+    plan, residual, notes = scene_io.plan_import(records, max_skew_px)
+    objects, applied = scene_io.apply_import(context.scene, plan)
+    return objects, residual, notes + applied
 
 
 def _frames(op, scene):
@@ -134,17 +136,20 @@ class WARPCAM_OT_import_camera_format(bpy.types.Operator, ImportHelper):  # noqa
     camera_format: EnumProperty(name="Format", items=FORMAT_ITEMS, default="COLMAP")
     guess: BoolProperty(name="Guess Format", description="Tell the format from the file's name and content",
                         default=True)
+    max_skew_px: FloatProperty(name="Max Skew Error (px)", description="Largest pixel error accepted from "
+                               "dropping a camera's skew (Blender has none); more is refused",
+                               default=scene_io.IMPORT_SKEW_PX, min=0.0)
 
     def execute(self, context):
         fmt = None if self.guess else FORMATS[self.camera_format][0]
         try:
-            objects, residual, notes = import_camera_format(context, self.filepath, fmt)
+            objects, residual, notes = import_camera_format(context, self.filepath, fmt, self.max_skew_px)
         except (ValueError, TypeError, OSError) as exc:
             self.report({"ERROR"}, f"warpcam import failed, scene unchanged: {exc}")
             return {"CANCELLED"}
         for note in notes:
             self.report({"WARNING"}, note)
-        self.report({"WARNING"} if residual > 0 else {"INFO"},
+        self.report({"WARNING"} if residual > scene_io.SKEW_NOISE_PX else {"INFO"},
                     f"Imported {len(objects)} camera(s); largest residual {residual:.3g} px")
         return {"FINISHED"}
 

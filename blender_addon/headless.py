@@ -92,6 +92,9 @@ def build_parser(in_blender: bool) -> argparse.ArgumentParser:
     imp.add_argument("--width", type=int, default=1920, help="image width of a bare P")
     imp.add_argument("--height", type=int, default=1080, help="image height of a bare P")
     imp.add_argument("--name", default="Camera", help="camera name for a bare P")
+    imp.add_argument("--max-skew-px", type=float, default=None,
+                     help="largest pixel error accepted from dropping a camera's skew (Blender has none; default "
+                          "0.01): more is refused")
     cmp = sub.add_parser("compare", help="render with Cycles and check the camera model against the render")
     cmp.add_argument("blend", nargs="?" if in_blender else None, help=blend_help)
     cmp.add_argument("--out", required=True, help="report directory (created)")
@@ -123,7 +126,11 @@ def _export(bpy, operators, args) -> str:
 
 
 def _import(bpy, operators, args) -> str:
-    objects, residual, notes = operators.import_cameras(bpy.context, args.file, args.width, args.height, args.name)
+    skew = operators.scene_io.IMPORT_SKEW_PX if args.max_skew_px is None else args.max_skew_px
+    if not skew >= 0:
+        raise ValueError(f"--max-skew-px must be ≥ 0, got {args.max_skew_px}")
+    objects, residual, notes = operators.import_cameras(bpy.context, args.file, args.width, args.height, args.name,
+                                                        skew)
     bpy.ops.wm.save_as_mainfile(filepath=str(Path(args.save).resolve()))
     lines = [*notes, f"imported {len(objects)} camera(s), largest residual {residual:.3g} px; saved {args.save}"]
     return "\n".join(lines)

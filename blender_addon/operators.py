@@ -8,7 +8,7 @@ import tempfile
 from pathlib import Path
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from . import render_check, scene_io
@@ -61,14 +61,16 @@ def records_from_file(filepath, width=1920, height=1080, name="Camera") -> list:
     return [cameras_json.CameraRecord(camera.Camera.from_P(P, width, height, name))]
 
 
-def import_cameras(context, filepath, width=1920, height=1080, name="Camera") -> tuple[list, float, list[str]]:
+def import_cameras(context, filepath, width=1920, height=1080, name="Camera",
+                   max_skew_px: float = scene_io.IMPORT_SKEW_PX) -> tuple[list, float, list[str]]:
     """Read, convert (everything checked first: a bad file leaves the scene untouched), then create/update.
 
+    ``max_skew_px``: the largest pixel error accepted from dropping a K's skew (Blender has none).
     Returns the camera objects, the largest residual in pixels and notes for the user.
     """
-    plan, residual = scene_io.plan_import(records_from_file(filepath, width, height, name))
-    objects, notes = scene_io.apply_import(context.scene, plan)
-    return objects, residual, notes
+    plan, residual, notes = scene_io.plan_import(records_from_file(filepath, width, height, name), max_skew_px)
+    objects, applied = scene_io.apply_import(context.scene, plan)
+    return objects, residual, notes + applied
 
 
 class WARPCAM_OT_export_cameras(bpy.types.Operator, ExportHelper):  # noqa: N801  (Blender requires PREFIX_OT_name)
@@ -119,17 +121,20 @@ class WARPCAM_OT_import_cameras(bpy.types.Operator, ImportHelper):  # noqa: N801
     width: IntProperty(name="Width", description="Image width of a bare P (px)", default=1920, min=4, max=65536)
     height: IntProperty(name="Height", description="Image height of a bare P (px)", default=1080, min=4, max=65536)
     camera_name: StringProperty(name="Name", description="Camera name for a bare P", default="Camera")
+    max_skew_px: FloatProperty(name="Max Skew Error (px)", description="Largest pixel error accepted from "
+                               "dropping a camera's skew (Blender has none); more is refused",
+                               default=scene_io.IMPORT_SKEW_PX, min=0.0)
 
     def execute(self, context):
         try:
             objects, residual, notes = import_cameras(context, self.filepath, self.width, self.height,
-                                                      self.camera_name)
+                                                      self.camera_name, self.max_skew_px)
         except (ValueError, TypeError, OSError) as exc:
             self.report({"ERROR"}, f"warpcam import failed, scene unchanged: {exc}")
             return {"CANCELLED"}
         for note in notes:
             self.report({"WARNING"}, note)
-        level = {"WARNING"} if residual > 0 else {"INFO"}
+        level = {"WARNING"} if residual > scene_io.SKEW_NOISE_PX else {"INFO"}
         self.report(level, f"Imported {len(objects)} camera(s); largest residual {residual:.3g} px "
                            "(Blender has no skew)")
         return {"FINISHED"}

@@ -21,6 +21,12 @@ ROTATION_PATHS = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_a
 #: Largest pixel error between an imported camera as Blender evaluates it and the file's, over the image, that
 #: is Blender's float32 storage (measured: below 1e-3 px); more is reported (constraints, drivers, animation).
 IMPORT_CHECK_PX = 0.01
+#: Largest pixel error from dropping K's skew (Blender has none) that an import accepts by default.
+IMPORT_SKEW_PX = 0.01
+#: A skew error below this is rounding from a decomposition (1e-13 px), not skew: no warning.
+SKEW_NOISE_PX = 1e-9
+#: The frames Blender can show (its MINAFRAME, MAXFRAME): keys beyond are never evaluated.
+FRAME_RANGE = (-1048574, 1048574)
 
 
 def params_from_bpy(scene, cam_obj) -> blender.BlenderCameraParams:
@@ -129,8 +135,11 @@ def records_from_scene(context, objects, frames=None) -> list:
                 scene.frame_set(frame)
             depsgraph = context.evaluated_depsgraph_get()
             for obj in objects:
-                params = evaluated_params(context, scene, obj, depsgraph)
-                cam = blender.camera_from_blender(params, obj.name)
+                try:
+                    params = evaluated_params(context, scene, obj, depsgraph)
+                    cam = blender.camera_from_blender(params, obj.name)
+                except ValueError as exc:  # which camera and frame, in an export of many
+                    raise ValueError(f"camera {obj.name!r} at frame {scene.frame_current}: {exc}") from exc
                 records.append(cameras_json.CameraRecord(cam, scene.frame_current, params))
     finally:
         if frames is not None:
@@ -142,10 +151,12 @@ def evaluated_params(context, scene, obj, depsgraph) -> blender.BlenderCameraPar
     """:func:`params_from_bpy` of ``obj`` as Blender evaluates it at the current frame.
 
     A camera the view layer does not evaluate (disabled in viewports, in an excluded collection) has no
-    evaluated pose of its own: its ``matrix_world`` is stale or the identity. Blender always evaluates the
-    scene camera, so such a camera is made the scene camera and the current frame is evaluated again (as a
-    render would: animated values not keyed are reset to their keys) while it is read, then the scene camera
-    is put back.
+    evaluated pose of its own: its ``matrix_world`` is stale or the identity, and frame changes do not reach
+    its animation. Blender always evaluates the scene camera, so such a camera is made the scene camera, its
+    animation — and that of every other object the view layer did not evaluate, its parents say — tagged for
+    the current frame (``update_tag(refresh={'TIME'})``: their animated values are set from their keys, as a
+    render would; the objects the view layer evaluates are not re-evaluated, so their unkeyed edits stay)
+    while it is read, then the scene camera is put back.
 
     Raises
     ------
@@ -158,8 +169,12 @@ def evaluated_params(context, scene, obj, depsgraph) -> blender.BlenderCameraPar
         return params_from_bpy(scene, ev)
     keep = scene.camera
     try:
-        scene.camera = obj
-        scene.frame_set(scene.frame_current, subframe=scene.frame_subframe)  # its animation, parents, data
+        scene.camera = obj  # in the depsgraph now, with what it depends on (parents, constraint targets)
+        for other in bpy.data.objects:  # the animation of those the view layer did not evaluate: at this frame
+            if not other.evaluated_get(depsgraph).is_evaluated:
+                other.update_tag(refresh={"OBJECT", "DATA", "TIME"})
+                if other.data is not None:
+                    other.data.update_tag(refresh={"TIME"})
         ev = obj.evaluated_get(context.evaluated_depsgraph_get())
         if not ev.is_evaluated:
             raise ValueError(f"camera {obj.name!r} is not evaluated by Blender (disabled in viewports or in an "
@@ -178,29 +193,85 @@ def whole_frame(record):
     return cameras_json.CameraRecord(blender.camera_from_blender(params, record.camera.name), record.frame, params)
 
 
-def plan_import(records) -> tuple[list, float]:
+def blender_name(name: str, reserve: int = 0) -> str:
+    """``name`` as Blender stores an ID's name: at most 63 bytes of UTF-8 before Blender 5.0, 255 from 5.0 (cut
+    at a character's boundary), so that a second import finds the camera the first one made; ``reserve``
+    bytes are left free (for a suffix)."""
+    limit = (255 if bpy.app.version >= (5, 0, 0) else 63) - reserve
+    return name.encode("utf-8")[:limit].decode("utf-8", errors="ignore")
+
+
+def import_names(records) -> tuple[list[str], list[str]]:
+    """The camera object name of each record, and notes: records of one name are one camera over frames when
+    their frames are distinct; otherwise (no frames, or a frame repeated: several cameras of one name, as
+    unnamed cameras are) each is its own camera, ``<name>_<index in the file>``. Names are cut to Blender's
+    length (:func:`blender_name`); different names alike up to the cut end in ``_<index>`` too."""
+    names = [rec.camera.name or "Camera" for rec in records]
+    notes = []
+    for name, idx in _groups(names).items():
+        frames = [records[i].frame for i in idx]
+        if len(idx) > 1 and (None in frames or len(set(frames)) < len(frames)):
+            for i in idx:
+                names[i] = f"{name}_{i:04d}"
+            notes.append(f"{len(idx)} cameras named {name!r} without distinct frames: imported as "
+                         f"{len(idx)} cameras {names[idx[0]]!r} … {names[idx[-1]]!r}")
+    out = [blender_name(n) for n in names]
+    for cut, idx in _groups(out).items():
+        if len({names[i] for i in idx}) > 1:  # different names, one within Blender's length: told apart
+            for i in idx:
+                out[i] = blender_name(cut, reserve=5) + f"_{i:04d}"
+            notes.append(f"{len({names[i] for i in idx})} camera names longer than Blender allows begin alike: "
+                         f"imported as {out[idx[0]]!r} … {out[idx[-1]]!r}")
+    return out, notes
+
+
+def _groups(names) -> dict[str, list[int]]:
+    groups: dict[str, list[int]] = {}
+    for i, name in enumerate(names):
+        groups.setdefault(name, []).append(i)
+    return groups
+
+
+def plan_import(records, max_residual_px: float = IMPORT_SKEW_PX) -> tuple[list, float, list[str]]:
     """Blender parameters for each record, computed before the scene is touched.
+
+    Parameters
+    ----------
+    records : sequence of CameraRecord
+    max_residual_px : float
+        Largest pixel error accepted from dropping a K's skew (Blender has none); more is refused.
 
     Returns
     -------
     plan : list of (name, frame, BlenderCameraParams)
+        ``name``: the camera object's (:func:`import_names`).
     max_residual_px : float
         Largest pixel error of the Blender cameras against the records' K (skew Blender cannot hold).
+    notes : list of str
+        Cameras renamed apart (:func:`import_names`).
 
     Raises
     ------
     ValueError
-        A camera Blender cannot represent (lens < 1 mm, pixel aspect beyond 200, ...).
+        A camera Blender cannot represent (lens < 1 mm, pixel aspect beyond 200, a skew moving pixels by more
+        than ``max_residual_px``, a frame beyond Blender's ±1,048,574, ...), naming the camera and frame.
     """
+    names, notes = import_names(records)
     plan, worst = [], 0.0
-    for rec in records:
-        if rec.blender is not None:
-            params, residual = rec.blender, 0.0
-        else:
-            params, residual = blender.blender_from_camera(rec.camera)
+    for rec, name in zip(records, names, strict=True):
+        where = f"camera {rec.camera.name!r}" + ("" if rec.frame is None else f" at frame {rec.frame}")
+        if rec.frame is not None and not FRAME_RANGE[0] <= rec.frame <= FRAME_RANGE[1]:
+            raise ValueError(f"{where}: Blender's frames go from {FRAME_RANGE[0]} to {FRAME_RANGE[1]}")
+        try:
+            if rec.blender is not None:
+                params, residual = rec.blender, 0.0
+            else:
+                params, residual = blender.blender_from_camera(rec.camera, max_residual_px=max_residual_px)
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from exc
         worst = max(worst, residual)
-        plan.append((rec.camera.name or "Camera", rec.frame, params))
-    return plan, worst
+        plan.append((name, rec.frame, params))
+    return plan, worst, notes
 
 
 def apply_import(scene, plan) -> tuple[list, list[str]]:
@@ -256,6 +327,20 @@ def _render_key(p) -> tuple:
             p.crop_border)
 
 
+def _float32_error_px(params, camera) -> float:
+    """The pixel error of ``camera`` (of ``params``) from Blender's float32 storage of the camera's numbers and
+    matrix_world: a telephoto of a wide image has far more than :data:`IMPORT_CHECK_PX` (0.46 px at f = 50 W,
+    65536 px)."""
+    f32 = {k: float(np.float32(v)) for k, v in dataclasses.asdict(params).items() if isinstance(v, float)}
+    loc, rot, scale = Matrix(params.matrix_world.tolist()).decompose()  # mathutils: float32, as Blender stores
+    mw = np.array(Matrix.LocRotScale(loc, rot.to_euler("XYZ"), scale), dtype=np.float64)
+    stored = dataclasses.replace(params, **f32, matrix_world=mw)
+    try:
+        return blender.pixel_error_px(camera, blender.camera_from_blender(stored))
+    except ValueError:  # float32 rounding of a nearly sheared matrix: no bound from it
+        return 0.0
+
+
 def _animated(obj) -> bool:
     """Whether the camera object or its data has an action or drivers (keys that re-evaluate on frame_set)."""
     return any(ad is not None and (ad.action is not None or len(ad.drivers) > 0)
@@ -267,22 +352,30 @@ def _check_applied(context, scene, applied) -> list[str]:
     driver, a parent's motion...): the largest pixel error over the image, at depths 1 to 100 in front,
     between the evaluated camera and the file's (more than :data:`IMPORT_CHECK_PX`)."""
     notes = []
+    if not applied:
+        return notes
     start = (scene.frame_current, scene.frame_subframe)
     last_unkeyed = {obj.name: (obj, frame, params) for obj, frame, params in applied if frame is None}
     checks = [a for a in applied if a[1] is not None] + list(last_unkeyed.values())  # what the scene holds
+    scene_key = _render_key(applied[-1][2])  # the render settings written last are the scene's
     try:
         for obj, frame, params in checks:
+            if _render_key(params) != scene_key:
+                continue  # the scene's one render setting is another camera's: said by apply_import's note
             at = start[0] if frame is None else frame  # an unkeyed camera: as the scene's current frame shows it
             if at != scene.frame_current:
                 scene.frame_set(at)
-            held = evaluated_params(context, scene, obj, context.evaluated_depsgraph_get())
-            if _render_key(held) != _render_key(params):
-                continue  # the scene's one render setting is another camera's: said by apply_import's note
-            want, got = blender.camera_from_blender(params), blender.camera_from_blender(held)
+            where = f"camera {obj.name!r}" + ("" if frame is None else f" at frame {frame}")
+            want = blender.camera_from_blender(params)
+            try:
+                got = blender.camera_from_blender(evaluated_params(context, scene, obj,
+                                                                   context.evaluated_depsgraph_get()))
+            except ValueError as exc:  # a sheared parent, say: Blender renders what K, R, C cannot hold
+                notes.append(f"{where}: as Blender evaluates it, {exc} (a parent or constraint overrides the import)")
+                continue
             err = blender.pixel_error_px(want, got)
-            if err > IMPORT_CHECK_PX:
-                at = "" if frame is None else f" at frame {frame}"
-                notes.append(f"camera {obj.name!r}{at}: Blender evaluates it {err:.3g} px off the imported camera "
+            if err > IMPORT_CHECK_PX + 4.0 * _float32_error_px(params, want):
+                notes.append(f"{where}: Blender evaluates it {err:.3g} px off the imported camera "
                              "(constraints, drivers, a parent or other animation on it override the import)")
     finally:
         if scene.frame_current != start[0] or scene.frame_subframe != start[1]:

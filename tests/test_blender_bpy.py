@@ -174,7 +174,7 @@ def test_import_round_trip_matrix(scene):
         configure(scene, src, *case)
         params = scene_io.params_from_bpy(scene, src)
         cam = camera_from_blender(params, "Copy")
-        plan, residual = scene_io.plan_import([CameraRecord(cam, None, params)])
+        plan, residual, _ = scene_io.plan_import([CameraRecord(cam, None, params)])
         (obj,), notes = scene_io.apply_import(scene, plan)
         assert obj.name == "Copy" and residual == 0.0 and notes == []
         assert max_error(scene, obj, cam) < TOL_PX
@@ -187,7 +187,7 @@ def test_warpcam_camera_into_blender(scene, orthographic):
     K = wc.K_from_params(2100.0, 1700.0, 333.0, 1111.0) if not orthographic else wc.K_from_params(90, 120, 250, 700)
     cls = wc.OrthographicCamera if orthographic else wc.Camera
     cam = cls(K, wc.R_from_euler([0.4, -0.3, 1.2], "ZYX"), [3.0, -2.0, 5.0], 720, 1280, "W")
-    plan, residual = scene_io.plan_import([CameraRecord(cam)])
+    plan, residual, _ = scene_io.plan_import([CameraRecord(cam)])
     (obj,), _ = scene_io.apply_import(scene, plan)
     assert residual == 0.0
     assert max_error(scene, obj, cam) < TOL_PX
@@ -196,7 +196,7 @@ def test_warpcam_camera_into_blender(scene, orthographic):
 def test_skewed_camera_residual_bounds_blender_error(scene):
     K = wc.K_from_params(1500.0, 1500.0, 640.0, 360.0, skew_px=2.0)
     cam = wc.Camera(K, np.eye(3), [0.0, 0.0, -10.0], 1280, 720, "S")
-    plan, residual = scene_io.plan_import([CameraRecord(cam)])
+    plan, residual, _ = scene_io.plan_import([CameraRecord(cam)], max_residual_px=1.0)
     (obj,), _ = scene_io.apply_import(scene, plan)
     assert residual == pytest.approx(2.0 * 360 / 1500)
     X = points_in_front(cam)
@@ -467,7 +467,7 @@ def test_crop_to_render_region_is_the_rendered_image(scene, tmp_path, res, borde
     (back,) = read_cameras_json(path)
     assert back.blender.crop_border == pytest.approx(border, abs=1e-7)
     r.use_border = r.use_crop_to_border = False
-    plan, _ = scene_io.plan_import([CameraRecord(back.camera, None, back.blender)])
+    plan, _, _ = scene_io.plan_import([CameraRecord(back.camera, None, back.blender)])
     (obj,), notes = scene_io.apply_import(scene, plan)
     assert notes == [] and r.use_crop_to_border
     again = scene_io.camera_from_bpy(scene, obj)
@@ -521,7 +521,7 @@ def test_import_into_a_camera_of_any_rotation_mode_keys_its_rotation(scene, mode
     K = wc.K_from_fov(50, 640, 480)
     cams = [wc.Camera.look_at(eye, [0, 0, 0], [0, 0, 1], K, 640, 480, "Cam")
             for eye in ([3.0, -9.0, 2.0], [-6.0, 4.0, 5.0])]
-    plan, _ = scene_io.plan_import([CameraRecord(c, f) for c, f in zip(cams, (1, 10), strict=True)])
+    plan, _, _ = scene_io.plan_import([CameraRecord(c, f) for c, f in zip(cams, (1, 10), strict=True)])
     (obj,), notes = scene_io.apply_import(scene, plan)
     assert notes == [] and obj.rotation_mode == mode
     for cam, frame in zip(cams, (1, 10), strict=True):
@@ -537,7 +537,7 @@ def test_import_into_an_animated_camera_holds_at_its_frame(scene):
     scene.frame_set(30)
     K = wc.K_from_fov(40, 640, 480)
     cam = wc.Camera.look_at([8.0, -6.0, 3.0], [0, 0, 0], [0, 0, 1], K, 640, 480, "Cam")
-    plan, _ = scene_io.plan_import([CameraRecord(cam)])
+    plan, _, _ = scene_io.plan_import([CameraRecord(cam)])
     (obj,), notes = scene_io.apply_import(scene, plan)
     assert notes == [] and scene.frame_current == 30
     scene.frame_set(31)
@@ -558,7 +558,7 @@ def test_import_reports_what_blender_overrides(scene):
     con.target = target
     K = wc.K_from_fov(40, 640, 480)
     cam = wc.Camera.look_at([0.0, -8.0, 1.0], [0, 0, 0], [0, 0, 1], K, 640, 480, "Cam")
-    plan, _ = scene_io.plan_import([CameraRecord(cam)])
+    plan, _, _ = scene_io.plan_import([CameraRecord(cam)])
     _, notes = scene_io.apply_import(scene, plan)
     assert len(notes) == 1 and "'Cam'" in notes[0] and "override the import" in notes[0]
     reported = float(notes[0].split("evaluates it ")[1].split(" px")[0])
@@ -584,7 +584,7 @@ def test_import_of_cameras_of_two_sizes_says_so_once(scene):
     K1, K2 = wc.K_from_fov(50, 640, 480), wc.K_from_fov(40, 800, 600)
     cams = [wc.Camera.look_at([3.0, -9.0, 2.0], [0, 0, 0], [0, 0, 1], K1, 640, 480, "A"),
             wc.Camera.look_at([-6.0, 4.0, 5.0], [0, 0, 0], [0, 0, 1], K2, 800, 600, "B")]
-    plan, _ = scene_io.plan_import([CameraRecord(c) for c in cams])
+    plan, _, _ = scene_io.plan_import([CameraRecord(c) for c in cams])
     (_, b), notes = scene_io.apply_import(scene, plan)
     assert len(notes) == 1 and "2 different render resolutions" in notes[0]
     assert (scene.render.resolution_x, scene.render.resolution_y) == (800, 600)
@@ -593,17 +593,135 @@ def test_import_of_cameras_of_two_sizes_says_so_once(scene):
 
 def test_import_notes_only_what_blender_changed(scene):
     """Two cameras of one size but other pixel aspects: one note (the scene's one pixel aspect), none saying the
-    first is overridden; several unnamed records without frames: one camera, no keys, no notes — the last one
-    as Blender's world_to_camera_view shows it."""
+    first is overridden; several unnamed records without frames are as many cameras (one was made before, at
+    the last record's pose), each as Blender's world_to_camera_view shows it, found again by a second import."""
     K1, K2 = wc.K_from_params(800, 800, 320, 240), wc.K_from_params(800, 400, 320, 240)
     a = wc.Camera.look_at([3.0, -9.0, 2.0], [0, 0, 0], [0, 0, 1], K1, 640, 480, "A")
     b = wc.Camera.look_at([-6.0, 4.0, 5.0], [0, 0, 0], [0, 0, 1], K2, 640, 480, "B")
-    plan, _ = scene_io.plan_import([CameraRecord(a), CameraRecord(b)])
+    plan, _, _ = scene_io.plan_import([CameraRecord(a), CameraRecord(b)])
     _, notes = scene_io.apply_import(scene, plan)
     assert len(notes) == 1 and "different render resolutions / pixel aspects" in notes[0]
     unnamed = [wc.Camera.look_at(eye, [0, 0, 0], [0, 0, 1], K1, 640, 480) for eye in ([4.0, -8.0, 1.0],
                                                                                        [-5.0, -7.0, 3.0])]
-    plan, _ = scene_io.plan_import([CameraRecord(c) for c in unnamed])
-    (obj,), notes = scene_io.apply_import(scene, plan)
-    assert notes == [] and obj.animation_data is None
-    assert max_error(scene, obj, unnamed[-1]) < TOL_PX
+    plan, _, notes = scene_io.plan_import([CameraRecord(c) for c in unnamed])
+    assert len(notes) == 1 and "2 cameras named 'Camera' without distinct frames" in notes[0]
+    objs, notes = scene_io.apply_import(scene, plan)
+    assert notes == [] and [o.name for o in objs] == ["Camera_0000", "Camera_0001"]
+    for obj, cam in zip(objs, unnamed, strict=True):
+        assert obj.animation_data is None and max_error(scene, obj, cam) < TOL_PX
+    n_objects = len(bpy.data.objects)
+    scene_io.apply_import(scene, scene_io.plan_import([CameraRecord(c) for c in unnamed])[0])
+    assert len(bpy.data.objects) == n_objects
+
+
+def test_import_check_runs_for_non_square_pixels(scene):
+    """The import check compared Blender's float32 pixel aspect with the file's float64 one and skipped most
+    cameras; a Track To constraint overriding a non-square camera is now reported (its error measured here
+    with world_to_camera_view), and a long telephoto of a 65536² image, off by Blender's float32 storage
+    alone, is not."""
+    K = wc.K_from_params(1000.0, 1100.0, 500.0, 350.0)
+    cam = wc.Camera.look_at([3.0, -9.0, 2.0], [0, 0, 0], [0, 0, 1], K, 1000, 700, "Imp")
+    obj = add_camera(scene, "Imp", scale=(1, 1, 1))
+    target = bpy.data.objects.new("T", None)
+    scene.collection.objects.link(target)
+    target.location = (5.0, 5.0, 5.0)
+    obj.constraints.new("TRACK_TO").target = target
+    plan, _, _ = scene_io.plan_import([CameraRecord(cam)])
+    _, notes = scene_io.apply_import(scene, plan)
+    err = max_error(scene, obj, cam)
+    assert err > 100 and len(notes) == 1 and "Blender evaluates it" in notes[0]
+    assert float(notes[0].split("evaluates it ")[1].split(" px")[0]) > 100  # over the image, 1–100 deep
+    W = 65536
+    tele = wc.Camera.look_at([1.0, -8.0, 2.0], [0, 0, 0], [0, 0, 1], wc.K_from_params(50.0 * W, 50.0 * W, W / 2,
+                                                                                       W / 2), W, W, "Tele")
+    plan, _, _ = scene_io.plan_import([CameraRecord(tele)])
+    _, notes = scene_io.apply_import(scene, plan)
+    assert notes == []
+
+
+def test_import_refuses_what_blender_cannot_hold_before_touching_the_scene(scene):
+    """A skew moving pixels by more than max_residual_px (0.01 by default: dropped with a warning before), a
+    frame beyond Blender's ±1,048,574: refused naming the camera and frame, nothing created; a larger
+    max_residual_px imports the skewed camera without its skew."""
+    K = wc.K_from_params(1500.0, 1500.0, 900.0, 600.0, skew_px=30.0)
+    cam = wc.Camera.look_at([3.0, -9.0, 2.0], [0, 0, 0], [0, 0, 1], K, 1800, 1200, "Skewed")
+    with pytest.raises(ValueError, match=r"camera 'Skewed': Blender has no skew: dropping K's skew 30 moves pixels "
+                                         r"by up to 12 px > max_residual_px = 0.01"):
+        scene_io.plan_import([CameraRecord(cam)])
+    plain = wc.Camera(wc.K_from_params(1500.0, 1500.0, 900.0, 600.0), cam.R, cam.C, 1800, 1200, "Late")
+    with pytest.raises(ValueError, match=r"camera 'Late' at frame 2000000: Blender's frames go from -1048574"):
+        scene_io.plan_import([CameraRecord(plain, 1), CameraRecord(plain, 2_000_000)])
+    assert len(bpy.data.objects) == 0
+    plan, residual, _ = scene_io.plan_import([CameraRecord(cam)], max_residual_px=20.0)
+    (obj,), _ = scene_io.apply_import(scene, plan)
+    X = points_in_front(cam)
+    unskewed = wc.Camera(wc.K_from_params(1500.0, 1500.0, 900.0, 600.0), cam.R, cam.C, 1800, 1200)
+    assert np.abs(project(unskewed, X) - oracle(scene, obj, X, 1800, 1200)).max() < TOL_PX
+    assert abs(residual - 30.0 * 600.0 / 1500.0) < 1e-9
+
+
+def test_import_under_a_sheared_parent_is_a_note(scene):
+    """An existing camera under a parent of non-uniform scale and rotation: Blender renders a sheared camera
+    that K, R, C cannot hold; the import says so for that camera instead of failing after changing the scene."""
+    obj = add_camera(scene, "Imp", rotation=(0, 0, 0), scale=(1, 1, 1))
+    parent = bpy.data.objects.new("Par", None)
+    scene.collection.objects.link(parent)
+    parent.rotation_euler, parent.scale = (0.1, 0.7, 0.3), (1.0, 1.0, 3.0)
+    obj.parent = parent
+    cam = wc.Camera.look_at([3.0, -9.0, 2.0], [0, 0, 0], [0, 0, 1], wc.K_from_params(1500.0, 1500.0, 500, 350),
+                            1000, 700, "Imp")
+    _, notes = scene_io.apply_import(scene, scene_io.plan_import([CameraRecord(cam)])[0])
+    assert len(notes) == 1 and notes[0].startswith("camera 'Imp': as Blender evaluates it, matrix_world is sheared")
+
+
+def test_import_of_names_longer_than_blender_allows_finds_its_cameras_again(scene):
+    """Blender cuts ID names (63 bytes before 5.0, 255 from 5.0): a second import of the same file updates the
+    cameras the first made (it made new ones before); names alike up to the cut are told apart."""
+    limit = 255 if bpy.app.version >= (5, 0, 0) else 63
+    K = wc.K_from_params(800.0, 800.0, 320.0, 240.0)
+    stem = "images/" + "é" * limit
+    cams = [wc.Camera.look_at([3.0 + k, -9.0, 2.0], [0, 0, 0], [0, 0, 1], K, 640, 480, f"{stem}{k}.png")
+            for k in range(2)]
+    for _ in range(2):
+        plan, _, notes = scene_io.plan_import([CameraRecord(c) for c in cams])
+        objs, _ = scene_io.apply_import(scene, plan)
+        assert len(bpy.data.objects) == 2 and len(notes) == 1 and "longer than Blender allows" in notes[0]
+    for obj, cam in zip(objs, cams, strict=True):
+        assert len(obj.name.encode()) <= limit and max_error(scene, obj, cam) < TOL_PX
+
+
+def test_export_of_a_hidden_camera_keeps_other_cameras_unkeyed_edits(scene):
+    """Exporting a camera the view layer does not evaluate re-evaluated the whole frame, which reset other
+    animated cameras' unkeyed edits, so the export depended on the cameras' names. Now only the hidden camera's
+    own animation is evaluated: the visible camera's unkeyed edit is exported and kept, whatever the names, and
+    the hidden one is exported at its keyed pose (a visible twin's, through world_to_camera_view)."""
+    for hidden_name in ("A_hidden", "Z_hidden"):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        scene = bpy.context.scene
+        scene.render.resolution_x, scene.render.resolution_y = 640, 480
+        objs = {}
+        for name in (hidden_name, "Twin", "M_edited"):
+            obj = add_camera(scene, name, rotation=(1.3, 0.0, 0.2), scale=(1, 1, 1))
+            obj.location = (0, -5, 0)
+            obj.keyframe_insert("location", frame=1)
+            obj.location = (0, -5, 4)
+            obj.keyframe_insert("location", frame=11)
+            objs[name] = obj
+        objs[hidden_name].hide_viewport = True
+        scene.camera = objs["Twin"]
+        scene.frame_set(6)
+        objs["M_edited"].location = (1.0, -6.0, 3.0)  # not keyed
+        bpy.context.view_layer.update()
+        recs = scene_io.records_from_scene(bpy.context, [objs[n] for n in sorted(objs)])
+        by_name = {r.camera.name: r.camera for r in recs}
+        np.testing.assert_allclose(by_name["M_edited"].C, [1.0, -6.0, 3.0], atol=1e-6)
+        assert tuple(objs["M_edited"].location) == pytest.approx((1.0, -6.0, 3.0))
+        assert max_error(scene, objs["Twin"], by_name[hidden_name]) < TOL_PX
+        np.testing.assert_allclose(by_name[hidden_name].C, [0, -5, 2], atol=1e-6)
+
+
+def test_export_errors_name_the_camera_and_frame(scene):
+    obj = add_camera(scene, "Pano")
+    obj.data.type = "PANO"
+    with pytest.raises(ValueError, match=r"camera 'Pano' at frame 1: type must be one of .* a panoramic camera"):
+        scene_io.records_from_scene(bpy.context, [obj])
