@@ -57,3 +57,29 @@ def test_wc_project_indexes_on_its_own():
     assert used.call_count == 1
     assert_same(out, ref)
     np.testing.assert_array_equal((np.asarray(dense.culled) == 0).sum(axis=1), ref["counts"])
+
+
+def test_point_tiles_only_where_each_camera_sees_a_small_part():
+    """Tiles pay where each camera sees a small part of the points (terrain below low cameras): taken, with
+    brute force's result; where the cameras see most of the points tiles cost more than brute force (256
+    cameras seeing 65 % of 8·10⁵ points: 17 s against 1.2 s), so the plain engine runs. The visible fraction
+    is measured on evenly spaced points (here against the brute force's own count)."""
+    from warpcam.index import auto
+
+    rng = np.random.default_rng(3)
+    ground = np.column_stack([rng.uniform(-1000, 1000, (20000, 2)), np.zeros(20000)])
+    K = wc.K_from_fov(10.0, 64, 48)
+    low = [wc.Camera.look_at([x, y, 50.0], [x + 1, y, 0.0], [0, 0, 1], K, 64, 48)
+           for x, y in rng.uniform(-900, 900, (256, 2))]
+    wide = [wc.Camera.look_at([0, -3000.0, 1000.0], [0, 0, 0], [0, 0, 1], wc.K_from_fov(60.0, 64, 48), 64, 48)] * 256
+    with mock.patch.object(auto, "TILES_MIN_PAIRS", 1e6):
+        ref, _ = brute_force(ground, low)
+        frac = auto.sampled_visible_fraction(ground, low)
+        assert frac <= auto.TILES_MAX_FRACTION and abs(frac - ref["counts"].sum() / (20000 * 256)) < 0.01
+        with mock.patch.object(PointTiles, "project", autospec=True, side_effect=PointTiles.project) as used:
+            out = auto_project(ground, low)
+            assert used.call_count == 1
+            assert_same(out, ref)
+            assert auto.sampled_visible_fraction(ground, wide) > 0.5
+            assert auto_project(ground, wide) is None
+            assert used.call_count == 1

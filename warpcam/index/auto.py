@@ -9,10 +9,14 @@ The rule (pure; docs/scale.md):
 - **directions** (every w = 0): a :class:`~warpcam.index.sky.SkyIndex` when N ≥ :data:`SKY_MIN_POINTS`,
   M ≥ :data:`SKY_MIN_CAMERAS` and the estimated visible fraction — the mean over the cameras of the solid
   angle of their field cone over 4π — is at most :data:`SKY_MAX_FRACTION`;
-- **points** (no w = 0): :class:`~warpcam.index.tiles.PointTiles` when M ≥ :data:`TILES_MIN_CAMERAS` and
-  N · M ≥ :data:`TILES_MIN_PAIRS`: building tiles costs about as much as 100 brute-force passes of one camera
-  over the points, and saves about half of each pass (measured: 10⁸ terrain points seen from a low orbit,
-  ``benchmarks/scale.py terrain``), so it pays from about 200 cameras;
+- **points** (no w = 0): :class:`~warpcam.index.tiles.PointTiles` when M ≥ :data:`TILES_MIN_CAMERAS`,
+  N · M ≥ :data:`TILES_MIN_PAIRS` and the visible fraction — measured by projecting
+  :data:`TILES_SAMPLE_POINTS` evenly spaced points through every camera — is at most
+  :data:`TILES_MAX_FRACTION`: building tiles costs about as much as 100 brute-force passes of one camera
+  over the points, and saves about half of each pass where each camera sees a small part (measured: 10⁸
+  terrain points seen from a low orbit, 0.85 % visible, ``benchmarks/scale.py terrain``), so it pays from
+  about 200 cameras; where the cameras see most of the points, tiles cost more than brute force (256
+  cameras seeing most of 8·10⁵ points: 17 s against 1.2 s);
 - anything else (mixed w, few cameras, small catalogs, wide fields): the plain engine.
 
 An index built here serves one call; callers that project the same catalog again should keep their own
@@ -30,6 +34,8 @@ SKY_MIN_CAMERAS = 8
 SKY_MAX_FRACTION = 0.05
 TILES_MIN_CAMERAS = 256
 TILES_MIN_PAIRS = 2e8
+TILES_MAX_FRACTION = 0.05
+TILES_SAMPLE_POINTS = 4096
 
 
 def index_kind(n_points: int, n_cameras: int, *, all_directions: bool, no_directions: bool,
@@ -44,7 +50,7 @@ def index_kind(n_points: int, n_cameras: int, *, all_directions: bool, no_direct
     no_directions : bool
         No row has w = 0.
     visible_fraction : float
-        Estimated fraction of the directions a camera sees, in [0, 1] (for directions only).
+        Estimated fraction of the directions (or points) a camera sees, in [0, 1].
 
     Examples
     --------
@@ -57,7 +63,8 @@ def index_kind(n_points: int, n_cameras: int, *, all_directions: bool, no_direct
         if n_points >= SKY_MIN_POINTS and n_cameras >= SKY_MIN_CAMERAS and visible_fraction <= SKY_MAX_FRACTION:
             return "sky"
         return None
-    if no_directions and n_cameras >= TILES_MIN_CAMERAS and float(n_points) * n_cameras >= TILES_MIN_PAIRS:
+    if (no_directions and n_cameras >= TILES_MIN_CAMERAS and float(n_points) * n_cameras >= TILES_MIN_PAIRS
+            and visible_fraction <= TILES_MAX_FRACTION):
         return "tiles"
     return None
 
@@ -69,6 +76,16 @@ def visible_fraction_from_bounds(radius_rad: np.ndarray, perspective: np.ndarray
         return 0.0
     frac = np.where(perspective, (1.0 - np.cos(np.minimum(radius_rad, np.pi))) / 2.0, 0.0)
     return float(frac.mean())
+
+
+def sampled_visible_fraction(points: np.ndarray, cameras, **options) -> float:
+    """The fraction of (camera, point) pairs visible among :data:`TILES_SAMPLE_POINTS` evenly spaced points
+    (all of them when fewer), projected by the plain engine on the CPU with the call's ``options``."""
+    from ..engine.pipeline import project
+
+    idx = np.linspace(0, len(points) - 1, min(len(points), TILES_SAMPLE_POINTS)).astype(np.int64)
+    sample = np.ascontiguousarray(points[idx])
+    return float(np.asarray(project(sample, cameras, device="cpu", **options).visible).mean())
 
 
 def auto_project(points: np.ndarray, cameras, *, image_size=None, near=None, far=None, margin_px=0.0, body=None,
@@ -91,6 +108,10 @@ def auto_project(points: np.ndarray, cameras, *, image_size=None, near=None, far
     margin = np.broadcast_to(np.asarray(margin_px, dtype=np.float64), (len(specs),))
     bounds = field_bounds_from_specs(specs, margin) if n_dir == len(points) else None
     frac = visible_fraction_from_bounds(bounds.radius_rad, bounds.perspective) if bounds is not None else 1.0
+    if n_dir == 0 and index_kind(len(points), len(specs), all_directions=False, no_directions=True,
+                                 visible_fraction=0.0) == "tiles":
+        frac = sampled_visible_fraction(points, cameras, image_size=image_size, near=near, far=far,
+                                        margin_px=margin_px, body=body, body_tol=body_tol)
     kind = index_kind(len(points), len(specs), all_directions=n_dir == len(points), no_directions=n_dir == 0,
                       visible_fraction=frac)
     if kind is None:
