@@ -730,3 +730,19 @@ def test_text_camera_files_with_a_byte_order_mark(tmp_path, fmt, name, files):
     (got,) = read_cameras(tmp_path / name, fmt)
     np.testing.assert_array_equal(got.camera.P, want.camera.P)
     assert (got.camera.width, got.camera.height) == (640, 480)
+
+
+@given(st.sampled_from([b"\x89PNG\r\n\x1a\n", b"\xff\xd8", b""]), st.binary(max_size=300))
+def test_image_size_headers_raise_only_value_error(tmp_path_factory, signature, body):
+    """Damaged PNG / JPEG headers (and other bytes): a size or a ValueError naming the file, never another
+    exception or a hang."""
+    from warpcam.io.image_size import image_size_from_file
+
+    path = tmp_path_factory.mktemp("img") / "x.png"
+    path.write_bytes(signature + body)
+    try:
+        w, h = image_size_from_file(path)
+    except ValueError as exc:
+        assert str(path) in str(exc)
+    else:
+        assert w >= 0 and h >= 0

@@ -267,3 +267,31 @@ def test_file_paths_written_back_unchanged(tmp_path):
     out = json.loads(write_nerf(tmp_path / "named.json", cams).read_text())
     assert [f["file_path"] for f in out["frames"]] == ["images/Camera.001.png", "images/left_0001.png",
                                                        "images/left_0002.png"]
+
+
+def test_original_nerf_files_take_the_size_from_the_images(tmp_path):
+    """The NeRF synthetic sets give camera_angle_x and `./train/r_0` (the loader adds .png), no w / h: the
+    size comes from each frame's image header (against cv2.imread of the same files), also a JPEG."""
+    import cv2
+
+    (tmp_path / "train").mkdir()
+    cv2.imwrite(str(tmp_path / "train" / "r_0.png"), np.zeros((300, 400, 3), np.uint8))
+    cv2.imwrite(str(tmp_path / "train" / "r_1.jpg"), np.full((301, 401, 3), 128, np.uint8),
+                [cv2.IMWRITE_JPEG_PROGRESSIVE, 1])
+    a = 0.6911112070083618
+    doc = {"camera_angle_x": a, "frames": [{"file_path": p, "transform_matrix": np.eye(4).tolist()}
+                                           for p in ("./train/r_0", "train/r_1.jpg")]}
+    (tmp_path / "transforms_train.json").write_text(json.dumps(doc))
+    records = read_nerf(tmp_path / "transforms_train.json")
+    for rec, name in zip(records, ("r_0.png", "r_1.jpg"), strict=True):
+        h, w = cv2.imread(str(tmp_path / "train" / name)).shape[:2]
+        f = w / 2 / np.tan(a / 2)
+        assert (rec.camera.width, rec.camera.height) == (w, h)
+        np.testing.assert_allclose(rec.camera.K, [[f, 0, w / 2], [0, f, h / 2], [0, 0, 1]], rtol=1e-15)
+    doc["frames"].append({"file_path": "./train/missing", "transform_matrix": np.eye(4).tolist()})
+    (tmp_path / "transforms_train.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=r"frames\[2\] has no image size: .* its file_path is no image to read"):
+        read_nerf(tmp_path / "transforms_train.json")
+    (tmp_path / "train" / "missing.png").write_bytes(b"\x89PNG\r\n\x1a\n\x00")
+    with pytest.raises(ValueError, match=r"frames\[2\]: the image size is neither given .* without its IHDR"):
+        read_nerf(tmp_path / "transforms_train.json")

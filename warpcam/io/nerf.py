@@ -15,9 +15,10 @@ accepts them at either level (a frame value that contradicts the top-level one i
 would use the top-level one, instant-ngp the frame's), and ``camera_angle_x`` / ``camera_angle_y`` (the
 original NeRF files, radians) and instant-ngp's ``x_fov`` / ``y_fov`` (degrees) when ``fl_x`` / ``fl_y``
 are absent (with both, they must agree to ``ANGLE_FOCAL_RTOL``: trainers differ in which one they use), with
-``cx, cy`` defaulting to the image center as instant-ngp does. Non-zero distortion (``k1 … p2``,
-``distortion_params``), fisheye and f-theta lenses (``is_fisheye``, ``ftheta_p0 …``, even with zero
-coefficients), a rolling shutter, a ``transform_matrix_start`` / ``_end`` other than the frame's
+``cx, cy`` defaulting to the image center as instant-ngp does, and ``w``, ``h`` read from each frame's image
+where the file has neither (the original NeRF files: ``./train/r_0`` is ``train/r_0.png``). Non-zero
+distortion (``k1 … p2``, ``distortion_params``), fisheye and f-theta lenses (``is_fisheye``, ``ftheta_p0 …``,
+even with zero coefficients), a rolling shutter, a ``transform_matrix_start`` / ``_end`` other than the frame's
 ``transform_matrix`` (motion blur), non-pinhole ``camera_model`` s and orthographic cameras are refused.
 A frame's ``file_path`` becomes its camera's name (unless tagged, below), and is written back unchanged.
 Each frame may carry ``"warpcam": {"camera": name, "frame": n}``
@@ -44,6 +45,7 @@ from ..geometry.camera import Camera, K_from_params
 from ._records import as_records, dump_json, image_names, integer, load_json, number, numbers, require_pinhole
 from .atomic import atomic_write
 from .cameras_json import CameraRecord, _check_blender_matches
+from .image_size import image_size_from_file
 
 INTRINSIC_KEYS = ("fl_x", "fl_y", "cx", "cy", "w", "h")
 DISTORTION_KEYS = ("k1", "k2", "k3", "k4", "p1", "p2")
@@ -131,8 +133,25 @@ ANGLE_KEYS = ("camera_angle_x", "camera_angle_y", "x_fov", "y_fov")
 FISHEYE_KEYS = ("is_fisheye", "ftheta_p0", "ftheta_p1", "ftheta_p2", "ftheta_p3", "ftheta_p4")
 
 
-def _intrinsics(where: str, doc: dict, frame: dict) -> tuple[np.ndarray, int, int]:
-    """K, w, h of one frame from its keys and the top-level ones."""
+def _size_from_image(where: str, frame: dict, base_dir: Path | None) -> tuple[int, int] | None:
+    """``(w, h)`` of the frame's image (``file_path`` relative to the file; with ``.png`` added when it has no
+    suffix, as the original NeRF loader does), or None where there is no such image."""
+    path = frame.get("file_path")
+    if base_dir is None or not isinstance(path, str) or not path:
+        return None
+    image = base_dir / path.replace("\\", "/")
+    for candidate in (image, image.with_name(image.name + ".png")) if not image.suffix else (image,):
+        if candidate.is_file():
+            try:
+                return image_size_from_file(candidate)
+            except ValueError as exc:
+                raise ValueError(f"{where}: the image size is neither given (w, h) nor readable: {exc}") from exc
+    return None
+
+
+def _intrinsics(where: str, doc: dict, frame: dict, base_dir: Path | None = None) -> tuple[np.ndarray, int, int]:
+    """K, w, h of one frame from its keys and the top-level ones (w, h from its image where neither is given and
+    ``base_dir``, the file's folder, holds it)."""
     values = {}
     for key in (*INTRINSIC_KEYS, *ANGLE_KEYS):
         top, own = doc.get(key), frame.get(key)
@@ -141,9 +160,12 @@ def _intrinsics(where: str, doc: dict, frame: dict) -> tuple[np.ndarray, int, in
                              "the top-level value, instant-ngp the frame's)")
         if own is not None or top is not None:
             values[key] = (own if own is not None else top, f"{where}.{key}" if own is not None else key)
+    if "w" not in values and "h" not in values and (size := _size_from_image(where, frame, base_dir)) is not None:
+        values["w"], values["h"] = (size[0], f"{where}: its image's width"), (size[1], f"{where}: its image's height")
     for key in ("w", "h"):
         if key not in values:
-            raise ValueError(f"{where} has no image size: key {key!r} is missing (top level or per frame)")
+            raise ValueError(f"{where} has no image size: key {key!r} is missing (top level or per frame)"
+                             + ("" if base_dir is None else ", and its file_path is no image to read it from"))
     w, h = (integer(values[k][1], values[k][0]) for k in ("w", "h"))
     f = {}
     for key, side, angles in (("fl_x", w, ("camera_angle_x", "x_fov")), ("fl_y", h, ("camera_angle_y", "y_fov"))):
@@ -193,8 +215,11 @@ def _check_no_distortion(where: str, d: dict) -> None:
             raise ValueError(f"{where}distortion_params = {params!r}: warpcam cameras have no distortion")
 
 
-def records_from_transforms(doc) -> list[CameraRecord]:
-    """Validated :class:`CameraRecord` s of a parsed ``transforms.json``; errors name the key (``frames[3].w``)."""
+def records_from_transforms(doc, base_dir=None) -> list[CameraRecord]:
+    """Validated :class:`CameraRecord` s of a parsed ``transforms.json``; errors name the key (``frames[3].w``).
+
+    ``base_dir``: the file's folder, where the frames' images are looked up for their size when the file
+    gives none (the original NeRF files: ``camera_angle_x`` and ``./train/r_0`` only)."""
     if not isinstance(doc, dict):
         raise ValueError(f"a transforms.json document must be a JSON object, got {type(doc).__name__}")
     model = doc.get("camera_model", "OPENCV")
@@ -217,7 +242,7 @@ def records_from_transforms(doc) -> list[CameraRecord]:
         if "camera_model" in frame and frame["camera_model"] not in PINHOLE_MODELS:
             raise ValueError(f"{where}.camera_model {frame['camera_model']!r} is not a pinhole camera")
         _check_no_distortion(f"{where}.", frame)
-        K, w, h = _intrinsics(where, doc, frame)
+        K, w, h = _intrinsics(where, doc, frame, None if base_dir is None else Path(base_dir))
         R, C = _RC_from_transform_matrix(f"{where}.transform_matrix", frame["transform_matrix"])
         for key in ("transform_matrix_start", "transform_matrix_end"):  # instant-ngp's motion blur
             if key in frame:
@@ -262,6 +287,6 @@ def read_nerf(path) -> list[CameraRecord]:
     """Read a ``transforms.json``; ``ValueError`` names the file and the key."""
     doc = load_json(path)
     try:
-        return records_from_transforms(doc)
+        return records_from_transforms(doc, Path(path).parent)
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from exc
