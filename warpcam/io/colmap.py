@@ -443,7 +443,7 @@ def write_colmap(directory, records, binary: bool = False, names=None) -> list[P
     Parameters
     ----------
     directory : str or os.PathLike
-        The model directory; created if missing (its parent must exist). Other model files there
+        The model directory; created if missing, with its parents (``sparse/0``). Other model files there
         (``rigs``, ``frames``, the other encoding) are removed so COLMAP reads this model.
     records : sequence of CameraRecord or Camera
         Image names are the camera names (``_<frame>`` appended where a name repeats).
