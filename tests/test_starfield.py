@@ -16,13 +16,14 @@ from warpcam.render import Sensor, apply_sensor, render_starfield, splat_gaussia
 
 
 def reference_psf(u, v, flux, width, height, sigma, radius_sigma=4.0):
-    """Float64 pixel-integrated Gaussian, truncated to the window and renormalised (the documented model)."""
+    """Float64 pixel-integrated Gaussian, truncated at c ± radius_sigma · σ and renormalised (the documented
+    model)."""
     half = radius_sigma * sigma
     img = np.zeros((height, width))
 
     def weights(c):
         lo, hi = math.floor(c - half), math.floor(c + half)
-        edges = np.arange(lo, hi + 2) - c
+        edges = np.clip(np.arange(lo, hi + 2) - c, -half, half)
         w = np.diff(0.5 * erf(edges / (sigma * math.sqrt(2))))
         return lo, w / w.sum()
 
@@ -235,3 +236,19 @@ def test_render_errors():
         render_starfield(cat, cam, exposure_s=-1)
     sf = render_starfield(cat, cam)
     assert len(sf.x_px) == 1 and abs(sf.x_px[0] - 32) < 1e-9 and abs(sf.y_px[0] - 24) < 1e-9
+
+
+@pytest.mark.parametrize(("sigma", "radius_sigma", "tol_px"), [(3.0, 1.0, 1e-3), (3.0, 2.0, 3e-4), (1.0, 2.0, 2e-3),
+                                                            (2.0, 3.0, 1e-4)])
+def test_short_truncation_keeps_the_centroid(sigma, radius_sigma, tol_px):
+    """A PSF truncated at 1–3 σ is symmetric about the star wherever it falls in its pixel: the intensity
+    centroid stays within the pixel-phase effect of the star (a window of whole pixels, renormalised, moved
+    it 0.31 px at σ = 3 px, 1 σ), the flux is exact, and the pixels are the float64 model's."""
+    worst = 0.0
+    for u in np.linspace(30.0, 31.0, 21):
+        img = splat_gaussians([[u, 40.37]], [1000.0], 64, 80, sigma_px=sigma, radius_sigma=radius_sigma)
+        assert abs(img.sum(dtype=np.float64) / 1000.0 - 1) < 1e-5
+        worst = max(worst, abs(centroid(img)[0] - u))
+        np.testing.assert_allclose(img, reference_psf(u, 40.37, 1000.0, 64, 80, sigma, radius_sigma), rtol=0,
+                                   atol=2e-6 * 1000.0)
+    assert worst < tol_px

@@ -6,8 +6,10 @@ PSF: a star at sub-pixel position (u, v) (pixel (i, j) spans [i, i+1) × [j, j+1
 
     F · wx[i] · wy[j],   wx[i] = Φ((i + 1 − u)/σ) − Φ((i − u)/σ)   (Φ the normal CDF, via erf)
 
-over the window of pixels within ``radius_sigma`` · σ of its center; wx and wy are renormalised to sum to 1
-over that window, so a star deposits exactly F (less what falls off the image edge).
+over the window of pixels within h = ``radius_sigma`` · σ of its center, the Gaussian truncated at u ± h (the
+window's outer pixels integrate only up to the truncation: symmetric about the center wherever it falls in
+its pixel); wx and wy are renormalised to sum to 1, so a star deposits exactly F (less what falls off the
+image edge) and its intensity centroid stays at (u, v) whatever ``radius_sigma``.
 
 Determinism: on CPU, ``splat_rows_kernel`` adds every star touching a band of image rows sequentially, in the
 order of the (stably sorted) input, so each pixel sums its contributions in one fixed order whatever the
@@ -32,7 +34,8 @@ POISSON_EXACT_MAX_E = wp.constant(1.0e4)
 @wp.func
 def window_weights(c: wp.float64, sigma: wp.float32, half_px: wp.float32):
     """First pixel, pixel count and normalised pixel-integrated Gaussian weights along one axis, for a PSF
-    centered at ``c`` covering every pixel within ``half_px`` of it."""
+    centered at ``c`` truncated at ``c ± half_px`` (every pixel within ``half_px`` of it, the outer ones
+    integrated up to the truncation only)."""
     lo = int(wp.floor(c - wp.float64(half_px)))
     hi = int(wp.floor(c + wp.float64(half_px)))
     n = wp.min(hi - lo + 1, MAX_WINDOW)
@@ -40,10 +43,10 @@ def window_weights(c: wp.float64, sigma: wp.float32, half_px: wp.float32):
     scale = INV_SQRT2 / sigma
     # offset of the window's left edge from the center, exact in float64 before rounding to float32
     x0 = wp.float32(wp.float64(lo) - c)
-    e_prev = wp.erf(x0 * scale)
+    e_prev = wp.erf(wp.max(x0, -half_px) * scale)
     total = wp.float32(0.0)
     for k in range(n):
-        e_next = wp.erf((x0 + float(k + 1)) * scale)
+        e_next = wp.erf(wp.min(x0 + float(k + 1), half_px) * scale)
         w[k] = 0.5 * (e_next - e_prev)
         total += w[k]
         e_prev = e_next

@@ -60,9 +60,12 @@ def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.
     .. math:: F\\,w_x(i)\\,w_y(j),\\quad w_x(i) = \\Phi\\left(\\frac{i + 1 - u}{\\sigma}\\right)
               - \\Phi\\left(\\frac{i - u}{\\sigma}\\right)
 
-    over the pixels within ``radius_sigma · σ`` of (u, v), with w renormalised to sum to 1 over that window
-    (the truncated wings, 1.3e-4 of the light at 4σ, are put back), so each star deposits exactly F less what
-    falls off the image. The intensity centroid of an isolated star away from the edges is (u, v).
+    over the pixels within h = ``radius_sigma · σ`` of (u, v), the Gaussian truncated at u ± h and v ± h (the
+    outer pixels integrate up to the truncation only: the window is symmetric about the star), with w
+    renormalised to sum to 1 (the truncated wings, 6.3e-5 of the light at 4σ per axis, are put back), so each
+    star deposits exactly F less what falls off the image. The intensity centroid of an isolated star away
+    from the edges is (u, v) up to the pixel-phase effect of a sampled profile (below 1e-4 px for σ ≥ 1 px
+    at 4σ, 2e-3 px at 2σ; 2e-3 px at σ = 0.5 px).
 
     Parameters
     ----------
