@@ -82,6 +82,10 @@ def test_bad_input():
         wdask.project(da.zeros((4, 5)), CAMS)
     with pytest.raises(ValueError, match="one image size"):
         wdask.project(da.zeros((4, 3)), [CAMS[0], wc.star_tracker_camera(20, 10, 10, 5.5, 0, 0, 0)], star_images=True)
+    with pytest.raises(ValueError, match=r"radius_sigma · sigma_px = 80 px exceeds the kernel window"):
+        wdask.project(da.zeros((4, 3)), CAMS, w=0.0, star_images=True, sigma_px=20.0)  # before any task runs
+    with pytest.raises(ValueError, match=r"w is for \(N, 3\) points"):
+        wdask.project(da.zeros((4, 4)), CAMS, w=0.0)  # (N, 4) rows carry their own w: not silently ignored
 
 
 def test_chunks_of_unknown_size_are_refused_not_misnumbered():

@@ -173,6 +173,9 @@ def test_hole_filling_stays_inside_the_limb(size):
         assert hit.any() and not np.any(hit & ~some_corner)
         if fill:
             assert np.count_nonzero(inside & ~hit) == 0
+    for bad in (1.7, -1, True):  # 1.7 was taken for 1
+        with pytest.raises(ValueError, match="fill_holes must be a whole number of pixels"):
+            render_terrain(terrain, cam, [0.25, -1.0, 0.1], body=body, device="cpu", fill_holes=bad)
     if size == 300:  # the sparse patch has holes to fill: the exact z-buffer leaves them
         exact = render_terrain(terrain, cam, [0.25, -1.0, 0.1], body=body, device="cpu")
         assert np.count_nonzero(inside & ~np.isfinite(exact.depth)) > 100

@@ -194,6 +194,12 @@ def project(points, cameras, *, image_size=None, w: float | None = None, near=No
         points = points.astype(want)
     if w is not None and not np.isfinite(w):
         raise ValueError(f"w must be a finite number, got {w}")
+    if w is not None and points.shape[1] == 4:
+        raise ValueError("w is for (N, 3) points (every row given that w); (N, 4) rows carry their own w")
+    if star_images:  # checked here, not in the first task that runs
+        from .render.starfield import check_psf
+
+        check_psf(sigma_px, 4.0)
     specs = camera_specs(cameras, image_size)
     from .index.batch import validate_call
 

@@ -51,6 +51,16 @@ def _positive(name: str, value, allow_zero: bool = False, allow_inf: bool = Fals
 # splatting
 
 
+def check_psf(sigma_px, radius_sigma) -> tuple[float, float]:
+    """``(σ, truncation radius)`` in pixels of a PSF :func:`splat_gaussians` can draw; ValueError otherwise."""
+    sigma = _positive("sigma_px", sigma_px)
+    half = _positive("radius_sigma", radius_sigma) * sigma
+    if 2 * half + 2 > _k.MAX_WINDOW:
+        raise ValueError(f"radius_sigma · sigma_px = {half:g} px exceeds the kernel window "
+                         f"({(_k.MAX_WINDOW - 2) // 2} px); lower radius_sigma or sigma_px")
+    return sigma, half
+
+
 def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.0, radius_sigma: float = 4.0,
                     device: str | None = None, threads: int | None = None) -> np.ndarray:
     """Sum of pixel-integrated Gaussian PSFs, one per star, as an (H, W) float32 image.
@@ -93,11 +103,7 @@ def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.
     flux = as_float_array("flux_e", flux_e, (len(uv),))
     if np.any(flux < 0):
         raise ValueError(f"flux_e must be non-negative, got min {flux.min()}")
-    sigma = _positive("sigma_px", sigma_px)
-    half = _positive("radius_sigma", radius_sigma) * sigma
-    if 2 * half + 2 > _k.MAX_WINDOW:
-        raise ValueError(f"radius_sigma · sigma_px = {half:g} px exceeds the kernel window "
-                         f"({(_k.MAX_WINDOW - 2) // 2} px); lower radius_sigma or sigma_px")
+    sigma, half = check_psf(sigma_px, radius_sigma)
     dev = _device(device)
     threads = cpu_threads(threads)
     image = np.zeros((height, width), np.float32)

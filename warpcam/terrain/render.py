@@ -49,6 +49,8 @@ def render_terrain(terrain: TerrainPoints, camera, sun_direction, *, albedo=0.12
         raise ValueError("sun_direction must be non-zero")
     s = s / np.linalg.norm(s)
     alb = np.broadcast_to(np.asarray(albedo, dtype=np.float64), (len(terrain.points),))
+    if isinstance(fill_holes, bool) or not isinstance(fill_holes, (int, np.integer)) or fill_holes < 0:
+        raise ValueError(f"fill_holes must be a whole number of pixels ≥ 0, got {fill_holes!r}")
     k = int(fill_holes)
     # with filling, the points up to k px beyond the frame too: the holes at its edge are enclosed by real samples
     r = project(terrain.points, camera, device=device, zbuffer=True, compact=True, body=body, near=near, far=far,
