@@ -111,6 +111,7 @@ def test_solve_position_from_landmarks(tmp_path):
     r = run("solve-position", "--camera", str(cams), "--landmarks", str(bad), "--out", str(tmp_path / "p2.json"))
     assert r.returncode == 2 and "line 3" in r.stderr and not (tmp_path / "p2.json").exists()
     for extra, match in ((["--sun", "1", "0", "0"], "apply to --limb"), (["--body", "moon"], "apply to --limb"),
+                         (["--max-phase-deg", "90"], "apply to --limb"),
                          (["--sigma-px", "-1"], "must be positive"), (["--sigma-px", "0"], "must be positive")):
         r = run("solve-position", "--camera", str(cams), "--landmarks", str(lm), "--out", str(tmp_path / "p3.json"),
                 *extra)
@@ -140,10 +141,14 @@ def test_solve_position_from_a_limb_image(tmp_path):
     write_cameras_json(cams, [CameraRecord(cam)])
     out = tmp_path / "pos.json"
     r = run("solve-position", "--camera", str(cams), "--limb", str(tmp_path / "earth.exr"), "--body", "wgs84",
-            "--sun", *map(str, sun), "--out", str(out))
+            "--sun", *(f"{v:.6e}" for v in sun), "--out", str(out))  # -3.861000e-02: a number, not an option
     assert r.returncode == 0, r.stderr
     got = np.array(json.loads(out.read_text())["C"])
     assert np.linalg.norm(got - C) / np.linalg.norm(C) < 1e-3
+    r = run("solve-position", "--camera", str(cams), "--limb", str(tmp_path / "earth.exr"), "--sun",
+            *map(str, sun), "--max-phase-deg", "30", "--out", str(tmp_path / "p3.json"))
+    assert r.returncode == 2 and "phase angle of 50° (> --max-phase-deg 30)" in r.stderr
+    assert not (tmp_path / "p3.json").exists()
     r = run("solve-position", "--camera", str(cams), "--limb", str(tmp_path / "earth.exr"), "--out",
             str(tmp_path / "p2.json"))
     assert r.returncode == 2 and "--sun" in r.stderr

@@ -95,3 +95,45 @@ def test_bad_input():
         limb_points_from_image(np.zeros((32, 32)), [0, 0, -1.0], K)
     with pytest.raises(TypeError, match="Ellipsoid"):
         C_from_limb(K, R, np.zeros((3, 2)), "earth")
+
+
+@pytest.mark.parametrize("phase_deg", [0.0, 60.0, 120.0, 130.0])
+def test_position_from_rendered_images_at_any_phase_is_consistent(phase_deg):
+    """A 384² Lambertian WGS-84 from 7,000 km at phase angles 0° (full disc: refused before, "the sun is along
+    the line of sight"), 60°, 120° and 130° (crescents: the terminator was taken for limb, 196,000 km for
+    13,378 km, exit 0). The robust fit keeps the limb, and its covariance — with the common 0.15 px edge
+    offset — holds the error (Mahalanobis² below χ²₃'s 99.9 % point)."""
+    from warpcam.nav.limb import LIMB_EDGE_BIAS_PX, C_from_limb_robust
+
+    C = np.array([0.6, -0.5, 0.4])
+    C *= (WGS84.radii[0] + 7.0e6) / np.linalg.norm(C)
+    K, R = _limb_view(C, 70.0, size=384)
+    view = -C / np.linalg.norm(C)
+    ax = np.cross(view, [0, 0, 1.0])
+    sun = Rotation.from_rotvec(ax / np.linalg.norm(ax) * np.radians(phase_deg)).apply(-view)
+    img = render_ellipsoid(K, R, C, WGS84, sun, 384, 384, supersample=3)
+    img += np.random.default_rng(1).normal(scale=2.0, size=img.shape)
+    x = limb_points_from_image(img, R @ sun, K)
+    sol, inliers = C_from_limb_robust(K, R, x, WGS84, sigma_px=0.2, bias_px=LIMB_EDGE_BIAS_PX)
+    e = sol.C - C
+    assert inliers.sum() >= 20 and e @ np.linalg.solve(sol.covariance, e) < 16.3
+    assert np.linalg.norm(e) < 0.05 * np.linalg.norm(C)
+
+
+def test_robust_limb_fit_rejects_other_edges_and_refuses_no_limb():
+    """Exact limb points with a third as many points of another edge among them (a terminator-like arc):
+    rejected, C exact; points of no single limb: refused, not a confident wrong C."""
+    from warpcam.nav.limb import C_from_limb_robust
+
+    C = np.array([0.6, -0.5, 0.4])
+    C *= (WGS84.radii[0] + 7.0e6) / np.linalg.norm(C)
+    K, R = _limb_view(C, 70.0)
+    x = limb_points_from_body(K, R, C, WGS84, 90, 1024, 1024)
+    centre = x.mean(axis=0)
+    other = centre + 0.6 * (x[:30] - centre)  # an arc inside the disc
+    sol, inliers = C_from_limb_robust(K, R, np.vstack([x, other]), WGS84, sigma_px=0.2)
+    assert inliers[:len(x)].all() and not inliers[len(x):].any()
+    np.testing.assert_allclose(sol.C, C, rtol=1e-6)
+    scatter = np.random.default_rng(2).uniform(0, 1024, (60, 2))
+    with pytest.raises(ValueError, match=r"of 60 limb points lie on one limb"):
+        C_from_limb_robust(K, R, scatter, WGS84, sigma_px=0.2)

@@ -117,3 +117,41 @@ def test_bad_input():
         poses_from_three_points(np.eye(3), [[0, 0, 0], [1, 1, 1], [2, 2, 2]])
     with pytest.raises(ValueError, match="shape"):
         pose_from_correspondences(K, x[:, :1], X)
+
+
+def _rms(K, R, C, X, x):
+    return float(np.sqrt(np.mean(np.sum((_project(K, R, C, X) - x) ** 2, axis=1))))
+
+
+def test_pose_of_near_planar_scenes_is_the_global_minimum():
+    """Five or six points on a plane (or 500 km below an Earth-orbit camera, flat to 0.1 %), 0.3–1 px noise:
+    P3P's double root turned complex under noise and was dropped, and one triple was tried, so ~2 % of such
+    scenes landed in another minimum (rms 4–34 px; 343 km off at Earth scale) or raised. Now none: every
+    solution's rms is within 1.5 × the true pose's, and no worse than cv2.solvePnP's on the same data."""
+    rng = np.random.default_rng(7)
+    K = K_from_params(1500.0, 1500.0, 640.0, 480.0)
+    K_cv = K_from_K_pixel_convention(K, "corner", "opencv")
+    for trial in range(300):
+        earth = trial % 2 == 1
+        n = 5 + trial % 3
+        if earth:
+            p = rng.normal(size=3)
+            p /= np.linalg.norm(p)
+            C, z = p * (6.378e6 + 5e5), -p
+            xa = np.cross(z, [0, 0, 1.0])
+            xa /= np.linalg.norm(xa)
+            R, Zd, flat, noise = np.stack([xa, np.cross(z, xa), z]), 5e5, 0.001, 0.3
+        else:
+            R, C = Rotation.random(random_state=rng).as_matrix(), rng.normal(size=3) * 10
+            Zd, flat, noise = 20.0, 0.0, 1.0
+        xs = rng.uniform([50, 50], [1230, 910], (n, 2))
+        dep = Zd * (1 + flat * rng.uniform(-0.3, 0.3, n))
+        X = (np.column_stack([(xs - [640, 480]) / 1500, np.ones(n)]) * dep[:, None]) @ R + C
+        x = xs + rng.normal(size=(n, 2)) * noise
+        sol = pose_from_correspondences(K, x, X)
+
+        assert sol.rms_px <= 1.5 * _rms(K, R, C, X, x) + 0.05
+        Xc = X.mean(axis=0)
+        _, rv, tv = cv2.solvePnP(X - Xc, x - 0.5, K_cv, None, flags=cv2.SOLVEPNP_ITERATIVE)
+        R_cv = cv2.Rodrigues(rv)[0]
+        assert sol.rms_px <= _rms(K, R_cv, Xc - R_cv.T @ tv.ravel(), X, x) + 1e-6

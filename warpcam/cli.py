@@ -11,6 +11,7 @@ import argparse
 import importlib.util
 import json
 import os
+import re
 import signal
 import sys
 import tempfile
@@ -413,10 +414,14 @@ def missing_extra_message(exc: ImportError) -> str:
     return f"{text} (a dependency of warpcam is missing or broken: pip install --force-reinstall warpcam)"
 
 
+_ARGPARSE_NEGATIVE = re.compile(r"^-\d+$|^-\d*\.\d+$")  # the negative numbers argparse itself takes for values
+
+
 def _not_an_option(arg: str) -> str:
-    """A negative number as argparse takes it for a positional: ``-1e3`` and ``-inf`` look like options to it
-    (its own test knows only ``-12`` and ``-1.5``); a leading space keeps the number and hides the dash."""
-    if arg.startswith("-") and arg != "-":
+    """A negative number as argparse reads it for a value: ``-5e-01`` and ``-inf`` look like options to it (its
+    own test knows only ``-12`` and ``-1.5``; ``--sun -3.9e-02 0.03 -0.99`` was "expected 3 arguments"); a
+    leading space keeps the number (``float`` strips it) and hides the dash."""
+    if arg.startswith("-") and len(arg) > 1 and not _ARGPARSE_NEGATIVE.match(arg):
         try:
             float(arg)
         except ValueError:
@@ -433,14 +438,13 @@ def main(argv: list[str] | None = None) -> int:
     command = argv[0] if argv and not argv[0].startswith("-") else "warpcam"
     with signals_interrupt():
         try:
+            argv = [*argv[:1], *map(_not_an_option, argv[1:])]
             if argv[:1] == ["compare"]:  # its own parser, options included (see warpcam.compare.cli)
                 from .compare.cli import main_compare
 
                 _init_warp_quietly()
                 code = main_compare(argv[1:])
                 return _interrupted(command, received_signal()) if received_signal() is not None else code
-            if argv[:1] == ["decompose"]:
-                argv = ["decompose", *map(_not_an_option, argv[1:])]
             args = build_parser().parse_args(argv)
             if args.command not in ("decompose",):  # every other command may start Warp
                 _init_warp_quietly()

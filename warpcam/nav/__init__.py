@@ -15,7 +15,7 @@ from .landmarks import (
     C_from_landmarks_linear,
     PositionSolution,
 )
-from .limb import C_from_limb, limb_distance_px, limb_points_from_body, limb_points_from_image
+from .limb import C_from_limb, C_from_limb_robust, limb_distance_px, limb_points_from_body, limb_points_from_image
 from .resection import (
     KRC_from_correspondences,
     P_from_correspondences,
@@ -41,6 +41,7 @@ __all__ = [
     "C_from_landmarks",
     "C_from_landmarks_linear",
     "C_from_limb",
+    "C_from_limb_robust",
     "KRC_from_correspondences",
     "P_from_correspondences",
     "PatternDatabase",

@@ -184,12 +184,16 @@ def read_landmarks_csv(path) -> tuple[np.ndarray, np.ndarray]:
     return a[:, :2], a[:, 2:]
 
 
+#: Largest phase angle (sun–body–camera) at which solve-position takes a position from the limb by default.
+MAX_LIMB_PHASE_DEG = 135.0
+
+
 def cmd_solve_position(args) -> int:
     """Camera position from landmarks or from the limb in an image, the attitude and K from a camera file."""
     from ..geometry import MOON, WGS84
     from ..io.camera_formats import read_cameras
     from .landmarks import C_from_landmarks
-    from .limb import C_from_limb, limb_points_from_image
+    from .limb import LIMB_EDGE_BIAS_PX, C_from_limb_robust, limb_points_from_image
 
     out = _check_out(args.out, [args.camera, args.landmarks, args.limb])
     records = read_cameras(args.camera)
@@ -202,8 +206,8 @@ def cmd_solve_position(args) -> int:
     if (args.landmarks is None) == (args.limb is None):
         raise ValueError("give exactly one of --landmarks CSV and --limb IMAGE")
     if args.landmarks is not None:
-        if args.sun is not None or args.body != "wgs84":
-            raise ValueError("--sun and --body apply to --limb, not to --landmarks")
+        if args.sun is not None or args.body != "wgs84" or args.max_phase_deg is not None:
+            raise ValueError("--sun, --body and --max-phase-deg apply to --limb, not to --landmarks")
         x, X = read_landmarks_csv(args.landmarks)
         if len(x) < 2:
             raise ValueError(f"{args.landmarks}: {len(x)} landmark; position needs 2 or more (one landmark fixes only "
@@ -222,8 +226,16 @@ def cmd_solve_position(args) -> int:
         pts = limb_points_from_image(img, cam.R @ np.asarray(args.sun, float), cam.K)
         if len(pts) < 10:
             raise ValueError(f"{args.limb}: found only {len(pts)} limb points; is the sunlit limb in view?")
-        sol = C_from_limb(cam.K, cam.R, pts, body, sigma_px=args.sigma_px)
-        method, n = f"limb (Christian–Robinson, {body.name})", len(pts)
+        sol, inliers = C_from_limb_robust(cam.K, cam.R, pts, body, sigma_px=args.sigma_px, bias_px=LIMB_EDGE_BIAS_PX)
+        to_cam, sun = sol.C - body.center, np.asarray(args.sun, float)
+        phase = math.degrees(math.acos(np.clip(to_cam @ sun / np.linalg.norm(to_cam) / np.linalg.norm(sun), -1, 1)))
+        max_phase = MAX_LIMB_PHASE_DEG if args.max_phase_deg is None else args.max_phase_deg
+        if phase > max_phase:
+            raise ValueError(f"the body is seen at a phase angle of {phase:.0f}° (> --max-phase-deg "
+                             f"{max_phase:g}): the limb points of so thin a crescent are too few and biased "
+                             "for a position (measured: 5 σ off at 140°)")
+        method, n = f"limb (Christian–Robinson, {body.name}; {len(pts) - int(inliers.sum())} of {len(pts)} edge "\
+            "points off the limb rejected)", int(inliers.sum())
     doc = {"format": "warpcam.position/1", "method": method, "points": n, "C": sol.C.tolist(),
            "covariance": sol.covariance.tolist(), "sigma": np.sqrt(np.diag(sol.covariance)).tolist(),
            "rms_px": sol.rms_px, "time_s": time.perf_counter() - t0}
@@ -266,6 +278,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--camera-index", type=count, default=0)
     s.add_argument("--landmarks", default=None, help="CSV x_px,y_px,X,Y,Z (world units of the camera file)")
     s.add_argument("--limb", default=None, help="image of a sunlit body on a dark sky")
+    s.add_argument("--max-phase-deg", type=positive_float, default=None,
+                   help="with --limb: largest phase angle (sun–body–camera) accepted, degrees (default 135)")
     s.add_argument("--body", choices=("wgs84", "moon"), default="wgs84")
     s.add_argument("--sun", type=finite_float, nargs=3, metavar=("X", "Y", "Z"), default=None,
                    help="direction to the sun, world coordinates (with --limb)")

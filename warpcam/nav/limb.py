@@ -101,6 +101,86 @@ def C_from_limb(K, R, x_px, body: Ellipsoid, *, sigma_px: float | None = None) -
     return PositionSolution(C=C, covariance=cov, rms_px=float(np.sqrt(np.mean(res_px**2))))
 
 
+#: Systematic offset of limb points found in an image (:func:`limb_points_from_image`) from the true limb, in
+#: pixels: on Lambertian renders the half-level crossing sits 0.1–0.15 px inside (the brightness falls to 0 at
+#: a limb lit from behind the camera). One shift of all points together, so it moves C along the range.
+LIMB_EDGE_BIAS_PX = 0.15
+
+
+def C_from_limb_robust(K, R, x_px, body: Ellipsoid, *, sigma_px: float, inlier_px: float | None = None,
+                       trials: int = 200, min_inlier_fraction: float = 0.5, max_rms_sigma: float = 3.0,
+                       bias_px: float = 0.0, seed: int = 0) -> tuple[PositionSolution, np.ndarray]:
+    """:func:`C_from_limb` on the points that lie on one limb: other edges among image limb points (the
+    terminator of a crescent, noise) are rejected by consensus.
+
+    Triples of points drawn at random (``seed``: reproducible) each give a C; the C with the most points within
+    ``inlier_px`` (default ``max(1, 5 σ)``) of its limb wins, and the fit is repeated on its inliers until they
+    stop changing. ``bias_px``: the σ of an offset common to all points along the limb's normal
+    (:data:`LIMB_EDGE_BIAS_PX` for points from an image), added to the covariance as a consider term
+    ``s sᵀ bias_px²`` with ``s = ∂C/∂(offset)`` (random pixel noise averages out over the points, a common
+    offset does not).
+
+    Returns
+    -------
+    solution : PositionSolution
+        Of the inliers (``sigma_px``-weighted, with its covariance).
+    inliers : (N,) bool
+
+    Raises
+    ------
+    ValueError
+        Fewer than ``min_inlier_fraction`` of the points (or 10) on one limb, or their RMS distance to it above
+        ``max_rms_sigma`` · σ: the points are not one limb (the terminator, a wrong attitude or body), and a
+        position from them would be wrong with a confident covariance.
+    """
+    x = as_float_array("x_px", x_px, (None, 2))
+    sig = float(sigma_px)
+    if not sig > 0:
+        raise ValueError(f"sigma_px must be positive, got {sigma_px}")
+    tol = max(1.0, 5.0 * sig) if inlier_px is None else float(inlier_px)
+    if len(x) < 10:
+        raise ValueError(f"the limb needs at least 10 points for a robust fit, got {len(x)}")
+    rng = np.random.default_rng(seed)
+    best = np.zeros(len(x), bool)
+    for _ in range(trials):
+        tri = rng.choice(len(x), 3, replace=False)
+        try:
+            C = C_from_limb(K, R, x[tri], body).C
+            d = limb_distance_px(K, R, C, body, x)
+        except ValueError:  # collinear, not tangent from outside, inside the body: no model
+            continue
+        inl = np.abs(d) < tol
+        if inl.sum() > best.sum():
+            best = inl
+    for _ in range(10):
+        if best.sum() < max(10, min_inlier_fraction * len(x)):
+            break
+        sol = C_from_limb(K, R, x[best], body, sigma_px=sig)
+        inl = np.abs(limb_distance_px(K, R, sol.C, body, x)) < tol
+        if np.array_equal(inl, best):
+            break
+        best = inl
+    n_in = int(best.sum())
+    if n_in < max(10, min_inlier_fraction * len(x)):
+        raise ValueError(f"only {n_in} of {len(x)} limb points lie on one limb (within {tol:g} px): the points are "
+                         "not one sunlit limb (the terminator of a crescent, another edge, a wrong attitude or body)")
+    sol = C_from_limb(K, R, x[best], body, sigma_px=sig)
+    if sol.rms_px > max_rms_sigma * sig:
+        raise ValueError(f"the limb points fit the limb with an RMS of {sol.rms_px:.3g} px against σ = {sig:g} px: "
+                         "not one limb, or σ too small for this image")
+    if bias_px > 0:
+        xi, eps = x[best], 1e-3
+        d0 = limb_distance_px(K, R, sol.C, body, xi)
+        grad = np.column_stack([limb_distance_px(K, R, sol.C, body, xi + [eps, 0.0]) - d0,
+                                limb_distance_px(K, R, sol.C, body, xi + [0.0, eps]) - d0]) / eps
+        normal = grad / np.linalg.norm(grad, axis=1, keepdims=True)  # outwards, unit, in pixels
+        shifted = C_from_limb(K, R, xi + eps * normal, body, sigma_px=sig).C
+        sens = (shifted - sol.C) / eps
+        sol = PositionSolution(C=sol.C, covariance=sol.covariance + np.outer(sens, sens) * bias_px**2,
+                               rms_px=sol.rms_px)
+    return sol, best
+
+
 def limb_distance_px(K, R, C, body: Ellipsoid, x_px) -> np.ndarray:
     """(N,) signed distance (pixels, to first order; + outside) of pixels from the limb of ``body`` seen from C:
     ``(ŝ'ᵀ n − 1) / |nᵀ ∂ŝ'/∂x|`` with ``n = −r'/√(|r'|² − 1)`` (the quantities of :func:`C_from_limb`)."""
@@ -163,7 +243,11 @@ def limb_points_from_image(image, sun_direction_cam, K, *, threshold: float | No
        pixels of the bright region are the coarse edge.
     2. Keep the **lit limb**: boundary pixels on the sun's side of the bright region's centroid,
        ``(p − c)·û > min_lit_cos |p − c|`` with û the image direction towards the sun (this drops the
-       terminator, which lies on the far side for phase angles below 90°).
+       terminator below 90° of phase, where it lies on the far side), and where the brightness falls off
+       towards the sun, ``ĝ·û > min_lit_cos`` with ĝ the unit bright → dark direction (minus the intensity
+       gradient: the terminator's falls off away from the sun, which drops it from crescents too). With the
+       sun behind the camera (a full disc) every boundary pixel is limb. What is left of other edges
+       (noise, a crescent's horns) is for :func:`C_from_limb_robust` to reject.
     3. Sub-pixel: along the intensity gradient through each pixel, the profile is sampled every ``step_px``
        over ± ``half_width_px`` (bilinear); the edge is where it crosses halfway between the mean inside level
        (the inner 40 % of the profile) and the mean outside level (the outer 40 %), by linear interpolation.
@@ -206,18 +290,21 @@ def limb_points_from_image(image, sun_direction_cam, K, *, threshold: float | No
     ray = bearings_from_pixels(K, c[None])[0]
     p0, p1 = K @ ray, K @ (ray + 1e-3 * s / np.linalg.norm(s) * np.linalg.norm(ray))
     u = p1[:2] / p1[2] - p0[:2] / p0[2]
-    if np.linalg.norm(u) == 0:
-        raise ValueError("the sun is along the line of sight to the body: the lit limb is undefined")
-    u /= np.linalg.norm(u)
+    along = np.linalg.norm(u) <= 1e-9 * np.linalg.norm(p0[:2] / p0[2])  # the sun on the line of sight
+    s_hat = s / np.linalg.norm(s)
+    if along and s_hat @ ray > 0:
+        raise ValueError("the sun is behind the body, along the line of sight: no lit limb in view")
     p = np.column_stack([ii, jj]) + 0.5
-    d = p - c
-    keep = d @ u > min_lit_cos * np.linalg.norm(d, axis=1)
-    p = p[keep]
     gy, gx = np.gradient(img)
-    g = -np.column_stack([gx[jj[keep], ii[keep]], gy[jj[keep], ii[keep]]])  # bright → dark: outwards
+    g = -np.column_stack([gx[jj, ii], gy[jj, ii]])  # bright → dark: outwards at the limb
     gn = np.linalg.norm(g, axis=1)
     ok = gn > 0
     p, g = p[ok], g[ok] / gn[ok, None]
+    if not along:  # else a full disc: the sun behind the camera lights the whole limb
+        u /= np.linalg.norm(u)
+        d = p - c
+        lit = (d @ u > min_lit_cos * np.linalg.norm(d, axis=1)) & (g @ u > min_lit_cos)
+        p, g = p[lit], g[lit]
     t = np.arange(-half_width_px, half_width_px + step_px / 2, step_px)
     X = p[:, None, 0] + t[None, :] * g[:, None, 0]
     Y = p[:, None, 1] + t[None, :] * g[:, None, 1]

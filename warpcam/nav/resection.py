@@ -15,6 +15,7 @@ References
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,6 +95,12 @@ def _RC_from_aligned(Y: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return R, xc - R.T @ yc
 
 
+#: Largest imaginary part, relative, of a quartic root kept as real in P3P.
+NEAR_REAL = 0.05
+#: Points spread over the image whose triples P3P tries in :func:`pose_from_correspondences`.
+P3P_SPREAD_POINTS = 6
+
+
 def poses_from_three_points(bearings, X) -> list[tuple[np.ndarray, np.ndarray]]:
     """Grunert's P3P: up to four (R, C) placing three world points on three unit bearings.
 
@@ -128,7 +135,9 @@ def poses_from_three_points(bearings, X) -> list[tuple[np.ndarray, np.ndarray]]:
     A0 = (1 + p) ** 2 - 4 * a2 / b2 * cg**2
     out = []
     for v in np.roots([A4, A3, A2, A1, A0]):
-        if abs(v.imag) > 1e-8 * max(1.0, abs(v)) or v.real <= 0:
+        # a real double root (near-planar scenes) becomes a complex pair under pixel noise: keep it (polished
+        # below, and every hypothesis is scored by its reprojection error on all points)
+        if abs(v.imag) > NEAR_REAL * max(1.0, abs(v)) or v.real <= 0:
             continue
         v = v.real
         den = 2 * (cg - v * ca)
@@ -253,8 +262,9 @@ def refine_pose(K, R, C, x_px, X, *, sigma_px: float | None = None, max_iteratio
 
 
 def pose_from_correspondences(K, x_px, X, *, sigma_px: float | None = None) -> PoseSolution:
-    """Camera pose R, C with K known from N ≥ 4 correspondences: P3P on every triple of a few spread points,
-    the hypothesis with the smallest reprojection error on all points, then :func:`refine_pose`.
+    """Camera pose R, C with K known from N ≥ 4 correspondences: P3P on every triple of up to
+    :data:`P3P_SPREAD_POINTS` points spread over the image (farthest-point order), the hypothesis with the
+    smallest reprojection error on all points, then :func:`refine_pose`.
 
     Parameters
     ----------
@@ -267,20 +277,30 @@ def pose_from_correspondences(K, x_px, X, *, sigma_px: float | None = None) -> P
     K = as_K(K)
     x, X = _correspondences(x_px, X, 4)
     j = bearings_from_pixels(K, x)
-    # Three well-spread points: the farthest pair in the image, then the one farthest from their line.
+    # Well-spread points: the farthest pair in the image, the one farthest from their line, then farthest-point
+    # order; P3P on each of their triples (one noisy or near-degenerate triple can miss the pose)
     i0 = int(np.argmax(np.linalg.norm(x - x.mean(axis=0), axis=1)))
     i1 = int(np.argmax(np.linalg.norm(x - x[i0], axis=1)))
     d = x[i1] - x[i0]
-    i2 = int(np.argmax(np.abs(d[0] * (x[:, 1] - x[i0, 1]) - d[1] * (x[:, 0] - x[i0, 0]))))
+    spread = [i0, i1, int(np.argmax(np.abs(d[0] * (x[:, 1] - x[i0, 1]) - d[1] * (x[:, 0] - x[i0, 0]))))]
+    gap = np.min(np.linalg.norm(x[:, None] - x[spread][None], axis=2), axis=1)
+    while len(spread) < min(P3P_SPREAD_POINTS, len(x)) and gap.max() > 0:
+        spread.append(int(np.argmax(gap)))
+        gap = np.minimum(gap, np.linalg.norm(x - x[spread[-1]], axis=1))
     best = None
-    for R, C in poses_from_three_points(j[[i0, i1, i2]], X[[i0, i1, i2]]):
-        Y = (X - C) @ R.T
-        if np.any(Y[:, 2] <= 0):
+    for tri in itertools.combinations(spread, 3):
+        try:
+            poses = poses_from_three_points(j[list(tri)], X[list(tri)])
+        except ValueError:  # collinear world points
             continue
-        p = Y @ K.T
-        err = np.sum((p[:, :2] / p[:, 2:3] - x) ** 2)
-        if best is None or err < best[0]:
-            best = (err, R, C)
+        for R, C in poses:
+            Y = (X - C) @ R.T
+            if np.any(Y[:, 2] <= 0):
+                continue
+            p = Y @ K.T
+            err = np.sum((p[:, :2] / p[:, 2:3] - x) ** 2)
+            if best is None or err < best[0]:
+                best = (err, R, C)
     if best is None:
         raise ValueError("P3P found no pose with all points in front of the camera")
     return refine_pose(K, best[1], best[2], x, X, sigma_px=sigma_px)
