@@ -53,6 +53,19 @@ def test_solve_attitude_lost_in_space_then_tracking(star_image):
         assert r.returncode == 3, (prior, r.stdout, r.stderr)
         doc3 = json.loads(out3.read_text())
         assert doc3["status"] == "no match" and "R" not in doc3
+    for prior, sigma, code in ((("280", "-10", "20"), "30", 0), (("70", "40", "145"), "15", 3)):
+        # a loose prior (47 GB of tracking's vote at 90°): lost in space, kept only within the prior's 3σ
+        out5 = star_image / "r5.json"
+        r = run("solve-attitude", str(star_image / "s.png"), "--mag-limit", "5.5", "--database", str(db),
+                "--prior", *prior, "--prior-sigma-deg", sigma, "--out", str(out5))
+        assert r.returncode == code, (prior, r.stdout, r.stderr)
+        doc5 = json.loads(out5.read_text())
+        assert doc5["mode"] == "tracking (lost in space within the prior)"
+        if code == 0:
+            e = attitude_error_rad(np.array(doc5["R"]), R_from_radec_roll(250, -40, -35))
+            assert np.hypot(e[0], e[1]) < 5 * ARCSEC
+        else:
+            assert doc5["status"] == "no match" and "R" not in doc5
     r = run("solve-attitude", str(star_image / "s.png"), "--database", str(star_image / "s.png"), "--out",
             str(star_image / "r4.json"))
     assert r.returncode == 2 and "not an .npz (zip) archive" in r.stderr and "Traceback" not in r.stderr

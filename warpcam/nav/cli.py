@@ -6,6 +6,7 @@ commands write (``warpcam stars`` images, camera files, landmark tables). Regist
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import re
 import time
@@ -94,12 +95,17 @@ def _check_out(path: str, inputs: list) -> Path:
     return out
 
 
+#: Prior σ above which solve-attitude --prior identifies the stars lost in space and keeps the solution only
+#: within the prior's 3σ (tracking's vote over every pairing in a prior this loose grows past memory: 47 GB at 90°).
+TRACK_MAX_SIGMA_DEG = 10.0
+
+
 def cmd_solve_attitude(args) -> int:
     """Detect and centroid the stars of an image, identify them (lost in space, or tracking from ``--prior``),
     and write the attitude with its covariance."""
     from ..geometry.attitude import R_from_radec_roll, radec_roll_from_R, star_tracker_camera
     from .centroid import detect_stars
-    from .starid import solve_lost_in_space, track
+    from .starid import solve_lost_in_space, track, within_prior
 
     out = _check_out(args.out, [args.image, args.database])
     if args.prior is None and args.prior_sigma_deg is not None:
@@ -125,7 +131,15 @@ def cmd_solve_attitude(args) -> int:
                          f"{args.min_stars} are needed to solve an attitude")
     db = _database(args, fov)
     sigma = np.nan_to_num(stars.sigma_px, nan=0.5)  # a failed fit: a generous σ
-    if args.prior is not None:
+    if args.prior is not None and prior_sigma_deg > TRACK_MAX_SIGMA_DEG:
+        # a prior this loose leaves too many pairings for tracking's vote: lost in space, kept within the prior
+        R_prior = R_from_radec_roll(*args.prior)
+        sol = solve_lost_in_space(stars.xy, K, W, H, db, timeout_s=args.timeout_s, centroid_sigma_px=sigma)
+        if sol.R is not None and not within_prior(sol.R, R_prior, prior_sigma_deg):
+            sol = dataclasses.replace(sol, R=None, covariance_rad2=None, matched_image=sol.matched_image[:0],
+                                      matched_catalog=sol.matched_catalog[:0], status="no match")
+        mode = "tracking (lost in space within the prior)"
+    elif args.prior is not None:
         ra, dec, roll = args.prior
         sol = track(stars.xy, K, W, H, db.star_vectors[db.star_mag <= db.mag_limit], R_from_radec_roll(ra, dec, roll),
                     prior_sigma_deg=prior_sigma_deg, centroid_sigma_px=sigma)

@@ -39,6 +39,7 @@ import numpy as np
 from ..data.catalogs import StarCatalog
 from ..geometry.camera import Camera, as_K
 from ..geometry.checks import as_float_array, as_rotation, as_size
+from ..geometry.rotation_formats import rotvec_from_R
 from ..io.archives import read_archive, write_archive
 from .rays import bearings_from_pixels
 from .wahba import AttitudeSolution, R_from_directions, _R_svd
@@ -437,6 +438,10 @@ def solve_lost_in_space(xy_px, K, width: int, height: int, db: PatternDatabase, 
     return StarSolution(None, None, empty, empty, 1.0, math.nan, time.perf_counter() - t0, tried, "no match")
 
 
+#: (hypothesis, pair) products scored at a time by :func:`_vote_attitude` (32 MB of float64).
+VOTE_CHUNK = 4_000_000
+
+
 def _vote_attitude(b, xy, pi, ii, s_pred, thr_rad: float, m: int, score_stars: int = 25):
     """Exhaustive consensus over candidate pairings of the ``m`` brightest image stars.
 
@@ -470,14 +475,22 @@ def _vote_attitude(b, xy, pi, ii, s_pred, thr_rad: float, m: int, score_stars: i
     n_img = min(score_stars, len(b))
     sel = ii < n_img
     s_c, i_c = s_pred[pi[sel]], ii[sel]
-    dots = np.einsum("hij,kj,ki->hk", R, s_c, b[i_c])  # (H, pairs): b_i · R s_p
-    hit = np.zeros((len(R), n_img), bool)
-    for k in range(n_img):
-        cols = i_c == k
-        if cols.any():
-            hit[:, k] = (dots[:, cols] > cos_thr).any(axis=1)
-    score = hit.sum(axis=1)
+    score = np.zeros(len(R), np.int64)
+    step = max(1, VOTE_CHUNK // max(1, len(i_c)))  # hypotheses scored at a time: memory bounded
+    for h0 in range(0, len(R), step):
+        dots = np.einsum("hij,kj,ki->hk", R[h0:h0 + step], s_c, b[i_c])  # (h, pairs): b_i · R s_p
+        for k in range(n_img):
+            cols = i_c == k
+            if cols.any():
+                score[h0:h0 + step] += (dots[:, cols] > cos_thr).any(axis=1)
     return R[int(np.argmax(score))]
+
+
+def within_prior(R, R_prior, prior_sigma_deg: float) -> bool:
+    """Whether attitude ``R`` lies within the prior's 3σ: the rotation from ``R_prior`` to it at most √3 · 3σ
+    (3σ on each of three axes)."""
+    moved = float(np.linalg.norm(rotvec_from_R(np.asarray(R) @ np.asarray(R_prior).T)))
+    return moved <= math.sqrt(3) * math.radians(3 * prior_sigma_deg)
 
 
 def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sigma_deg: float = 1.0,
@@ -546,8 +559,7 @@ def track(xy_px, K, width: int, height: int, star_vectors, R_prior, *, prior_sig
         return StarSolution(None, None, empty, empty, 1.0, math.nan, time.perf_counter() - t0, 0, "no match")
     _, pred = _project(sv, _camera(K, width, height, sol.R), margin_px=0.0)
     logp = _log_false_match(len(pred), len(xy), len(rows), 2, match_radius_px, width, height)
-    moved = math.acos(min(1.0, max(-1.0, (float(np.trace(sol.R @ R0.T)) - 1.0) / 2.0)))  # from the prior
-    if logp > math.log(false_probability) or moved > math.sqrt(3) * r3:
+    if logp > math.log(false_probability) or not within_prior(sol.R, R0, prior_sigma_deg):
         return StarSolution(None, None, empty, empty, math.exp(logp), math.nan, time.perf_counter() - t0, 0,
                             "no match")
     return StarSolution(sol.R, sol.covariance_rad2, cols, rows, math.exp(logp),
