@@ -271,7 +271,7 @@ def test_project_reads_every_row(capsys, tmp_path, writer):
     code, out, err = cli(capsys, "project", path, tmp_path / "cams.json", "--out", tmp_path / "v.npz",
                          "--device", "cpu")
     assert code == 0, err
-    assert "points                              400" in out and "invalid points (NaN/inf, culled)    2" in out
+    assert "points                              400" in out and "invalid points (culled)             2" in out
     got = np.load(tmp_path / "v.npz")
     cam_i, pt_i, uv = _expected(cams, X)
     np.testing.assert_array_equal(got["camera_index"], cam_i)
@@ -305,7 +305,7 @@ def test_project_csv_output_matches_npz(capsys, tmp_path):
     ("camera_absent", "no camera named"),
     ("cameras_nan", "cameras[0].K[0][0] is NaN"),
     ("cameras_dup", "duplicate key"),
-    ("zbuffer_huge", "z-buffer of camera 'a'"),
+    ("zbuffer_huge", "camera(s) needs"),
 ])
 def test_project_hostile(capsys, tmp_path, case, match):
     _cameras(tmp_path, *((10**7, 10**7) if case == "zbuffer_huge" else ()))
@@ -542,3 +542,24 @@ def test_decompose_takes_twelve_arguments(capsys):
     assert code3 == 0 and json.loads(out3) == json.loads(out), err3
     code, _, err = cli(capsys, "decompose", *nums[:11], "-inf")
     assert code == 2 and "Traceback" not in err and "finite" in err
+
+
+def test_project_reports_every_invalid_row_and_zbuffers_large_images(capsys, tmp_path):
+    """The all-zero homogeneous vector is invalid in the engine but was not counted as such (only NaN/inf); a
+    CPU z-buffer of a 50000² camera was refused as needing 56 GiB (the CLI counted the CUDA z-buffer's pixel
+    buffers): it runs, its winners those of the API's z-buffer."""
+    X = np.random.default_rng(3).normal(size=(300, 4))
+    X[:, 3] = 1.0
+    X[5] = 0.0
+    X[9, 1] = np.nan
+    np.save(tmp_path / "p.npy", X)
+    K = wc.K_from_fov(60.0, 50000, 50000)
+    cam = wc.Camera.look_at([0, -8, 0], [0, 0, 0], [0, 0, 1], K, 50000, 50000, "big")
+    write_cameras_json(tmp_path / "cams.json", [CameraRecord(cam)])
+    code, out, err = cli(capsys, "project", tmp_path / "p.npy", tmp_path / "cams.json", "--out", tmp_path / "v.npz",
+                         "--device", "cpu", "--zbuffer")
+    assert code == 0, err
+    assert "invalid points (culled)             2" in out
+    ref = wc.project(X, [cam], device="cpu", compact=True, zbuffer=True)
+    got = np.load(tmp_path / "v.npz")
+    np.testing.assert_array_equal(got["point_index"], ref.point_index)

@@ -71,6 +71,18 @@ def test_points_csv_pandas_roundtrip(tmp_path, X, index, named):
     np.testing.assert_array_equal(got, X)
 
 
+@FILES
+@given(X=point_arrays, index=st.booleans(), seed=st.integers(0, 2**32 - 1))
+def test_points_csv_columns_in_any_order(tmp_path, X, index, seed):
+    """Columns named in another order (pandas writes a DataFrame's own, z,y,x or w,x,y,z): read by name (the
+    order was ignored when all columns were coordinates: z,y,x read as x,y,z)."""
+    names = list("xyzw"[:X.shape[1]])
+    order = list(np.random.default_rng(seed).permutation(len(names)))
+    path = tmp_path / "p.csv"
+    pd.DataFrame(X[:, order], columns=[names[i] for i in order]).to_csv(path, index=index, na_rep="nan")
+    np.testing.assert_array_equal(read_points(path), X)
+
+
 def test_points_csv_first_row_with_letters_is_data(tmp_path):
     """The defect: a first data row holding an exponent, nan or inf was taken for a header (9,999 of 10,000)."""
     X = np.random.default_rng(1).normal(size=(10_000, 3)) * 1e-5

@@ -210,7 +210,7 @@ def cmd_project(args) -> int:
     from .engine import project
     from .io.atomic import AtomicFileSet
     from .io.camera_formats import read_cameras
-    from .io.points import read_points
+    from .io.points import invalid_rows, read_points
     from .io.tables import write_visible_csv, write_visible_npz
 
     out = Path(args.out)
@@ -219,13 +219,10 @@ def cmd_project(args) -> int:
     files = AtomicFileSet([out], inputs=[args.points, args.cameras])
     device = _device_name(args.device)
     pts = read_points(Path(args.points))
-    invalid = int(np.count_nonzero(~np.all(np.isfinite(pts), axis=1)))
+    invalid = int(np.count_nonzero(invalid_rows(pts)))
     records = read_cameras(args.cameras)
     records = _select_cameras(records, args.camera, args.cameras)
     cams = [r.camera for r in records]
-    if args.zbuffer:
-        for cam in cams:
-            _check_image_memory(cam.width, cam.height, 24, f"z-buffer of camera {cam.name!r}")
     res, t = _timed(project, pts, cams, device=args.device, near=args.near, far=args.far, margin_px=args.margin_px,
                     zbuffer=args.zbuffer, compact=True, progress=args.progress)
     names = np.array([c.name or "" for c in cams])
@@ -238,7 +235,7 @@ def cmd_project(args) -> int:
     info = {"points": len(pts), "cameras": len(cams), "visible (all cameras)": int(res.counts.sum()),
             "per camera": res.counts.tolist(), "project s": t, "device": device, "out": str(out)}
     if invalid:
-        info["invalid points (NaN/inf, culled)"] = invalid
+        info["invalid points (culled)"] = invalid  # NaN/inf, or the all-zero vector
     _print_table("project", info)
     return 0
 

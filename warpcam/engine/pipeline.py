@@ -24,6 +24,7 @@ from .device import caller_stream, resolve_device
 from .launch import project_chunk
 from .pool import call_threads
 from .results import CompactProjection, Projection
+from .zbands import ZBAND_SHIFT
 from .zbuffer import zbuffer_cull
 
 #: below this many bytes of outputs the memory estimate (a read of /proc/meminfo) is skipped
@@ -188,16 +189,18 @@ def run(request: ProjectRequest) -> Projection | CompactProjection:
         return CompactProjection(*(to_kind(a, kind) for a in arrays), counts, offsets, request.cameras, None,
                                  storage)
     # dense (M, N) outputs, 13 bytes per camera and point, and the z-buffer's memory: on CUDA 12 bytes per pixel,
-    # on the CPU 8 bytes per camera and point on the sensor at most (zbands.py), plus 4 bytes per pixel for depth
-    # images: refused with a message
+    # on the CPU 8 bytes per camera and point on the sensor at most and 16 bytes a band per thread (a band's
+    # cursors, zbands.py), plus 4 bytes per pixel for depth images: refused with a message
     need = 13.0 * m * n * (out is None or request.compact)
     pixels = sum(float(s.width) * s.height for s in request.cameras)
-    if request.zbuffer:
-        need += 12.0 * pixels if dev != "cpu" else 8.0 * m * n + 4.0 * pixels * request.return_depth_image
+    if request.zbuffer and dev != "cpu":
+        need += 12.0 * pixels
+    elif request.zbuffer:
+        bands = pixels / 2.0**ZBAND_SHIFT + m
+        need += 8.0 * m * n + 16.0 * (request.threads + 1) * bands + 4.0 * pixels * request.return_depth_image
     if need > CHECK_MEMORY_ABOVE:
-        hint = "use smaller images for the z-buffer" if dev != "cpu" else "ask for no depth images"
         check_memory(need, f"projecting {n} points through {m} camera(s)", "pass fewer points or cameras per "
-                     f"call, use compact=True without the z-buffer, or {hint}")
+                     "call, use compact=True without the z-buffer, or use smaller images for the z-buffer")
     dense_out = out if isinstance(out, Projection) else None
     buf = Buffers(request.points, m, dev, request.chunk, dense_out)
     cams = request.cams if request.cams is not None else device_cameras(request.table, dev) if m else None

@@ -297,11 +297,22 @@ def read_points_csv(path, *, what: str = "points", ncols: tuple[int, ...] = (3, 
         rows = [[float(f) for f in (_split(t, delimiter)[j] for j in cols)]
                 for n, t in _data_lines(path) if n > header_line]
         a = np.array(rows, dtype=np.float64).reshape(-1, len(cols))
-    elif a.shape[1] != len(cols):
+    elif list(cols) != list(range(a.shape[1])):  # a subset of the columns, or the header's order (z,y,x)
         a = a[:, cols]
     if a.shape[0] == 0:
         raise ValueError(f"{path}: holds no {what} (a header and no data rows)")
     return a
+
+
+def invalid_rows(points: np.ndarray) -> np.ndarray:
+    """(N,) bool: the rows the engine flags ``invalid`` (``CULL_BITS``): a NaN or inf in any column, or the
+    all-zero homogeneous vector of an (N, 4) array (no point, no direction). The host mirror of
+    ``warpcam.engine.kernels.project_one``'s test, for reports."""
+    a = np.asarray(points)
+    bad = ~np.all(np.isfinite(a), axis=1)
+    if a.shape[1] == 4:
+        bad |= np.all(a == 0, axis=1)
+    return bad
 
 
 def read_points(path) -> np.ndarray:
