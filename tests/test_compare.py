@@ -324,6 +324,12 @@ def test_compare_render_dir_and_cli(tmp_path, capsys):
     (tmp_path / "bad" / "inputs.json").write_text('{"format": "other"}')
     assert main_compare(["--from-render", str(bad)]) == 2
     assert "format must be 'warpcam.render_check/1'" in capsys.readouterr().err
+    for extra in (["--frame", "3"], ["--camera", "x"], ["--blender", "blender"]):  # ignored before: frame 1 said
+        assert main_compare(["--from-render", str(d), *extra]) == 2
+        assert f"{extra[0]} choose what Blender renders" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # subprocess's timeout overflows beyond ~2.1e6 s: a traceback before
+        main_compare([str(tmp_path / "none.blend"), "--out", str(tmp_path / "o"), "--timeout", "3e6"])
+    assert "more than a week" in capsys.readouterr().err
 
 
 def test_background_constant():

@@ -25,6 +25,7 @@ FEW = settings(max_examples=25, deadline=None, suppress_health_check=[HealthChec
 STARS = ["stars", "--catalog", "synthetic", "--synthetic-n", "2000", "--width", "48", "--height", "32",
          "--device", "cpu"]
 TERRAIN = ["terrain", "--size", "16", "--width", "32", "--height", "24", "--device", "cpu"]
+TERRAIN_IMAGE = ["terrain", "--width", "32", "--height", "24", "--device", "cpu"]  # from a --heightmap
 
 
 def cli(capsys, *args):
@@ -208,7 +209,8 @@ def test_stars_any_value(capsys, tmp_path, option, value):
 def test_terrain_creates_its_directory_only_on_success(capsys, tmp_path):
     code, _, err = cli(capsys, *TERRAIN, "--size", "0", "--out", tmp_path / "new")
     assert code == 2 and listing(tmp_path) == []
-    code, _, err = cli(capsys, *TERRAIN, "--heightmap", tmp_path / "none.png", "--out", tmp_path / "new" / "deeper")
+    code, _, err = cli(capsys, *TERRAIN_IMAGE, "--heightmap", tmp_path / "none.png", "--out",
+                       tmp_path / "new" / "deeper")
     assert code == 2 and "does not exist" in err and listing(tmp_path) == []
     code, _, err = cli(capsys, *TERRAIN, "--out", tmp_path / "new" / "deeper")
     assert code == 0 and listing(tmp_path) == ["new", "new/deeper", "new/deeper/moon.png", "new/deeper/moon_depth.exr"]
@@ -228,13 +230,22 @@ def test_terrain_hostile(capsys, tmp_path):
     assert listing(tmp_path) == ["file"]
 
 
+def test_terrain_options_that_contradict(capsys, tmp_path):
+    """--size with a --heightmap (ignored before) and an empty --out (the current folder before)."""
+    code, _, err = cli(capsys, *TERRAIN, "--heightmap", tmp_path / "h.png", "--out", tmp_path / "o")
+    assert code == 2 and "--size is the procedural height map's" in err
+    code, _, err = cli(capsys, *TERRAIN, "--out", "")
+    assert code == 2 and "--out is empty" in err
+    assert listing(tmp_path) == []
+
+
 def test_terrain_heightmap_that_is_an_output_or_damaged(capsys, tmp_path):
     assert cli(capsys, *TERRAIN, "--out", tmp_path)[0] == 0
     before = {n: (tmp_path / n).read_bytes() for n in ("moon.png", "moon_depth.exr")}
-    code, _, err = cli(capsys, *TERRAIN, "--heightmap", tmp_path / "moon.png", "--out", tmp_path)
+    code, _, err = cli(capsys, *TERRAIN_IMAGE, "--heightmap", tmp_path / "moon.png", "--out", tmp_path)
     assert code == 2 and "is an input of this command" in err
     (tmp_path / "bad.png").write_bytes(before["moon.png"][:60])
-    code, _, err = cli(capsys, *TERRAIN, "--heightmap", tmp_path / "bad.png", "--out", tmp_path)
+    code, _, err = cli(capsys, *TERRAIN_IMAGE, "--heightmap", tmp_path / "bad.png", "--out", tmp_path)
     assert code == 2 and "bad.png" in err
     assert {n: (tmp_path / n).read_bytes() for n in ("moon.png", "moon_depth.exr")} == before  # the old set
     assert listing(tmp_path) == ["bad.png", "moon.png", "moon_depth.exr"]

@@ -66,6 +66,12 @@ def test_solve_attitude_lost_in_space_then_tracking(star_image):
             assert np.hypot(e[0], e[1]) < 5 * ARCSEC
         else:
             assert doc5["status"] == "no match" and "R" not in doc5
+    (star_image / "one.csv").write_text("ra_deg,dec_deg,mag\n10,20,1.0\n11,20,1.5\n12,21,2.0\n13,19,2.5\n")
+    for extra, match in ((["--epoch", "2100"], "is for epoch 2026.0, not 2100.0"),
+                         (["--catalog", str(star_image / "one.csv")], "built from another catalog")):
+        r = run("solve-attitude", str(star_image / "s.png"), "--mag-limit", "5.5", "--database", str(db), *extra,
+                "--out", str(star_image / "r6.json"))  # the saved database is not another catalog's or epoch's
+        assert r.returncode == 2 and match in r.stderr and not (star_image / "r6.json").exists(), r.stderr
     r = run("solve-attitude", str(star_image / "s.png"), "--database", str(star_image / "s.png"), "--out",
             str(star_image / "r4.json"))
     assert r.returncode == 2 and "not an .npz (zip) archive" in r.stderr and "Traceback" not in r.stderr
@@ -165,3 +171,20 @@ def test_solve_position_from_a_limb_image(tmp_path):
     r = run("solve-position", "--camera", str(cams), "--limb", str(tmp_path / "earth.exr"), "--out",
             str(tmp_path / "p2.json"))
     assert r.returncode == 2 and "--sun" in r.stderr
+
+
+def test_solve_attitude_bad_description_fov_names_the_image(tmp_path):
+    """An image description's FOV that is no number, or out of range, is blamed on the image (a bare
+    "could not convert string to float" before, or on a --fov never given)."""
+    img = np.zeros((64, 64), np.uint8)
+    for desc, match in (("FOV . deg", "the image description's FOV '.' is not a number"),
+                        ("FOV -20 deg", "the image description's FOV is -20.0°, outside [0.5, 90]")):
+        write_image(tmp_path / "s.png", img, attributes={"ImageDescription": desc})
+        r = run("solve-attitude", str(tmp_path / "s.png"), "--out", str(tmp_path / "a.json"))
+        assert r.returncode == 2 and match in r.stderr and "s.png" in r.stderr and "--fov DEG" in r.stderr, r.stderr
+    (tmp_path / "lm.csv").write_bytes(b"x_px,y_px,X,Y,Z\n1,2,3,4,\xff\n")
+    cam = Camera(K_from_params(500.0), np.eye(3), [0, 0, 0], 64, 64)
+    write_cameras_json(tmp_path / "cam.json", [CameraRecord(cam)])
+    r = run("solve-position", "--camera", str(tmp_path / "cam.json"), "--landmarks", str(tmp_path / "lm.csv"),
+            "--out", str(tmp_path / "p.json"))
+    assert r.returncode == 2 and "lm.csv is not UTF-8 text" in r.stderr

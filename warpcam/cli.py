@@ -22,7 +22,7 @@ import numpy as np
 from . import __version__
 from . import geometry as g
 from .argtypes import count, finite_float, integer, positive_float, positive_int
-from .demo import render_moon, render_stars
+from .demo import TERRAIN_SIZE, render_moon, render_stars
 from .demo import timed as _timed
 
 WILIBUS_P = np.array([[3, 2, 4, -2], [3, 4, -1, 3], [-1 / 3, 2 / 3, 2 / 3, 1]])
@@ -196,9 +196,14 @@ def cmd_stars(args) -> int:
 def cmd_terrain(args) -> int:
     from .resources import check_memory
 
+    if args.heightmap is not None and args.size is not None:
+        raise ValueError("--size is the procedural height map's; a --heightmap image has its own size")
+    if not args.out:
+        raise ValueError("--out is empty: give the folder for moon.png and moon_depth.exr")
     device = _device_name(args.device)
     if args.heightmap is None:  # the height map, points, normals and render inputs: about 200 bytes a sample
-        check_memory(200.0 * args.size * args.size, f"a {args.size} x {args.size} terrain", "use a smaller --size")
+        size = TERRAIN_SIZE if args.size is None else args.size
+        check_memory(200.0 * size * size, f"a {size} x {size} terrain", "use a smaller --size")
     _check_image_memory(args.width, args.height, 64, "terrain render (z-buffer, depth, shading)")
     info = render_moon(args, Path(args.out))
     info["device"] = device
@@ -344,7 +349,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_stars)
 
     s = sub.add_parser("terrain", help="procedural lunar terrain from orbit: shaded PNG and depth EXR")
-    s.add_argument("--size", type=positive_int, default=2048, help="height-map samples per side")
+    s.add_argument("--size", type=positive_int, default=None,
+                   help="procedural height-map samples per side (default 2048)")
     s.add_argument("--seed", type=_seed, default=1)
     s.add_argument("--altitude-km", type=positive_float, default=100.0, help="above the mean surface, km")
     s.add_argument("--fov", type=finite_float, default=60.0, help="horizontal field of view, degrees")
@@ -466,8 +472,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _interrupted(command: str, signum: int) -> int:
-    print(f"warpcam {command}: interrupted by {signal.Signals(signum).name}; no output was changed",
-          file=sys.stderr)
+    changed = ("each set of images finished before it (stars, moon) is complete; the one being made was not "
+               "written" if command == "demo" else "no output was changed")
+    print(f"warpcam {command}: interrupted by {signal.Signals(signum).name}; {changed}", file=sys.stderr)
     return 128 + signum
 
 

@@ -103,6 +103,10 @@ def moon_scene(size: int, seed: int, altitude_m: float, width: int, height: int,
     return terrain, cam, g.Ellipsoid.sphere([0.0, 0.0, 0.0], R - 15e3, name="Moon occluder")
 
 
+#: Samples per side of the procedural lunar height map by default.
+TERRAIN_SIZE = 2048
+
+
 def render_moon(opt, out_dir: Path) -> dict:
     """Render the lunar terrain scene; writes ``moon.png`` (shaded, 8-bit) and ``moon_depth.exr``.
 
@@ -122,7 +126,8 @@ def render_moon(opt, out_dir: Path) -> dict:
     files = AtomicFileSet([out_dir / "moon.png", out_dir / "moon_depth.exr"], inputs=[opt.heightmap],
                           make_parents=True)
     stages = tqdm(total=3, desc="terrain", unit="stage", position=0, disable=not opt.progress)
-    (terrain, cam, body), t_make = timed(moon_scene, opt.size, opt.seed, opt.altitude_km * 1e3, opt.width,
+    size = TERRAIN_SIZE if opt.size is None else opt.size
+    (terrain, cam, body), t_make = timed(moon_scene, size, opt.seed, opt.altitude_km * 1e3, opt.width,
                                          opt.height, opt.fov, opt.progress, opt.heightmap, opt.height_scale_m)
     stages.set_description("render")
     stages.update()

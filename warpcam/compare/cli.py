@@ -67,8 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="compare an existing render-check directory (inputs.json + EXRs); renders nothing")
     parser.add_argument("--no-markers", action="store_true", help="skip the marker render")
     parser.add_argument("--device", default=None, help="cpu, cuda, cuda:N (default: CUDA when present, else CPU)")
-    parser.add_argument("--timeout", type=_positive_float, default=600.0,
-                        help="seconds allowed for Blender (default 600)")
+    parser.add_argument("--timeout", type=_timeout_s, default=600.0,
+                        help=f"seconds allowed for Blender (default 600, at most {MAX_TIMEOUT_S:g})")
     parser.add_argument("--marker-threshold", type=_positive_float, default=None,
                         help="blob threshold in Combined-pass units (default: a quarter of the brightest pixel; "
                         "lower it for markers of very different brightness, e.g. stars)")
@@ -83,6 +83,18 @@ def _positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not (math.isfinite(v) and v > 0):
         raise argparse.ArgumentTypeError(f"{text!r} must be a finite positive number")
+    return v
+
+
+#: Longest --timeout (a week): beyond about 2.1e6 s Python's subprocess timeout overflows.
+MAX_TIMEOUT_S = 604800.0
+
+
+def _timeout_s(text: str) -> float:
+    """argparse type: a positive number of seconds, at most :data:`MAX_TIMEOUT_S`."""
+    v = _positive_float(text)
+    if v > MAX_TIMEOUT_S:
+        raise argparse.ArgumentTypeError(f"{text!r} s is more than a week ({MAX_TIMEOUT_S:g} s)")
     return v
 
 
@@ -152,6 +164,13 @@ def _compare(args) -> dict:
     if args.from_render is not None:
         if args.blend is not None:
             raise CompareError("warpcam compare: give a .blend or --from-render DIR, not both")
+        given = [o for o, v in (("--camera", args.camera), ("--frame", args.frame), ("--blender", args.blender),
+                                ("--no-markers", args.no_markers or None)) if v is not None]
+        if given:
+            raise CompareError(f"warpcam compare: {', '.join(given)} choose what Blender renders; --from-render "
+                               "compares a render already made (its camera and frame are in its inputs.json)")
+        if args.out == "":
+            raise CompareError("warpcam compare: --out is empty")
         out = args.out or args.from_render
         try:
             report = compare_render_dir(args.from_render, out, device=args.device,
@@ -159,7 +178,7 @@ def _compare(args) -> dict:
         except (ValueError, OSError, ImportError, MemoryError) as exc:
             raise CompareError(f"warpcam compare failed: {exc}") from exc
     else:
-        if args.blend is None or args.out is None:
+        if args.blend is None or not args.out:
             raise CompareError("warpcam compare: needs a .blend and --out DIR (or --from-render DIR)")
         blend = Path(args.blend)
         if not blend.is_file():

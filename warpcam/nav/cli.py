@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import math
 import re
 import time
@@ -37,9 +38,19 @@ def read_star_image(path) -> tuple[np.ndarray, dict]:
     return img, info
 
 
-def _fov_from_description(desc: str) -> float | None:
+def _fov_from_description(desc: str, source) -> float | None:
+    """The horizontal FOV (degrees) that `warpcam stars` writes into the image description, None without one."""
     m = re.search(r"FOV\s+([-+0-9.eE]+)", desc)
-    return float(m.group(1)) if m else None
+    if m is None:
+        return None
+    try:
+        fov = float(m.group(1))
+    except ValueError:
+        raise ValueError(f"{source}: the image description's FOV {m.group(1)!r} is not a number; pass --fov DEG") \
+            from None
+    if not 0.5 <= fov <= 90:
+        raise ValueError(f"{source}: the image description's FOV is {fov}°, outside [0.5, 90]; pass --fov DEG")
+    return fov
 
 
 def _catalog(name: str):
@@ -65,6 +76,11 @@ def _database(args, fov: float):
             raise ValueError(f"{args.database}: pattern database for FOV {db.fov_deg}°, mag {db.mag_limit} "
                              f"(verification {db.verification_mag_limit}), but the image needs FOV {fov}°, "
                              f"--mag-limit {args.mag_limit} and --verification-mag-limit {vlim}")
+        try:
+            db.check_built_from(_catalog(args.catalog), args.epoch)
+        except ValueError as exc:
+            raise ValueError(f"{args.database}: {exc} (--catalog {args.catalog}, --epoch {args.epoch}); build "
+                             "another with another --database path") from exc
         return db
     db = build_pattern_database(_catalog(args.catalog), fov, args.mag_limit, epoch_jyear=args.epoch,
                                 verification_mag_limit=args.verification_mag_limit)
@@ -117,7 +133,7 @@ def cmd_solve_attitude(args) -> int:
     t0 = time.perf_counter()
     img, info = read_star_image(args.image)
     H, W = img.shape
-    fov = args.fov if args.fov is not None else _fov_from_description(info["ImageDescription"])
+    fov = args.fov if args.fov is not None else _fov_from_description(info["ImageDescription"], args.image)
     if fov is None:
         raise ValueError(f"{args.image}: the field of view is not in the image's description; pass --fov DEG")
     if not 0.5 <= fov <= 90:
@@ -175,23 +191,26 @@ def read_landmarks_csv(path) -> tuple[np.ndarray, np.ndarray]:
     path = Path(path)
     want = ["x_px", "y_px", "X", "Y", "Z"]
     rows = []
-    with open(path, newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        header = next(reader, None)
-        if header is None or [h.strip() for h in header] != want:
-            raise ValueError(f"{path}: line 1 must be the header {','.join(want)}, got {header}")
-        for line, row in enumerate(reader, start=2):
-            if not row or all(not c.strip() for c in row):
-                continue
-            if len(row) != 5:
-                raise ValueError(f"{path}: line {line} has {len(row)} fields, expected 5 ({','.join(want)})")
-            try:
-                vals = [float(c) for c in row]
-            except ValueError:
-                raise ValueError(f"{path}: line {line}: not numbers: {row}") from None
-            if not all(math.isfinite(v) for v in vals):
-                raise ValueError(f"{path}: line {line}: values must be finite, got {row}")
-            rows.append(vals)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path} is not UTF-8 text: {exc}") from None
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader, None)
+    if header is None or [h.strip() for h in header] != want:
+        raise ValueError(f"{path}: line 1 must be the header {','.join(want)}, got {header}")
+    for line, row in enumerate(reader, start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != 5:
+            raise ValueError(f"{path}: line {line} has {len(row)} fields, expected 5 ({','.join(want)})")
+        try:
+            vals = [float(c) for c in row]
+        except ValueError:
+            raise ValueError(f"{path}: line {line}: not numbers: {row}") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"{path}: line {line}: values must be finite, got {row}")
+        rows.append(vals)
     if not rows:
         raise ValueError(f"{path}: no landmarks")
     a = np.array(rows)

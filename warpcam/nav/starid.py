@@ -110,6 +110,21 @@ class PatternDatabase:
     def __len__(self) -> int:
         return len(self.keys)
 
+    def check_built_from(self, catalog: StarCatalog, epoch_jyear: float) -> None:
+        """Raise ValueError unless this database holds ``catalog``'s stars to its verification magnitude, at
+        ``epoch_jyear``: the same ids, magnitudes and directions (a database reused with another catalog or
+        epoch would identify stars that are not there)."""
+        if abs(self.epoch_jyear - float(epoch_jyear)) > 1e-9:
+            raise ValueError(f"the pattern database is for epoch {self.epoch_jyear}, not {epoch_jyear}")
+        sub = catalog.select(np.flatnonzero(catalog.mag <= self.verification_mag_limit))
+        same = (len(sub) == len(self.star_ids) and np.array_equal(sub.ids, self.star_ids)
+                and np.array_equal(sub.mag, self.star_mag)
+                and np.allclose(sub.directions(self.epoch_jyear)[:, :3], self.star_vectors, rtol=0, atol=1e-12))
+        if not same:
+            raise ValueError(f"the pattern database holds {len(self.star_ids)} stars to magnitude "
+                             f"{self.verification_mag_limit} that are not this catalog's ({len(sub)}): it was built "
+                             "from another catalog")
+
 
 def _thin(vectors: np.ndarray, order: np.ndarray, separation_rad: float) -> np.ndarray:
     """Indices (into vectors) kept brightest-first with no two closer than ``separation_rad``."""
