@@ -118,7 +118,8 @@ def test_rule():
     assert index_kind(117955, 10000, all_directions=True, no_directions=False, visible_fraction=0.015) == "sky"
     assert index_kind(117955, 4, all_directions=True, no_directions=False, visible_fraction=0.015) is None
     assert index_kind(117955, 100, all_directions=True, no_directions=False, visible_fraction=0.3) is None
-    assert index_kind(10**8, 300, all_directions=False, no_directions=True, visible_fraction=1.0) == "tiles"
+    assert index_kind(10**8, 300, all_directions=False, no_directions=True, visible_fraction=0.01) == "tiles"
+    assert index_kind(10**8, 300, all_directions=False, no_directions=True, visible_fraction=0.5) is None
     assert index_kind(10**8, 100, all_directions=False, no_directions=True, visible_fraction=1.0) is None
     assert index_kind(10**8, 300, all_directions=False, no_directions=False, visible_fraction=1.0) is None
     assert index_kind(10**5, 100, all_directions=False, no_directions=True, visible_fraction=1.0) is None
