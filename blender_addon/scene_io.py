@@ -205,23 +205,39 @@ def import_names(records) -> tuple[list[str], list[str]]:
     """The camera object name of each record, and notes: records of one name are one camera over frames when
     their frames are distinct; otherwise (no frames, or a frame repeated: several cameras of one name, as
     unnamed cameras are) each is its own camera, ``<name>_<index in the file>``. Names are cut to Blender's
-    length (:func:`blender_name`); different names alike up to the cut end in ``_<index>`` too."""
-    names = [rec.camera.name or "Camera" for rec in records]
-    notes = []
-    for name, idx in _groups(names).items():
+    length (:func:`blender_name`); a name then taken by another camera of the file (names alike up to the
+    cut, a made name equal to a given one) ends in ``_<index>`` too, so no two cameras share an object."""
+    given = [rec.camera.name or "Camera" for rec in records]
+    keys: list[tuple] = [(name,) for name in given]  # one key per camera of the file: its records share it
+    made = list(given)
+    notes, split = [], []
+    for name, idx in _groups(given).items():
         frames = [records[i].frame for i in idx]
         if len(idx) > 1 and (None in frames or len(set(frames)) < len(frames)):
             for i in idx:
-                names[i] = f"{name}_{i:04d}"
-            notes.append(f"{len(idx)} cameras named {name!r} without distinct frames: imported as "
-                         f"{len(idx)} cameras {names[idx[0]]!r} … {names[idx[-1]]!r}")
-    out = [blender_name(n) for n in names]
-    for cut, idx in _groups(out).items():
-        if len({names[i] for i in idx}) > 1:  # different names, one within Blender's length: told apart
-            for i in idx:
-                out[i] = blender_name(cut, reserve=5) + f"_{i:04d}"
-            notes.append(f"{len({names[i] for i in idx})} camera names longer than Blender allows begin alike: "
-                         f"imported as {out[idx[0]]!r} … {out[idx[-1]]!r}")
+                keys[i], made[i] = (name, i), f"{name}_{i:04d}"
+            split.append((name, idx))
+    out = [blender_name(n) for n in made]
+    first: dict[tuple, int] = {}
+    for i, k in enumerate(keys):
+        first.setdefault(k, i)
+    clashes = 0
+    for _ in range(len(records) + 1):  # each pass settles at least one camera
+        owner: dict[str, tuple] = {}
+        order = sorted(range(len(keys)), key=lambda i: (len(keys[i]), i))  # names given in the file keep theirs
+        clash = [i for i in order if owner.setdefault(out[i], keys[i]) != keys[i]]
+        if not clash:
+            break
+        for i in clash:  # every record of the camera the same new name: its first record's index
+            suffix = f"_{first[keys[i]]:04d}"
+            out[i] = blender_name(out[i], reserve=len(suffix.encode())) + suffix
+        clashes += len({keys[i] for i in clash})
+    for name, idx in split:
+        notes.append(f"{len(idx)} cameras named {name!r} without distinct frames: imported as {len(idx)} cameras "
+                     f"{out[idx[0]]!r} … {out[idx[-1]]!r}")
+    if clashes:
+        notes.append(f"{clashes} camera names taken by another camera of the file (alike within Blender's name "
+                     "length, or a made name): renamed with their index in the file")
     return out, notes
 
 

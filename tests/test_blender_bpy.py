@@ -685,7 +685,7 @@ def test_import_of_names_longer_than_blender_allows_finds_its_cameras_again(scen
     for _ in range(2):
         plan, _, notes = scene_io.plan_import([CameraRecord(c) for c in cams])
         objs, _ = scene_io.apply_import(scene, plan)
-        assert len(bpy.data.objects) == 2 and len(notes) == 1 and "longer than Blender allows" in notes[0]
+        assert len(bpy.data.objects) == 2 and len(notes) == 1 and "alike within Blender's name length" in notes[0]
     for obj, cam in zip(objs, cams, strict=True):
         assert len(obj.name.encode()) <= limit and max_error(scene, obj, cam) < TOL_PX
 
@@ -725,3 +725,27 @@ def test_export_errors_name_the_camera_and_frame(scene):
     obj.data.type = "PANO"
     with pytest.raises(ValueError, match=r"camera 'Pano' at frame 1: type must be one of .* a panoramic camera"):
         scene_io.records_from_scene(bpy.context, [obj])
+
+
+def test_import_names_never_put_two_cameras_on_one_object(scene):
+    """Made names (``a_0001`` for the second unnamed-frame ``a``) that equal a given one, and animated cameras
+    whose long names are alike within Blender's length: one object per camera of the file, each camera's
+    frames on its own object (world_to_camera_view at each frame), given names kept."""
+    K = wc.K_from_params(800.0, 800.0, 320.0, 240.0)
+
+    def cam(name, x):
+        return wc.Camera.look_at([x, -9.0, 2.0], [0, 0, 0], [0, 0, 1], K, 640, 480, name)
+
+    stem = "z" * 300
+    records = [CameraRecord(cam("a", 1.0)), CameraRecord(cam("a", 2.0)), CameraRecord(cam("a_0001", 3.0), 3),
+               CameraRecord(cam(stem + "1", 4.0), 1), CameraRecord(cam(stem + "1", 5.0), 2),
+               CameraRecord(cam(stem + "2", 6.0), 1), CameraRecord(cam(stem + "2", 7.0), 2)]
+    plan, _, _ = scene_io.plan_import(records)
+    names = [name for name, _, _ in plan]
+    assert names[2] == "a_0001" and len(set(names)) == 5 and names[3] == names[4] and names[5] == names[6]
+    objs, _ = scene_io.apply_import(scene, plan)
+    assert len(objs) == 5
+    for (name, frame, _), rec in zip(plan, records, strict=True):
+        if frame is not None:
+            scene.frame_set(frame)
+        assert max_error(scene, bpy.data.objects[name], rec.camera) < TOL_PX

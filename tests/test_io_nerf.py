@@ -174,8 +174,9 @@ def _frame(doc, **kw):
     (_frame(_doc(), camera_angle_y=0.2), r"fl_y = 500.0 px contradicts frames\[0\].camera_angle_y = 0.2 rad"),
     (_doc(x_fov=90.0), r"fl_x = 500.0 px contradicts x_fov = 90.0°: focal lengths 500 and 32 px"),
     (_doc(y_fov=180.0), r"y_fov must lie in \(0, 180\)°"),
-    (_doc(is_fisheye=True), r"is_fisheye = True: a fisheye / f-theta lens is not a pinhole"),
-    (_frame(_doc(), ftheta_p1=0.002), r"frames\[0\].ftheta_p1 = 0.002: a fisheye / f-theta lens"),
+    (_doc(is_fisheye=True), r"is_fisheye = True: a fisheye lens is not a pinhole"),
+    (_frame(_doc(), ftheta_p1=0.002), r"frames\[0\].ftheta_p1 = 0.002: an f-theta lens"),
+    (_doc(ftheta_p0=0.0), r"ftheta_p0 = 0.0: an f-theta lens \(instant-ngp reads the key as one\)"),
     (_doc(rolling_shutter=[0.0, 0.0, 1e-3, 0.0]), r"rolling_shutter .* moves during the exposure"),
     (_frame(_doc(), transform_matrix_end=np.diag([1.0, -1, -1, 1]).tolist()),
      r"frames\[0\].transform_matrix_end differs from its transform_matrix"),
@@ -232,7 +233,7 @@ def test_fuzzed_files_raise_only_value_error(tmp_path_factory, data):
 def test_instant_ngp_field_angles_in_degrees(tmp_path):
     """instant-ngp's x_fov / y_fov are degrees: fl = side / (2 tan(fov / 2)) (its fov_to_focal_length); alone
     they give the focal lengths, beside fl_x / fl_y they must agree; zero-valued lens keys are a pinhole."""
-    doc = _doc(x_fov=70.0, y_fov=50.0, is_fisheye=False, ftheta_p0=0.0, rolling_shutter=[0, 0, 0, 0])
+    doc = _doc(x_fov=70.0, y_fov=50.0, is_fisheye=False, rolling_shutter=[0, 0, 0, 0])
     for key in ("fl_x", "fl_y"):
         del doc[key]
     (tmp_path / "transforms.json").write_text(json.dumps(doc))
@@ -263,10 +264,10 @@ def test_file_paths_written_back_unchanged(tmp_path):
     out = json.loads(write_nerf(tmp_path / "third.json", read_colmap(tmp_path / "model")).read_text())
     assert [f["file_path"] for f in out["frames"]] == want
     cams = [wc.Camera(wc.K_from_params(500.0, 500.0, 32, 32), np.eye(3), [0, 0, k], 64, 64, n)
-            for k, n in enumerate(("Camera.001", "left", "left"))]
+            for k, n in enumerate(("Camera.001", "left", "left", "rig/right"))]
     out = json.loads(write_nerf(tmp_path / "named.json", cams).read_text())
     assert [f["file_path"] for f in out["frames"]] == ["images/Camera.001.png", "images/left_0001.png",
-                                                       "images/left_0002.png"]
+                                                       "images/left_0002.png", "images/rig/right.png"]
 
 
 def test_original_nerf_files_take_the_size_from_the_images(tmp_path):

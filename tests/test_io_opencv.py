@@ -381,3 +381,25 @@ def test_filestorage_escaped_quote_in_a_name(tmp_path):
     assert fs.getNode("camera_name").string() == name
     fs.release()
     assert read_opencv(tmp_path / "c.yml")[0].camera.name == name
+
+
+def _yaml_docs():
+    from hypothesis import strategies as st
+
+    keys = st.from_regex(r"[a-z][a-z0-9_]{0,6}", fullmatch=True)
+    scalars = st.integers(-1000, 1000) | st.floats(-1e6, 1e6, allow_nan=False).map(lambda v: round(v, 6))
+    values = st.recursive(scalars, lambda inner: st.lists(inner, min_size=1, max_size=4)
+                          | st.dictionaries(keys, inner, min_size=1, max_size=4), max_leaves=20)
+    return st.dictionaries(keys, values, min_size=1, max_size=5)
+
+
+@given(_yaml_docs(), st.booleans())
+def test_block_yaml_reads_as_pyyaml_does(tmp_path_factory, doc, flow_leaves):
+    """Maps and sequences nested any way, as PyYAML writes them (sequences of sequences ``- - 1``, maps in
+    sequences ``- key: 1``, items at their key's indentation): read as yaml.safe_load reads them."""
+    yaml = pytest.importorskip("yaml")
+    from warpcam.io.opencv_calib import parse_filestorage_yaml
+
+    text = yaml.safe_dump(doc, default_flow_style=None if flow_leaves else False, sort_keys=False)
+    path = tmp_path_factory.mktemp("y") / "d.yml"
+    assert parse_filestorage_yaml(path, text) == yaml.safe_load(text)

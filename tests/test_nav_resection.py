@@ -155,3 +155,22 @@ def test_pose_of_near_planar_scenes_is_the_global_minimum():
         _, rv, tv = cv2.solvePnP(X - Xc, x - 0.5, K_cv, None, flags=cv2.SOLVEPNP_ITERATIVE)
         R_cv = cv2.Rodrigues(rv)[0]
         assert sol.rms_px <= _rms(K, R_cv, Xc - R_cv.T @ tv.ravel(), X, x) + 1e-6
+
+
+def test_every_p3p_pose_places_the_points_on_their_bearings():
+    """Roots kept near the real axis (for near-planar scenes) must still be poses: every pose of 3,000 random
+    triples with 1e-4 bearing noise puts each point within 0.01° of its bearing (with near-real roots kept and
+    not checked, 13 % of poses missed a bearing, by up to 179°)."""
+    rng = np.random.default_rng(11)
+    worst, n = 0.0, 0
+    for t in range(3000):
+        R = Rotation.random(random_state=t).as_matrix()
+        Xw = (rng.uniform(-1, 1, (3, 3)) + [0, 0, 6]) @ R  # the camera at the origin, rotation R
+        j = Xw @ R.T
+        j = j / np.linalg.norm(j, axis=1, keepdims=True) + rng.normal(0, 1e-4, (3, 3))
+        j /= np.linalg.norm(j, axis=1, keepdims=True)
+        for R2, C2 in poses_from_three_points(j, Xw):
+            Y = (Xw - C2) @ R2.T
+            cos = np.sum(Y / np.linalg.norm(Y, axis=1, keepdims=True) * j, axis=1)
+            worst, n = max(worst, float(np.degrees(np.arccos(np.clip(cos, -1, 1))).max())), n + 1
+    assert n >= 3000 and worst < 0.01

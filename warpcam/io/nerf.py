@@ -17,10 +17,11 @@ original NeRF files, radians) and instant-ngp's ``x_fov`` / ``y_fov`` (degrees) 
 are absent (with both, they must agree to ``ANGLE_FOCAL_RTOL``: trainers differ in which one they use), with
 ``cx, cy`` defaulting to the image center as instant-ngp does, and ``w``, ``h`` read from each frame's image
 where the file has neither (the original NeRF files: ``./train/r_0`` is ``train/r_0.png``). Non-zero
-distortion (``k1 … p2``, ``distortion_params``), fisheye and f-theta lenses (``is_fisheye``, ``ftheta_p0 …``,
-even with zero coefficients), a rolling shutter, a ``transform_matrix_start`` / ``_end`` other than the frame's
+distortion (``k1 … p2``, ``distortion_params``), fisheye and f-theta lenses (``is_fisheye``, any ``ftheta_p0 …`` key,
+zero or not), a rolling shutter, a ``transform_matrix_start`` / ``_end`` other than the frame's
 ``transform_matrix`` (motion blur), non-pinhole ``camera_model`` s and orthographic cameras are refused.
-A frame's ``file_path`` becomes its camera's name (unless tagged, below), and is written back unchanged.
+An untagged frame's ``file_path`` becomes its camera's name (a tagged one's is the tag's, below), and is
+written back unchanged.
 Each frame may carry ``"warpcam": {"camera": name, "frame": n}``
 (written by warpcam, ignored by the trainers) so an animated camera reads back as one camera over frames,
 plus, for a camera exported from Blender, ``"blender"``: its Blender settings (the ``warpcam.cameras/1``
@@ -42,7 +43,17 @@ from ..geometry.blender import (
     matrix_world_from_RC,
 )
 from ..geometry.camera import Camera, K_from_params
-from ._records import as_records, dump_json, image_names, integer, load_json, number, numbers, require_pinhole
+from ._records import (
+    _split_image_suffix,
+    as_records,
+    dump_json,
+    image_names,
+    integer,
+    load_json,
+    number,
+    numbers,
+    require_pinhole,
+)
 from .atomic import atomic_write
 from .cameras_json import CameraRecord, _check_blender_matches
 from .image_size import image_size_from_file
@@ -68,8 +79,15 @@ def _default_file_paths(records) -> list[str]:
     names = image_names(records, ".png")
     raw = [rec.camera.name for rec in records]
     counts = Counter(raw)
-    return [r if r and ("/" in r or "\\" in r) and counts[r] == 1 and r.strip() == r else f"images/{n}"
+    return [r if r and counts[r] == 1 and r.strip() == r and _is_file_path(r) else f"images/{n}"
             for r, n in zip(raw, names, strict=True)]
+
+
+def _is_file_path(name: str) -> bool:
+    """A camera name that is an image's path (a transforms.json's ``file_path``, COLMAP's ``images/x.png``):
+    folders and an image suffix, or the original NeRF's ``./train/r_0`` (a camera named ``rig/left`` is not)."""
+    path = name.replace("\\", "/")
+    return "/" in path and (bool(_split_image_suffix(path)[1]) or path.startswith(("./", "../")))
 
 
 def transforms_from_records(records, file_paths=None) -> dict:
@@ -197,10 +215,13 @@ def _intrinsics(where: str, doc: dict, frame: dict, base_dir: Path | None = None
 
 
 def _check_no_distortion(where: str, d: dict) -> None:
-    for key in FISHEYE_KEYS:
-        if key in d and d[key] not in (False, 0, 0.0, None):
-            raise ValueError(f"{where}{key} = {d[key]!r}: a fisheye / f-theta lens is not a pinhole camera "
-                             "(warpcam has no such lens model; undistort first)")
+    if d.get("is_fisheye") not in (None, False, 0):
+        raise ValueError(f"{where}is_fisheye = {d['is_fisheye']!r}: a fisheye lens is not a pinhole camera (warpcam "
+                         "has no such lens model; undistort first)")
+    for key in FISHEYE_KEYS[1:]:  # instant-ngp takes any ftheta_p0 … for its f-theta lens, zero or not
+        if key in d:
+            raise ValueError(f"{where}{key} = {d[key]!r}: an f-theta lens (instant-ngp reads the key as one) is not a "
+                             "pinhole camera")
     if "rolling_shutter" in d:
         rs = d["rolling_shutter"]
         if not isinstance(rs, list) or any(number(f"{where}rolling_shutter", v) != 0.0 for v in rs):

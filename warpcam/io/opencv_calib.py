@@ -201,6 +201,8 @@ def _flow(text: str, lines: _Lines, n: int):
                     if colon < 0:
                         raise lines.error(n, f"expected 'key: value' in {{...}} at {text[pos:pos + 20]!r}")
                     key = text[pos:colon].strip()
+                    if key[:1] in "\"'":  # a quoted key ('no': PyYAML quotes YAML 1.1's booleans)
+                        key = str(_scalar(key, lines, n))
                     pos = colon + 1
                     out[key] = value(depth + 1)
                 skip()
@@ -248,7 +250,7 @@ def _value(rest: str, lines: _Lines, n: int, indent: int, depth: int, in_map: bo
     else:
         nxt = lines.peek()
         # a block below, or (a map's key only) a "- " sequence at the key's own indentation, as PyYAML writes
-        nested = nxt is not None and (nxt[1] > indent or (in_map and nxt[1] == indent and nxt[2].startswith("-")))
+        nested = nxt is not None and (nxt[1] > indent or (in_map and nxt[1] == indent and _is_item(nxt[2])))
         if nested and depth >= MAX_NESTING:
             raise lines.error(nxt[0], f"values nested deeper than {MAX_NESTING} levels")
         value = _block(lines, nxt[1], depth + 1) if nested else None
@@ -257,14 +259,32 @@ def _value(rest: str, lines: _Lines, n: int, indent: int, depth: int, in_map: bo
     return value
 
 
+#: A ``key: value`` (or ``key:``) line: a plain key, or a quoted one.
+_MAP_ITEM = re.compile(r"""^(?:'[^']*'|"(?:[^"\\]|\\.)*"|[^\s'"\[{#][^:]*?)\s*:(?:\s|$)""")
+
+
+def _is_item(text: str) -> bool:
+    """A block sequence's ``- `` item line (``-5`` or ``-b: 1`` are not)."""
+    return text == "-" or text.startswith("- ")
+
+
 def _block(lines: _Lines, indent: int, depth: int = 1):
     first = lines.peek()
-    if first[2].startswith("-"):
+    if _is_item(first[2]):
         seq = []
-        while (item := lines.peek()) is not None and item[1] == indent and item[2].startswith("-"):
+        while (item := lines.peek()) is not None and item[1] == indent and _is_item(item[2]):
             n, _, text = item
+            rest = text[1:].lstrip()
+            column = indent + len(text) - len(rest)
+            if _is_item(rest) or _MAP_ITEM.match(rest):
+                # "- - 1.0" (PyYAML's nested lists) or "- key: value": a block starting on this line, at its column
+                if depth >= MAX_NESTING:
+                    raise lines.error(n, f"values nested deeper than {MAX_NESTING} levels")
+                lines.items[lines.i] = (n, column, rest)
+                seq.append(_block(lines, column, depth + 1))
+                continue
             lines.i += 1
-            seq.append(_value(text[1:].strip(), lines, n, indent, depth))
+            seq.append(_value(rest, lines, n, indent, depth))
         return seq
     out = {}
     while (item := lines.peek()) is not None and item[1] >= indent:
@@ -289,7 +309,12 @@ def parse_filestorage_yaml(path, text: str) -> dict:
     lines = _Lines(path, text)  # the %YAML:1.0 header is optional (ROS camera_info files have none)
     if lines.peek() is None:
         raise ValueError(f"{path}: the file holds no keys")
-    doc = _block(lines, lines.peek()[1])
+    n, _, first = lines.peek()
+    if first.startswith(("{", "[")):  # one flow value (PyYAML's default_flow_style=True)
+        lines.i += 1
+        doc = _flow(_join_flow(first, lines, n), lines, n)
+    else:
+        doc = _block(lines, lines.peek()[1])
     if lines.peek() is not None:
         n = lines.peek()[0]
         raise lines.error(n, "unexpected indentation")
@@ -415,7 +440,13 @@ def read_opencv(path) -> list[CameraRecord]:
     except UnicodeDecodeError as exc:
         raise ValueError(f"{path} is not UTF-8 text: {exc}") from exc
     if text.lstrip().startswith("{"):  # FileStorage.writeComment puts whole-line // comments in its JSON
-        doc = parse_json(path, re.sub(r"(?m)^[ \t]*//.*$", "", text))  # blanked: line numbers kept
+        try:
+            doc = parse_json(path, re.sub(r"(?m)^[ \t]*//.*$", "", text))  # blanked: line numbers kept
+        except ValueError as json_error:
+            try:  # YAML in flow style ({image_width: 640, ...}); else the JSON error
+                doc = parse_filestorage_yaml(path, text)
+            except ValueError:
+                raise json_error from None
     else:
         doc = parse_filestorage_yaml(path, text)
     if not isinstance(doc, dict):

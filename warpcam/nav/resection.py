@@ -95,14 +95,18 @@ def _RC_from_aligned(Y: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return R, xc - R.T @ yc
 
 
-#: Largest imaginary part, relative, of a quartic root kept as real in P3P.
+#: Largest imaginary part, relative, of a quartic root tried as real in P3P (a near-planar scene's double root
+#: turns complex under noise), and the largest law-of-cosines residual, relative to a² + b² + c², of the
+#: polished distances kept (a root that is no near-double root does not polish to a solution).
 NEAR_REAL = 0.05
+NEAR_SOLUTION = 1e-4
 #: Points spread over the image whose triples P3P tries in :func:`pose_from_correspondences`.
 P3P_SPREAD_POINTS = 6
 
 
 def poses_from_three_points(bearings, X) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Grunert's P3P: up to four (R, C) placing three world points on three unit bearings.
+    """Grunert's P3P: up to four (R, C) placing three world points on three unit bearings (where noise has
+    turned a double root complex, its real part polished: the points within about the noise of the bearings).
 
     With ``a = |X₂ − X₃|, b = |X₁ − X₃|, c = |X₁ − X₂|`` and the cosines of the angles between bearings
     (α between 2 and 3, β between 1 and 3, γ between 1 and 2), the distances along the rays
@@ -148,6 +152,11 @@ def poses_from_three_points(bearings, X) -> list[tuple[np.ndarray, np.ndarray]]:
         if u <= 0 or d <= 0:
             continue
         s = _polish_distances(np.sqrt(c2 / d) * np.array([1.0, u, v]), a2, b2, c2, ca, cb, cg)
+        s1, s2, s3 = s
+        res = np.abs([s2 * s2 + s3 * s3 - 2 * s2 * s3 * ca - a2, s1 * s1 + s3 * s3 - 2 * s1 * s3 * cb - b2,
+                      s1 * s1 + s2 * s2 - 2 * s1 * s2 * cg - c2])
+        if np.any(s <= 0) or not res.max() <= NEAR_SOLUTION * (a2 + b2 + c2):
+            continue  # a complex root that is no (near) double root: no pose
         Y = j * s[:, None]
         out.append(_RC_from_aligned(Y, X))
     return out
