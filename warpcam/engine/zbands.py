@@ -11,9 +11,9 @@ then keeps, pixel by pixel, the smallest key of its entries in a key buffer of t
 winners' ZBUFFER bit (:func:`zresolve_kernel`, the bands shared out over the threads by their entries). The
 random accesses are into one band (in cache), not the image.
 
-Memory: 8 bytes a visible (camera, point) pair (cameras in groups of at most ``ZBIN_ENTRIES`` pairs) and half
-a MiB a thread — not 12 bytes a pixel of every camera. Points inside the margin but outside the sensor have no
-pixel and are left as they are.
+Memory: 8 bytes a visible (camera, point) pair (cameras in groups of at most ``ZBIN_ENTRIES`` pairs), half
+a MiB a thread and 16 bytes a band per thread (its cursor and page end) — not 12 bytes a pixel of every camera.
+Points inside the margin but outside the sensor have no pixel and are left as they are.
 """
 
 from __future__ import annotations
