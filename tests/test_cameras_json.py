@@ -245,3 +245,26 @@ def test_blender_enum_type_values_are_read_as_their_classes():
     got = cameras_from_dict(doc)
     assert [type(r.camera) for r in got] == [wc.Camera, wc.OrthographicCamera, wc.Camera]
     assert_same_records(records(), got)
+
+
+@pytest.mark.parametrize("ortho", [True, False])
+def test_P_contradicting_K_far_from_the_origin_is_refused(tmp_path, ortho):
+    """6,400 km from the origin P's entries are ~f·|C|: a P made with cx 5 px off, or (orthographic) a focal
+    length 5 % off, was within 1e-9 of them relative and read. Refused now by its disagreement in pixels over
+    the image (the file's own P, written by warpcam, still reads: exact to 1e-12)."""
+    cls = wc.OrthographicCamera if ortho else wc.Camera
+    R = wc.Camera.look_at([0, 0, 0], [1, 0.2, 0.1], [0, 0, 1], wc.K_from_params(1000.0), 640, 480).R
+    C = np.array([6.4e6, 1.0e6, 2.0e6])
+    cam = cls(wc.K_from_params(1000.0, 1000.0, 320.0, 240.0), R, C, 640, 480, "far")
+    write_cameras_json(tmp_path / "c.json", [CameraRecord(cam)])
+    np.testing.assert_allclose(read_cameras_json(tmp_path / "c.json")[0].camera.P, cam.P, rtol=1e-12)
+    for K_other in (wc.K_from_params(1000.0, 1000.0, 325.0, 240.0), wc.K_from_params(1050.0, 1050.0, 320.0, 240.0)):
+        doc = json.loads((tmp_path / "c.json").read_text())
+        doc["cameras"][0]["P"] = cls(K_other, R, C, 640, 480).P.tolist()
+        (tmp_path / "bad.json").write_text(json.dumps(doc))
+        with pytest.raises(ValueError, match=r"cameras\[0\].P disagrees with K, R, C .* px over the image"):
+            read_cameras_json(tmp_path / "bad.json")
+    doc["cameras"][0]["type"] = ["perspective"]
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=r"cameras\[0\].type must be one of"):  # "unhashable type" before
+        read_cameras_json(tmp_path / "bad.json")

@@ -331,6 +331,13 @@ def pixel_error_px(reference: Camera | OrthographicCamera, other: Camera | Ortho
     (world units in front); inf for cameras of other kinds or image sizes."""
     if type(reference) is not type(other) or (reference.width, reference.height) != (other.width, other.height):
         return math.inf
+    return P_pixel_error_px(reference, other.P, depths)
+
+
+def P_pixel_error_px(reference: Camera | OrthographicCamera, P, depths=(1.0, 100.0)) -> float:
+    """:func:`pixel_error_px` of ``reference`` against a bare 3 × 4 ``P`` (any scale and sign); inf where P images
+    one of the points at infinity."""
+    P = np.asarray(P, dtype=np.float64)
     u, v = np.meshgrid(np.linspace(0.0, reference.width, 5), np.linspace(0.0, reference.height, 5))
     xc = np.linalg.solve(reference.K, np.column_stack([u.ravel(), v.ravel(), np.ones(u.size)]).T).T
     worst = 0.0
@@ -338,7 +345,11 @@ def pixel_error_px(reference: Camera | OrthographicCamera, other: Camera | Ortho
         X_cam = np.column_stack([xc[:, :2], np.full(len(xc), d)]) if isinstance(reference, OrthographicCamera) \
             else xc * d
         X = X_cam @ reference.R + reference.C
-        worst = max(worst, float(np.abs(project_points(other.P, X) - project_points(reference.P, X)).max()))
+        x = np.column_stack([X, np.ones(len(X))]) @ P.T
+        if not np.all(np.abs(x[:, 2]) > 0):
+            return math.inf
+        err = np.abs(x[:, :2] / x[:, 2:3] - project_points(reference.P, X)).max()
+        worst = max(worst, float(err) if np.isfinite(err) else math.inf)
     return worst
 
 

@@ -17,6 +17,7 @@ checked against K, R, C on reading, as is the ``blender`` block. Readers validat
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ import numpy as np
 
 from ..geometry.blender import (
     BlenderCameraParams,
+    P_pixel_error_px,
     blender_params_from_dict,
     camera_from_blender,
     dict_from_blender_params,
@@ -44,6 +46,8 @@ _CLASSES: dict[str, type[Camera] | type[OrthographicCamera]] = {v: k for k, v in
 #: Also read: Blender's enum values, which this format's documentation once showed for ``type``.
 _LEGACY_TYPES: dict[str, type[Camera] | type[OrthographicCamera]] = {"PERSP": Camera, "ORTHO": OrthographicCamera}
 _REQUIRED = ("name", "frame", "width", "height", "type", "K", "R", "C", "P")
+#: Largest pixel disagreement over the image between a file's P and its K, R, C (P written rounded by other tools).
+P_TOLERANCE_PX = 1e-4
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,7 +116,8 @@ def _record_from_dict(i: int, entry) -> CameraRecord:
         raise ValueError(f"{where}.frame must be an integer or null, got {frame!r}")
     if frame is not None and not -2**63 <= frame < 2**63:
         raise ValueError(f"{where}.frame {frame} does not fit in 64 bits")
-    cls = _CLASSES.get(entry["type"]) or _LEGACY_TYPES.get(entry["type"])
+    cls = (_CLASSES.get(entry["type"]) or _LEGACY_TYPES.get(entry["type"])) if isinstance(entry["type"], str) \
+        else None
     if cls is None:
         raise ValueError(f"{where}.type must be one of {sorted(_CLASSES)}, got {entry['type']!r}")
     try:
@@ -127,8 +132,13 @@ def _record_from_dict(i: int, entry) -> CameraRecord:
         raise ValueError(str(exc) if str(exc).startswith(where) else f"{where}: {exc}") from exc
     scale = float(np.vdot(P, P_cam) / np.vdot(P_cam, P_cam))
     err = np.abs(P - scale * P_cam).max() / np.abs(P_cam).max()
-    if scale == 0 or err > 1e-9:
-        raise ValueError(f"{where}.P disagrees with K, R, C (relative error {err:.3g} at the best scale)")
+    # in pixels too: far from the origin P's entries hide cx and an orthographic camera's scale; points as far
+    # in front as the camera is from the origin (nearer ones lose digits to P X's cancellation)
+    reach = max(1.0, float(np.abs(cam.C).max()))
+    err_px = P_pixel_error_px(cam, P, (reach, 100.0 * reach)) if scale != 0 else math.inf
+    if scale == 0 or err > 1e-9 or err_px > P_TOLERANCE_PX:
+        raise ValueError(f"{where}.P disagrees with K, R, C (relative error {err:.3g} at the best scale, "
+                         f"{err_px:.3g} px over the image)")
     blender = entry.get("blender")
     if blender is not None:
         try:
