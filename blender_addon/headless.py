@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
@@ -64,11 +65,11 @@ def parse_frames(text: str | None) -> range | None:
     """``"A-B"`` → ``range(A, B + 1)``, ``"A"`` → ``range(A, A + 1)``, None → None (current frame)."""
     if text is None:
         return None
-    start, sep, end = text.partition("-")
-    try:
-        first, last = int(start), int(end) if sep else int(start)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--frames must be A-B or A (integers), got {text!r}") from None
+    m = re.fullmatch(r"\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*)?", text)  # negative frames too: -5--1 (--frames=-5--1)
+    if m is None:
+        raise argparse.ArgumentTypeError(f"--frames must be A-B or A (integers), got {text!r}")
+    first = int(m.group(1))
+    last = first if m.group(2) is None else int(m.group(2))
     if last < first:
         raise argparse.ArgumentTypeError(f"--frames {text!r} is an empty range")
     return range(first, last + 1)
@@ -108,6 +109,10 @@ def build_parser(in_blender: bool) -> argparse.ArgumentParser:
 
 def _export(bpy, operators, args) -> str:
     context = bpy.context
+    lo, hi = operators.scene_io.FRAME_RANGE
+    if args.frames is not None and not (lo <= args.frames.start and args.frames.stop - 1 <= hi):
+        raise ValueError(f"--frames {args.frames.start}-{args.frames.stop - 1}: Blender's frames go from {lo} to {hi}"
+                         " (it would show the last one for every frame beyond)")
     keyword = args.cameras[0].upper() if len(args.cameras) == 1 else None
     if keyword in ("ACTIVE", "SELECTED", "ALL"):
         records, paths = operators.export_cameras(context, args.out, keyword, args.frames, args.npz)
@@ -118,10 +123,11 @@ def _export(bpy, operators, args) -> str:
             if obj is None or obj.type != "CAMERA":
                 raise ValueError(f"no camera object named {name!r} in scene {context.scene.name!r}")
             objects.append(obj)
+        npz = operators.npz_beside(args.out) if args.npz else None
         records = operators.scene_io.records_from_scene(context, objects, args.frames)
         paths = [operators.cameras_json.write_cameras_json(args.out, records)]
-        if args.npz:
-            paths.append(operators.cameras_json.write_cameras_npz(Path(args.out).with_suffix(".npz"), records))
+        if npz is not None:
+            paths.append(operators.cameras_json.write_cameras_npz(npz, records))
     return f"wrote {len(records)} camera matrices to {', '.join(map(str, paths))}"
 
 

@@ -45,11 +45,19 @@ def cameras_to_export(context, which: str) -> list:
 
 def export_cameras(context, filepath, which="ACTIVE", frames=None, write_npz=False) -> tuple[list, list[Path]]:
     """Write the chosen cameras (over ``frames`` or at the current frame); returns the records and paths."""
+    npz = npz_beside(filepath) if write_npz else None
     records = scene_io.records_from_scene(context, cameras_to_export(context, which), frames)
     paths = [cameras_json.write_cameras_json(filepath, records)]
-    if write_npz:
-        paths.append(cameras_json.write_cameras_npz(Path(filepath).with_suffix(".npz"), records))
+    if npz is not None:
+        paths.append(cameras_json.write_cameras_npz(npz, records))
     return records, paths
+
+
+def npz_beside(filepath) -> Path:
+    """The ``.npz`` written beside an exported JSON; ValueError where they would be one file."""
+    if Path(filepath).suffix.lower() == ".npz":
+        raise ValueError(f"{filepath}: the JSON and the .npz beside it would be one file; give the .json path")
+    return Path(filepath).with_suffix(".npz")
 
 
 def records_from_file(filepath, width=1920, height=1080, name="Camera") -> list:

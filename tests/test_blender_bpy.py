@@ -292,6 +292,21 @@ def test_headless_python_export_and_import(scene, tmp_path):
                           str(saved)], capture_output=True, text=True, env=env, check=False)
     assert run.returncode == 1 and "warpcam import failed" in run.stderr
 
+    # negative frames (a frame range before 0), and frames Blender cannot show (it clamped them to 1,048,574
+    # and wrote that frame again for each): exported, refused
+    run = subprocess.run([sys.executable, str(script), "export", str(blend), "--out", str(out), "--frames=-3--1",
+                          "--cameras", "H"], capture_output=True, text=True, env=env, check=False)
+    assert run.returncode == 0, run.stderr
+    assert [r.frame for r in read_cameras_json(out)] == [-3, -2, -1]
+    run = subprocess.run([sys.executable, str(script), "export", str(blend), "--out", str(tmp_path / "x.json"),
+                          "--frames", "1048570-1048580", "--cameras", "H"], capture_output=True, text=True, env=env,
+                         check=False)
+    assert run.returncode == 1 and "Blender's frames go from -1048574 to 1048574" in run.stderr
+    assert not (tmp_path / "x.json").exists()
+    run = subprocess.run([sys.executable, str(script), "export", str(blend), "--out", str(tmp_path / "a.npz"),
+                          "--npz", "--cameras", "H"], capture_output=True, text=True, env=env, check=False)
+    assert run.returncode == 1 and "would be one file" in run.stderr and not (tmp_path / "a.npz").exists()
+
 
 def test_blender_from_camera_params_written_exactly(scene):
     """Params from blender_from_camera survive bpy's float32 storage to well under the tolerance."""
