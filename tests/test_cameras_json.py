@@ -86,6 +86,7 @@ def test_npz(tmp_path):
         assert z["K"].shape == (3, 3, 3) and z["P"].shape == (3, 3, 4) and z["C"].shape == (3, 3)
         np.testing.assert_array_equal(z["P"][0], recs[0].camera.P)
         np.testing.assert_array_equal(z["frame"], [7, -1, 3])
+        np.testing.assert_array_equal(z["has_frame"], [True, False, True])  # frame −1 is a frame too
         np.testing.assert_array_equal(z["orthographic"], [False, True, False])
         assert z["name"].tolist() == ["Cam.001", "Ortho", ""]
         np.testing.assert_array_equal(z["width"], [960, 640, 640])
@@ -132,6 +133,9 @@ def _not_rotation(d):
     (mutate(lambda d: d["cameras"][0]["blender"].pop("shift_x")), r"cameras\[0\].blender: .*missing keys"),
     (mutate(lambda d: d["cameras"][0]["blender"].update(shift_x=0.2)), r"cameras\[0\].blender disagrees with K"),
     (mutate(lambda d: d["cameras"][1]["blender"].update(type="PERSP")), r"cameras\[1\].blender describes a Camera"),
+    (mutate(lambda d: d["cameras"][0].update(blendr=d["cameras"][0].pop("blender"))),
+     r"cameras\[0\] has unknown keys \['blendr'\]"),
+    (mutate(lambda d: d.update(comment="x")), r"camera file has unknown keys \['comment'\]"),
 ])
 def test_hostile_documents(tmp_path, doc, match):
     with pytest.raises(ValueError, match=match):

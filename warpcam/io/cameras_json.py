@@ -109,6 +109,9 @@ def _record_from_dict(i: int, entry) -> CameraRecord:
     missing = [k for k in _REQUIRED if k not in entry]
     if missing:
         raise ValueError(f"{where} is missing keys {missing}")
+    unknown = sorted(set(entry) - set(_REQUIRED) - {"blender"})
+    if unknown:  # a misspelt "blendr" would drop the Blender settings without a word
+        raise ValueError(f"{where} has unknown keys {unknown} (a camera has {[*_REQUIRED, 'blender']})")
     name, frame = entry["name"], entry["frame"]
     if name is not None and not isinstance(name, str):
         raise ValueError(f"{where}.name must be a string or null, got {name!r}")
@@ -174,6 +177,9 @@ def cameras_from_dict(data) -> list[CameraRecord]:
         raise ValueError(f"format must be {CAMERAS_FORMAT!r}, got {data['format']!r}")
     if data["pixel_convention"] != PIXEL_CONVENTION:
         raise ValueError(f"pixel_convention must be {PIXEL_CONVENTION!r}, got {data['pixel_convention']!r}")
+    unknown = sorted(set(data) - {"format", "pixel_convention", "cameras"})
+    if unknown:
+        raise ValueError(f"camera file has unknown keys {unknown} (it has format, pixel_convention, cameras)")
     if not isinstance(data["cameras"], list):
         raise ValueError(f"cameras must be a list, got {type(data['cameras']).__name__}")
     return [_record_from_dict(i, entry) for i, entry in enumerate(data["cameras"])]
@@ -220,7 +226,8 @@ def write_cameras_npz(path, records) -> Path:
     """Write the cameras as stacked arrays in a ``.npz``, atomically.
 
     Arrays: ``K, R`` (N, 3, 3), ``C`` (N, 3), ``P`` (N, 3, 4), ``width, height, frame`` (N,) int64
-    (frame −1 for a still), ``orthographic`` (N,) bool, ``name`` (N,) unicode, ``format`` () unicode.
+    (frame −1 for a still), ``has_frame`` (N,) bool (False for a still: frame −1 is also a frame),
+    ``orthographic`` (N,) bool, ``name`` (N,) unicode, ``format`` () unicode.
     """
     records = list(cameras_from_dict(dict_from_cameras(records)))
     cams = [r.camera for r in records]
@@ -233,6 +240,7 @@ def write_cameras_npz(path, records) -> Path:
         "width": np.array([c.width for c in cams], dtype=np.int64),
         "height": np.array([c.height for c in cams], dtype=np.int64),
         "frame": np.array([-1 if r.frame is None else r.frame for r in records], dtype=np.int64),
+        "has_frame": np.array([r.frame is not None for r in records], dtype=bool),
         "orthographic": np.array([isinstance(c, OrthographicCamera) for c in cams], dtype=bool),
         "name": np.array(["" if c.name is None else c.name for c in cams], dtype=str),
     }
