@@ -136,6 +136,7 @@ def _not_rotation(d):
     (mutate(lambda d: d["cameras"][0].update(blendr=d["cameras"][0].pop("blender"))),
      r"cameras\[0\] has unknown keys \['blendr'\]"),
     (mutate(lambda d: d.update(comment="x")), r"camera file has unknown keys \['comment'\]"),
+    (mutate(lambda d: d["cameras"][0]["C"].__setitem__(0, True)), r"cameras\[0\].C must be numbers, got a boolean"),
 ])
 def test_hostile_documents(tmp_path, doc, match):
     with pytest.raises(ValueError, match=match):

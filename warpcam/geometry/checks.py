@@ -20,6 +20,8 @@ def as_float_array(name: str, value, shape: tuple[int | None, ...] | None = None
     """
     if isinstance(value, (str, bytes)):
         raise TypeError(f"{name} must be a numeric array, got {type(value).__name__}")
+    if isinstance(value, (list, tuple)) and _holds_bool(value):  # [True, 2, 3] makes an int array
+        raise TypeError(f"{name} must be numbers, got a boolean in {value!r:.80}")
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged nested lists
@@ -36,6 +38,16 @@ def as_float_array(name: str, value, shape: tuple[int | None, ...] | None = None
         bad = "NaN" if np.isnan(arr).any() else "inf"
         raise ValueError(f"{name} must be finite, got {bad} in {name}")
     return arr
+
+
+def _holds_bool(value, depth: int = 0) -> bool:
+    """Whether a (nested) list or tuple holds a Python or NumPy boolean (a short walk: at most 4 levels)."""
+    for item in value:
+        if isinstance(item, (bool, np.bool_)):
+            return True
+        if isinstance(item, (list, tuple)) and depth < 4 and _holds_bool(item, depth + 1):
+            return True
+    return False
 
 
 def as_points(name: str, X) -> np.ndarray:
