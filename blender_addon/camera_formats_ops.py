@@ -73,10 +73,7 @@ def import_camera_format(context, filepath, fmt: str | None = None,
     ``max_skew_px``: the largest pixel error accepted from dropping a K's skew (Blender has none).
     Returns the camera objects, the largest residual in pixels and notes for the user.
     """
-    records = camera_formats.read_cameras(filepath, fmt)
-    plan, residual, notes = scene_io.plan_import(records, max_skew_px)
-    objects, applied = scene_io.apply_import(context.scene, plan)
-    return objects, residual, notes + applied
+    return scene_io.import_records(context.scene, camera_formats.read_cameras(filepath, fmt), max_skew_px)
 
 
 def _frames(op, scene):

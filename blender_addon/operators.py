@@ -76,9 +76,7 @@ def import_cameras(context, filepath, width=1920, height=1080, name="Camera",
     ``max_skew_px``: the largest pixel error accepted from dropping a K's skew (Blender has none).
     Returns the camera objects, the largest residual in pixels and notes for the user.
     """
-    plan, residual, notes = scene_io.plan_import(records_from_file(filepath, width, height, name), max_skew_px)
-    objects, applied = scene_io.apply_import(context.scene, plan)
-    return objects, residual, notes + applied
+    return scene_io.import_records(context.scene, records_from_file(filepath, width, height, name), max_skew_px)
 
 
 class WARPCAM_OT_export_cameras(bpy.types.Operator, ExportHelper):  # noqa: N801  (Blender requires PREFIX_OT_name)

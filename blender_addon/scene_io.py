@@ -337,6 +337,14 @@ def apply_import(scene, plan) -> tuple[list, list[str]]:
     return objects, notes
 
 
+def import_records(scene, records, max_skew_px: float = IMPORT_SKEW_PX) -> tuple[list, float, list[str]]:
+    """:func:`plan_import` (everything checked before the scene changes), then :func:`apply_import`: the camera
+    objects, the largest skew residual in pixels and the notes of both."""
+    plan, residual, notes = plan_import(records, max_skew_px)
+    objects, applied = apply_import(scene, plan)
+    return objects, residual, notes + applied
+
+
 def _render_key(p) -> tuple:
     """The render settings a scene holds once, whatever its cameras."""
     return (p.resolution_x, p.resolution_y, p.resolution_percentage, p.pixel_aspect_x, p.pixel_aspect_y,

@@ -199,7 +199,7 @@ def project(points, cameras, *, image_size=None, w: float | None = None, near=No
     if star_images:  # checked here, not in the first task that runs
         from .render.starfield import check_psf
 
-        check_psf(sigma_px, 4.0)
+        check_psf(sigma_px)  # splat_gaussians' default truncation, which the tasks use
     specs = camera_specs(cameras, image_size)
     from .index.batch import validate_call
 

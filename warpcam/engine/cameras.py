@@ -137,10 +137,7 @@ def camera_specs(cameras, image_size=None) -> list[CameraSpec]:
         except ValueError as err:
             raise ValueError(f"cameras[{m}] is an affine P (M singular): a P at infinity does not say which "
                              "way the camera looks; pass an OrthographicCamera(K, R, C, width, height)") from err
-        specs.append(CameraSpec(K, R, C, as_size("width", sizes[m, 0].item() if sizes.dtype.kind in "iu" else
-                                                 sizes[m, 0]),
-                                as_size("height", sizes[m, 1].item() if sizes.dtype.kind in "iu" else sizes[m, 1]),
-                                False))
+        specs.append(CameraSpec(K, R, C, as_size("width", sizes[m, 0]), as_size("height", sizes[m, 1]), False))
     return specs
 
 

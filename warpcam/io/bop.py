@@ -55,7 +55,8 @@ def scene_camera_from_records(records, world_unit_mm: float = WORLD_UNIT_MM, dep
         if len(depth_scale) != len(records):
             raise ValueError(f"depth_scale must be one number or {len(records)} (one per camera), "
                              f"got {len(depth_scale)}")
-        scales = [number(f"depth_scale[{i}]", float(d)) for i, d in enumerate(depth_scale)]
+        scales = [number(f"depth_scale[{i}]", d.item() if isinstance(d, np.generic) else d)
+                  for i, d in enumerate(depth_scale)]
     else:
         scales = [number("depth_scale", depth_scale)] * len(records)
     if min(scales) <= 0:
@@ -142,8 +143,8 @@ def records_from_scene_camera(doc, world_unit_mm: float = WORLD_UNIT_MM, size=No
 
 
 def depth_scales(path, records) -> list[float]:
-    """The ``depth_scale`` of each of ``records`` (read from the BOP file ``path``, matched by image id,
-    the records' ``frame``) in the file ``path``; 1 where an entry has none. For converting BOP to BOP."""
+    """The ``depth_scale`` of each of ``records`` in the BOP file ``path`` (matched by image id, the records'
+    ``frame``); 1 where an entry has none. For converting BOP to BOP."""
     doc = load_json(path)
     out = []
     for rec in records:

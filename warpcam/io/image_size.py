@@ -65,9 +65,9 @@ def _jpeg_size(path: Path, f) -> tuple[int, int]:
         if code[0] in (0x01, 0xD8) or 0xD0 <= code[0] <= 0xD7:  # markers without a length
             continue
         length_bytes = f.read(2)
-        if len(length_bytes) < 2 or struct.unpack(">H", length_bytes)[0] < 2:
+        length = struct.unpack(">H", length_bytes)[0] if len(length_bytes) == 2 else 0
+        if length < 2:
             raise ValueError(f"{path}: a JPEG segment cut short")
-        (length,) = struct.unpack(">H", length_bytes)
         if code[0] in _JPEG_SOF:
             data = f.read(5)
             if len(data) < 5:

@@ -147,8 +147,8 @@ def _RC_from_transform_matrix(where: str, value) -> tuple[np.ndarray, np.ndarray
 ANGLE_FOCAL_RTOL = 1e-3
 #: Field angles read with the focal lengths: the original NeRF's (radians) and instant-ngp's (degrees).
 ANGLE_KEYS = ("camera_angle_x", "camera_angle_y", "x_fov", "y_fov")
-#: Keys of lenses that are not pinholes even with zero coefficients (instant-ngp's fisheye and f-theta lenses).
-FISHEYE_KEYS = ("is_fisheye", "ftheta_p0", "ftheta_p1", "ftheta_p2", "ftheta_p3", "ftheta_p4")
+#: instant-ngp's f-theta lens coefficients: any of them present makes its lens an f-theta one, zero or not.
+FTHETA_KEYS = ("ftheta_p0", "ftheta_p1", "ftheta_p2", "ftheta_p3", "ftheta_p4")
 
 
 def _size_from_image(where: str, frame: dict, base_dir: Path | None) -> tuple[int, int] | None:
@@ -218,7 +218,7 @@ def _check_no_distortion(where: str, d: dict) -> None:
     if d.get("is_fisheye") not in (None, False, 0):
         raise ValueError(f"{where}is_fisheye = {d['is_fisheye']!r}: a fisheye lens is not a pinhole camera (warpcam "
                          "has no such lens model; undistort first)")
-    for key in FISHEYE_KEYS[1:]:  # instant-ngp takes any ftheta_p0 … for its f-theta lens, zero or not
+    for key in FTHETA_KEYS:
         if key in d:
             raise ValueError(f"{where}{key} = {d[key]!r}: an f-theta lens (instant-ngp reads the key as one) is not a "
                              "pinhole camera")

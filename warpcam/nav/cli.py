@@ -224,6 +224,7 @@ MAX_LIMB_PHASE_DEG = 135.0
 def cmd_solve_position(args) -> int:
     """Camera position from landmarks or from the limb in an image, the attitude and K from a camera file."""
     from ..geometry import MOON, WGS84
+    from ..index.cones import angle_between
     from ..io.camera_formats import read_cameras
     from .landmarks import C_from_landmarks
     from .limb import LIMB_EDGE_BIAS_PX, C_from_limb_robust, limb_points_from_image
@@ -261,7 +262,7 @@ def cmd_solve_position(args) -> int:
             raise ValueError(f"{args.limb}: found only {len(pts)} limb points; is the sunlit limb in view?")
         sol, inliers = C_from_limb_robust(cam.K, cam.R, pts, body, sigma_px=args.sigma_px, bias_px=LIMB_EDGE_BIAS_PX)
         to_cam, sun = sol.C - body.center, np.asarray(args.sun, float)
-        phase = math.degrees(math.acos(np.clip(to_cam @ sun / np.linalg.norm(to_cam) / np.linalg.norm(sun), -1, 1)))
+        phase = math.degrees(angle_between(to_cam / np.linalg.norm(to_cam), sun / np.linalg.norm(sun)))
         max_phase = MAX_LIMB_PHASE_DEG if args.max_phase_deg is None else args.max_phase_deg
         if phase > max_phase:
             raise ValueError(f"the body is seen at a phase angle of {phase:.0f}° (> --max-phase-deg "

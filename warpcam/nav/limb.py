@@ -152,19 +152,22 @@ def C_from_limb_robust(K, R, x_px, body: Ellipsoid, *, sigma_px: float, inlier_p
         inl = np.abs(d) < tol
         if inl.sum() > best.sum():
             best = inl
+    need = max(10, min_inlier_fraction * len(x))
+    sol = None  # the fit of the inliers ``best``, once it has them
     for _ in range(10):
-        if best.sum() < max(10, min_inlier_fraction * len(x)):
+        if best.sum() < need:
             break
         sol = C_from_limb(K, R, x[best], body, sigma_px=sig)
         inl = np.abs(limb_distance_px(K, R, sol.C, body, x)) < tol
         if np.array_equal(inl, best):
             break
-        best = inl
+        best, sol = inl, None
     n_in = int(best.sum())
-    if n_in < max(10, min_inlier_fraction * len(x)):
+    if n_in < need:
         raise ValueError(f"only {n_in} of {len(x)} limb points lie on one limb (within {tol:g} px): the points are "
                          "not one sunlit limb (the terminator of a crescent, another edge, a wrong attitude or body)")
-    sol = C_from_limb(K, R, x[best], body, sigma_px=sig)
+    if sol is None:
+        sol = C_from_limb(K, R, x[best], body, sigma_px=sig)
     if sol.rms_px > max_rms_sigma * sig:
         raise ValueError(f"the limb points fit the limb with an RMS of {sol.rms_px:.3g} px against σ = {sig:g} px: "
                          "not one limb, or σ too small for this image")

@@ -491,13 +491,12 @@ def _vote_attitude(b, xy, pi, ii, s_pred, thr_rad: float, m: int, score_stars: i
     sel = ii < n_img
     s_c, i_c = s_pred[pi[sel]], ii[sel]
     score = np.zeros(len(R), np.int64)
+    star_cols = [cols for cols in (i_c == k for k in range(n_img)) if cols.any()]  # each image star's pairs
     step = max(1, VOTE_CHUNK // max(1, len(i_c)))  # hypotheses scored at a time: memory bounded
     for h0 in range(0, len(R), step):
         dots = np.einsum("hij,kj,ki->hk", R[h0:h0 + step], s_c, b[i_c])  # (h, pairs): b_i · R s_p
-        for k in range(n_img):
-            cols = i_c == k
-            if cols.any():
-                score[h0:h0 + step] += (dots[:, cols] > cos_thr).any(axis=1)
+        for cols in star_cols:
+            score[h0:h0 + step] += (dots[:, cols] > cos_thr).any(axis=1)
     return R[int(np.argmax(score))]
 
 

@@ -51,7 +51,11 @@ def _positive(name: str, value, allow_zero: bool = False, allow_inf: bool = Fals
 # splatting
 
 
-def check_psf(sigma_px, radius_sigma) -> tuple[float, float]:
+#: The PSF's truncation radius in σ by default (the wings beyond, 6.3e-5 of the light per axis, are put back).
+RADIUS_SIGMA = 4.0
+
+
+def check_psf(sigma_px, radius_sigma=RADIUS_SIGMA) -> tuple[float, float]:
     """``(σ, truncation radius)`` in pixels of a PSF :func:`splat_gaussians` can draw; ValueError otherwise."""
     sigma = _positive("sigma_px", sigma_px)
     half = _positive("radius_sigma", radius_sigma) * sigma
@@ -61,7 +65,7 @@ def check_psf(sigma_px, radius_sigma) -> tuple[float, float]:
     return sigma, half
 
 
-def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.0, radius_sigma: float = 4.0,
+def splat_gaussians(uv, flux_e, width: int, height: int, *, sigma_px: float = 1.0, radius_sigma: float = RADIUS_SIGMA,
                     device: str | None = None, threads: int | None = None) -> np.ndarray:
     """Sum of pixel-integrated Gaussian PSFs, one per star, as an (H, W) float32 image.
 
@@ -312,7 +316,7 @@ def render_starfield(
     epoch_jyear: float | None = None,
     exposure_s: float = 0.1,
     psf_sigma_px: float = 1.0,
-    radius_sigma: float = 4.0,
+    radius_sigma: float = RADIUS_SIGMA,
     zero_mag_flux_e_s: float = ZERO_MAG_FLUX_E_S,
     mag_limit: float | None = None,
     sensor: Sensor | None = None,
