@@ -41,8 +41,12 @@ def pinhole_cameras(draw, square=None) -> wc.Camera:
 
 
 def assert_same_P(a, b, rtol=1e-12):
-    """Two cameras' P agree to ``rtol`` relative to the largest entry (both are K R [I | −C], K[2,2] = 1)."""
-    err = np.abs(a.P - b.P).max() / np.abs(a.P).max()
+    """Two cameras' P agree to ``rtol`` relative to the size of what makes them (both are K R [I | −C],
+    K[2,2] = 1): P's largest entry, or |K| · |C| where the last column ``−K R C`` cancels (a centre along the
+    axis far from the origin): there float64 rounding of any stored pose (t = −R C, R made orthonormal again)
+    is ε · |K| · |C|, above ε · |P| (found by hypothesis: 4e-13 … 1e-12 of |P| for cx = 4418 px, |C| = 3548)."""
+    scale = max(np.abs(a.P).max(), np.abs(a.K).max() * np.abs(a.C).max())
+    err = np.abs(a.P - b.P).max() / scale
     assert err <= rtol, f"P differs by {err:.3g} relative"
     assert (a.width, a.height) == (b.width, b.height)
     return err

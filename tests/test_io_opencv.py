@@ -121,9 +121,7 @@ def test_rotvec_matches_cv2_rodrigues(R):
 def test_round_trip(tmp_path_factory, cam, suffix):
     (back,) = read_opencv(write_opencv(tmp_path_factory.mktemp("o") / f"c{suffix}", cam))
     assert back.camera.name == cam.name
-    # the file holds t = −R C, not C, and R is made orthonormal again on reading: float64 rounding of both,
-    # amplified by |C| (hypothesis found 1.0e-12 for fx = 1 px, cy = 4962 px, |C| = 4003)
-    assert_same_P(back.camera, cam, rtol=1e-11)
+    assert_same_P(back.camera, cam, rtol=1e-12)
 
 
 @given(pinhole_cameras(), st.floats(-1.0, 1.0), st.sampled_from([".yml", ".json"]))
